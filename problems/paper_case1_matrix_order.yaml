@@ -1,0 +1,39 @@
+# Meyer, Girard, Witrant: "Compositional abstraction and safety synthesis using
+# overlapping symbolic models", Section 6, case 1 (circular building, 4 rooms).
+# Identical to paper_case1.yaml except that each row is written in the column order
+# of the matrix product (A x)_i + beta*Te + gamma*(Th - T_i)*u_i that the paper's
+# MATLAB evaluates.  Evaluated in this order, every number of Table 1 is reproduced
+# (145180 for S_c^1 at lambda_T = 20).  See the README, "Floating-point order".
+# Table 1's rows: symctl compare problems/paper_case1.yaml --cells 5|10|20 --values 3|4
+name: paper-case1-matrix-order
+description: Circular building, 4 rooms, rows in matrix-product order (paper, section 6, case 1)
+constants: {alpha: 0.45, beta: 0.045, gamma: 0.09, Te: -1.0, Th: 50.0}
+states:
+  T1: {range: [17, 22], cells: 10}
+  T2: {range: [19, 22], cells: 10}
+  T3: {range: [20, 23], cells: 10}
+  T4: {range: [20, 22], cells: 10}
+inputs:
+  u1: {range: [0, 0.6], values: 4}
+  u2: {range: [0, 0.6], values: 4}
+  u3: {range: [0, 0.6], values: 4}
+  u4: {range: [0, 0.6], values: 4}
+dynamics:
+  T1: "(1 - 2*alpha - beta)*T1 + alpha*T2 + alpha*T4 + beta*Te + gamma*(Th - T1)*u1"
+  T2: "alpha*T1 + (1 - 2*alpha - beta)*T2 + alpha*T3 + beta*Te + gamma*(Th - T2)*u2"
+  T3: "alpha*T2 + (1 - 2*alpha - beta)*T3 + alpha*T4 + beta*Te + gamma*(Th - T3)*u3"
+  T4: "alpha*T1 + alpha*T3 + (1 - 2*alpha - beta)*T4 + beta*Te + gamma*(Th - T4)*u4"
+reach: {method: monotone}
+decompositions:
+  centralized:            # S_c^1: one subsystem, I = I^c = J = all
+    - {controlled: [T1, T2, T3, T4], inputs: [u1, u2, u3, u4]}
+  overlapping:            # S_c^2: one per room, observing both neighbours
+    - {controlled: [T1], observed: [T4, T2], inputs: [u1]}
+    - {controlled: [T2], observed: [T1, T3], inputs: [u2]}
+    - {controlled: [T3], observed: [T2, T4], inputs: [u3]}
+    - {controlled: [T4], observed: [T3, T1], inputs: [u4]}
+  local:                  # S_c^3: one per room, no overlap
+    - {controlled: [T1], inputs: [u1]}
+    - {controlled: [T2], inputs: [u2]}
+    - {controlled: [T3], inputs: [u3]}
+    - {controlled: [T4], inputs: [u4]}

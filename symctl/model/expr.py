@@ -1,0 +1,148 @@
+"""Parse a dynamics expression with `ast`, check it against the whitelist, canonicalise it.
+
+Problem files are never executed.  An expression may only contain numbers,
+names, + - * / **, unary minus/plus, parentheses and calls of the functions in
+`FUNCTIONS`.  The canonical tree keeps the user's evaluation order exactly
+(the paper's Table 1 depends on it, see README "Floating-point order"):
+states become ``x<k>``, inputs ``u<k>`` (k = global index), constants are
+inlined as float literals.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from symctl.spec.expand import FUNCTIONS
+from symctl.spec.names import Family, NameError_, resolve_subscript
+
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_ARITY = {"min": None, "max": None}
+
+
+class ExpressionError(ValueError):
+    """An expression outside the allowed maths, or naming something unknown."""
+
+
+@dataclass(frozen=True)
+class Symbols:
+    """What names mean while parsing: global state / input indices and constant values."""
+
+    states: Mapping[str, int]
+    inputs: Mapping[str, int]
+    constants: Mapping[str, float]
+    families: Mapping[str, Family]
+
+
+def state_var(k: int) -> str:
+    return f"x{k}"
+
+
+def input_var(k: int) -> str:
+    return f"u{k}"
+
+
+def parse_expression(text: str, symbols: Symbols, binding: Mapping[str, int]) -> ast.expr:
+    """Return the canonical tree of `text`, or raise `ExpressionError` saying what to change."""
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"not a valid expression: {exc.msg} at column {exc.offset}") from None
+    return _Canon(symbols, binding).visit_node(tree.body)
+
+
+class _Canon:
+    def __init__(self, symbols: Symbols, binding: Mapping[str, int]) -> None:
+        self.symbols, self.binding = symbols, binding
+
+    def visit_node(self, node: ast.expr) -> ast.expr:
+        if isinstance(node, ast.Constant):
+            if type(node.value) not in (int, float):
+                raise ExpressionError(f"{node.value!r} is not a number")
+            return ast.Constant(node.value)
+        if isinstance(node, ast.Name):
+            return self._name(node.id)
+        if isinstance(node, ast.Subscript):
+            try:
+                member = resolve_subscript(node, self.binding, self.symbols.families)
+            except NameError_ as exc:
+                raise ExpressionError(str(exc)) from None
+            return self._name(member)
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+            return ast.BinOp(self.visit_node(node.left), node.op, self.visit_node(node.right))
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+            return ast.UnaryOp(node.op, self.visit_node(node.operand))
+        if isinstance(node, ast.Call):
+            return self._call(node)
+        raise ExpressionError(f"{_describe(node)} is not allowed: use numbers, names, "
+                              f"+ - * / **, parentheses and {', '.join(sorted(FUNCTIONS))}")
+
+    def _name(self, name: str) -> ast.expr:
+        s = self.symbols
+        if name in s.states:
+            return ast.Name(state_var(s.states[name]), ast.Load())
+        if name in s.inputs:
+            return ast.Name(input_var(s.inputs[name]), ast.Load())
+        if name in s.constants:
+            return ast.Constant(float(s.constants[name]))
+        if name in self.binding:
+            return ast.Constant(self.binding[name])
+        if name in FUNCTIONS:
+            raise ExpressionError(f"{name} is a function: call it as {name}(...)")
+        raise ExpressionError(f"unknown name {name!r}: not a state, input or constant")
+
+    def _call(self, node: ast.Call) -> ast.expr:
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+            raise ExpressionError(f"{_describe(node.func)} cannot be called: the functions are "
+                                  f"{', '.join(sorted(FUNCTIONS))}")
+        name = node.func.id
+        if node.keywords:
+            raise ExpressionError(f"{name}() takes no keyword arguments")
+        if any(isinstance(a, ast.Starred) for a in node.args):
+            raise ExpressionError(f"{name}() takes no *arguments")
+        n = len(node.args)
+        if name in _ARITY and n < 2:
+            raise ExpressionError(f"{name}() needs at least 2 arguments, got {n}")
+        if name not in _ARITY and n != 1:
+            raise ExpressionError(f"{name}() takes exactly 1 argument, got {n}")
+        return ast.Call(ast.Name(name, ast.Load()), [self.visit_node(a) for a in node.args], [])
+
+
+def _describe(node: ast.AST) -> str:
+    try:
+        return f"`{ast.unparse(node)}` ({type(node).__name__})"
+    except Exception:  # pragma: no cover - unparse handles every parsed node
+        return type(node).__name__
+
+
+def variables(expr: ast.expr) -> set[str]:
+    """Canonical variable names (``x<k>``, ``u<k>``) used by a canonical tree."""
+    return {n.id for n in ast.walk(expr) if isinstance(n, ast.Name) and n.id not in FUNCTIONS}
+
+
+def to_source(expr: ast.expr, rename: Mapping[str, str] | None = None) -> str:
+    """Python source of a canonical tree, fully parenthesised so the order cannot change."""
+    rename = rename or {}
+
+    def emit(node: ast.expr) -> str:
+        if isinstance(node, ast.Constant):
+            text = repr(float(node.value)) if isinstance(node.value, float) else repr(node.value)
+            return f"({text})" if text.startswith("-") else text
+        if isinstance(node, ast.Name):
+            return rename.get(node.id, node.id)
+        if isinstance(node, ast.BinOp):
+            return f"({emit(node.left)} {_BINOPS[type(node.op)]} {emit(node.right)})"
+        if isinstance(node, ast.UnaryOp):
+            return f"({'-' if isinstance(node.op, ast.USub) else '+'}{emit(node.operand)})"
+        if isinstance(node, ast.Call):
+            assert isinstance(node.func, ast.Name)
+            return f"{_FUNC_SRC[node.func.id]}({', '.join(emit(a) for a in node.args)})"
+        raise AssertionError(f"non-canonical node {node!r}")
+
+    return emit(expr)
+
+
+_FUNC_SRC = {"sin": "math.sin", "cos": "math.cos", "tan": "math.tan", "exp": "math.exp",
+             "log": "math.log", "sqrt": "math.sqrt", "abs": "abs", "min": "min", "max": "max",
+             "tanh": "math.tanh", "atan": "math.atan"}

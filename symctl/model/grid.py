@@ -1,0 +1,32 @@
+"""Cell boundaries of the partitions P_i and input values V_j (paper, Section 3).
+
+Boundaries are ``lo + k*((hi-lo)/cells)`` for k = 0..cells with the last one
+exactly ``hi``; the input values are ``numpy.linspace(lo, hi, values)``.  These
+exact floats are the semantics: successor cells are found by comparing reach
+bounds against these very numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def cell_boundaries(lo: float, hi: float, cells: int) -> np.ndarray:
+    """Boundaries b_0 < ... < b_cells of `cells` equal cells of [lo, hi]."""
+    width = (hi - lo) / cells
+    bounds = np.array([lo + k * width for k in range(cells + 1)], dtype=np.float64)
+    bounds[-1] = hi
+    return bounds
+
+
+def input_values(lo: float, hi: float, values: int) -> np.ndarray:
+    """V_j: `values` evenly spaced points of [lo, hi] (a single value is lo)."""
+    return np.linspace(lo, hi, values, dtype=np.float64)
+
+
+def cell_index_dtype(max_cells: int) -> np.dtype:
+    """Narrowest unsigned type holding a cell index 0..max_cells-1."""
+    for dt in (np.uint8, np.uint16, np.uint32):
+        if max_cells - 1 <= np.iinfo(dt).max:
+            return np.dtype(dt)
+    return np.dtype(np.uint64)

@@ -1,0 +1,32 @@
+"""Maximal safety controllers C*_sigma of the subsystems (Section 4)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from symctl.kernels.synthesis import _safety_fixed_point
+from symctl.pipeline.abstract import Abstraction
+
+
+@dataclass
+class Controller:
+    """C*_sigma: ``allowed[c, v]`` is u_v in C*_sigma(s_c); ``domain`` is dom(C*_sigma)."""
+
+    abstraction: Abstraction
+    allowed: np.ndarray
+    domain: np.ndarray
+    sweeps: int
+
+    @property
+    def domain_size(self) -> int:
+        return int(self.domain.sum())
+
+
+def synthesize_subsystem(abstraction: Abstraction) -> Controller:
+    """Greatest fixed point of the safety operator on S_sigma with safe set X^0_sigma."""
+    shape = np.array(abstraction.shape, dtype=np.int64)
+    allowed, domain, sweeps = _safety_fixed_point(shape, abstraction.succ_lo,
+                                                  abstraction.succ_hi, abstraction.out)
+    return Controller(abstraction, allowed, domain, int(sweeps))

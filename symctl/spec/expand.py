@@ -1,0 +1,287 @@
+"""Validate a problem mapping and expand its index families into a flat problem.
+
+`load_problem` is the single entry of the spec layer: YAML text in, a
+`FlatProblem` (every state, input, dynamics row and subsystem spelled out) or
+a `ProblemError` out.  Rules checked here are the paper's Section 3.1: the
+controlled sets I^c_sigma partition I, the input sets J_sigma partition J,
+I^o_sigma is disjoint from I^c_sigma.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from symctl.spec.errors import Issue, ProblemError
+from symctl.spec.models import ProblemSpec, SubsystemSpec
+from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
+from symctl.spec.validation import render_validation_error
+from symctl.spec.yamlload import load_yaml_file, load_yaml_text
+
+FUNCTIONS = frozenset({"sin", "cos", "tan", "exp", "log", "sqrt", "abs", "min", "max", "tanh",
+                       "atan"})
+
+
+@dataclass(frozen=True)
+class FlatComponent:
+    """A state (cells) or input (values) component after expansion."""
+
+    name: str
+    lo: float
+    hi: float
+    count: int
+
+
+@dataclass(frozen=True)
+class FlatRow:
+    """One dynamics row x_i(t+1) = text, with the index binding it was expanded under."""
+
+    state: str
+    text: str
+    binding: dict[str, int]
+    field: str
+
+
+@dataclass(frozen=True)
+class FlatSubsystem:
+    """Index sets of one subsystem, by name; `field` locates it in the file."""
+
+    controlled: tuple[str, ...]
+    observed: tuple[str, ...]
+    inputs: tuple[str, ...]
+    field: str
+
+
+@dataclass
+class FlatProblem:
+    """A validated problem with every family expanded."""
+
+    file: str
+    text: str
+    name: str
+    description: str
+    constants: dict[str, float]
+    states: list[FlatComponent]
+    inputs: list[FlatComponent]
+    rows: list[FlatRow]
+    families: dict[str, Family]
+    decompositions: dict[str, list[FlatSubsystem]]
+    reach_method: str
+    overrides: dict[str, int] = field(default_factory=dict)
+
+
+def load_problem(path: str | Path, *, cells: int | None = None,
+                 values: int | None = None) -> FlatProblem:
+    """Read, validate and expand a problem file (CLI overrides --cells/--values applied)."""
+    data, text = load_yaml_file(path)
+    return expand_problem(data, text, str(path), cells=cells, values=values)
+
+
+def load_problem_text(text: str, file: str = "<string>", *, cells: int | None = None,
+                      values: int | None = None) -> FlatProblem:
+    """Same as `load_problem` for YAML text already in memory (tests, embedded files)."""
+    return expand_problem(load_yaml_text(text, file), text, file, cells=cells, values=values)
+
+
+def expand_problem(data: Mapping[str, Any], text: str, file: str, *, cells: int | None = None,
+                   values: int | None = None) -> FlatProblem:
+    """Validate with pydantic, then expand families and check the cross-field rules."""
+    for flag, number in (("--cells", cells), ("--values", values)):
+        if number is not None and number < 1:
+            raise ProblemError(file, [Issue(flag, f"must be >= 1, got {number}", "")])
+    try:
+        spec = ProblemSpec.model_validate(dict(data))
+    except ValidationError as exc:
+        raise ProblemError(file, render_validation_error(exc)) from None
+    return _Expander(spec, text, file).run(cells, values)
+
+
+class _Expander:
+    def __init__(self, spec: ProblemSpec, text: str, file: str) -> None:
+        self.spec, self.text, self.file = spec, text, file
+        self.issues: list[Issue] = []
+        self.families: dict[str, Family] = {}
+
+    def fail(self, field_path: str, message: str, fix: str = "") -> None:
+        self.issues.append(Issue(field_path, message, fix))
+
+    def run(self, cells: int | None, values: int | None) -> FlatProblem:
+        spec = self.spec
+        states = self._components("states", {k: (v.range, v.cells) for k, v in spec.states.items()},
+                                  cells)
+        inputs = self._components("inputs", {k: (v.range, v.values) for k, v in spec.inputs.items()},
+                                  values)
+        self._check_clashes(states, inputs)
+        self._raise()
+        rows = self._rows([s.name for s in states])
+        state_names = [s.name for s in states]
+        input_names = [u.name for u in inputs]
+        decomps = {name: self._decomposition(name, subs, state_names, input_names)
+                   for name, subs in spec.decompositions.items()}
+        self._raise()
+        overrides = {k: v for k, v in (("cells", cells), ("values", values)) if v is not None}
+        return FlatProblem(self.file, self.text, spec.name, spec.description, dict(spec.constants),
+                           states, inputs, rows, self.families, decomps, spec.reach.method,
+                           overrides)
+
+    def _raise(self) -> None:
+        if self.issues:
+            raise ProblemError(self.file, self.issues)
+
+    def _components(self, section: str, entries: Mapping[str, tuple[tuple[float, float], int]],
+                    override: int | None) -> list[FlatComponent]:
+        out: list[FlatComponent] = []
+        for key, ((lo, hi), count) in entries.items():
+            count = override if override is not None else count
+            fam = split_family(key)
+            if fam and not fam[1].isdigit():
+                base, idx = fam
+                ispec = self.spec.index.get(idx)
+                if ispec is None:
+                    self.fail(f"{section}.{key}", f"index {idx!r} is not declared",
+                              f"add `index: {{{idx}: N}}`")
+                    continue
+                assert not isinstance(ispec, int)
+                self.families[base] = Family(base, idx, ispec.size, ispec.wrap)
+                out += [FlatComponent(f"{base}[{k}]", lo, hi, count)
+                        for k in range(1, ispec.size + 1)]
+            else:
+                out.append(FlatComponent(key, lo, hi, count))
+        seen: set[str] = set()
+        for comp in out:
+            if comp.name in seen:
+                self.fail(section, f"{comp.name} is declared twice", "remove one declaration")
+            seen.add(comp.name)
+        return out
+
+    def _check_clashes(self, states: list[FlatComponent], inputs: list[FlatComponent]) -> None:
+        groups = {"states": {s.name for s in states}, "inputs": {u.name for u in inputs},
+                  "constants": set(self.spec.constants), "index": set(self.spec.index)}
+        for fam in self.families:
+            groups.setdefault("families", set()).add(fam)
+        seen: dict[str, str] = {}
+        for group, names in groups.items():
+            for name in sorted(names):
+                base = split_family(name)[0] if split_family(name) else name
+                for key in {name, base} if group != "families" else {name}:
+                    if key in FUNCTIONS:
+                        self.fail(f"{group}.{name}", f"{key!r} is the name of a function",
+                                  "rename it")
+                if name in seen and seen[name] != group:
+                    self.fail(f"{group}.{name}", f"{name!r} is also used in {seen[name]}",
+                              "use distinct names for states, inputs, constants and indices")
+                seen[name] = group
+
+    def _rows(self, state_names: list[str]) -> list[FlatRow]:
+        explicit: dict[str, FlatRow] = {}
+        family_rows: dict[str, FlatRow] = {}
+        known = set(state_names)
+        for key, text in self.spec.dynamics.items():
+            fam = split_family(key)
+            path = f"dynamics.{key}"
+            if fam and not fam[1].isdigit():
+                base, idx = fam
+                f = self.families.get(base)
+                if f is None or f.index != idx:
+                    self.fail(path, f"{key} is not a declared state family",
+                              f"declare it under states as {base}[{idx}]")
+                    continue
+                for k in range(1, f.size + 1):
+                    family_rows[f"{base}[{k}]"] = FlatRow(f"{base}[{k}]", text, {idx: k}, path)
+            elif key not in known:
+                self.fail(path, f"{key!r} is not a state", "dynamics keys must be state names")
+            else:
+                explicit[key] = FlatRow(key, text, {}, path)
+        rows = []
+        for name in state_names:
+            row = explicit.get(name) or family_rows.get(name)
+            if row is None:
+                self.fail(f"dynamics.{name}", f"state {name} has no dynamics",
+                          f"add a row `{name}: \"...\"` under dynamics")
+            else:
+                rows.append(row)
+        return rows
+
+    def _decomposition(self, dname: str, subs: list[SubsystemSpec], state_names: list[str],
+                       input_names: list[str]) -> list[FlatSubsystem]:
+        flat: list[FlatSubsystem] = []
+        for k, sub in enumerate(subs):
+            path = f"decompositions.{dname}[{k}]"
+            if sub.for_ is None:
+                bindings: list[dict[str, int]] = [{}]
+            elif sub.for_ not in self.spec.index:
+                self.fail(f"{path}.for", f"index {sub.for_!r} is not declared",
+                          "use a name from the index block")
+                continue
+            else:
+                ispec = self.spec.index[sub.for_]
+                assert not isinstance(ispec, int)
+                bindings = [{sub.for_: i} for i in range(1, ispec.size + 1)]
+            for binding in bindings:
+                where = f"{path}" + (f" ({sub.for_}={binding[sub.for_]})" if binding else "")
+                controlled = self._names(sub.controlled, binding, state_names, f"{where}.controlled",
+                                         "state", drop_out_of_range=False)
+                observed = self._names(sub.observed, binding, state_names, f"{where}.observed",
+                                       "state", drop_out_of_range=True)
+                inputs = self._names(sub.inputs, binding, input_names, f"{where}.inputs", "input",
+                                     drop_out_of_range=False)
+                both = sorted(set(controlled) & set(observed))
+                if both:
+                    self.fail(f"{where}.observed", f"{', '.join(both)} also controlled here",
+                              "a state is either controlled or observed in one subsystem")
+                flat.append(FlatSubsystem(tuple(controlled), tuple(observed), tuple(inputs), where))
+        self._check_partition(f"decompositions.{dname}", "controlled", state_names,
+                              [s.controlled for s in flat], "states")
+        self._check_partition(f"decompositions.{dname}", "inputs", input_names,
+                              [s.inputs for s in flat], "inputs")
+        return flat
+
+    def _names(self, raw: list[str], binding: dict[str, int], known: list[str], path: str,
+               kind: str, *, drop_out_of_range: bool) -> list[str]:
+        out: list[str] = []
+        known_set = set(known)
+        for text in raw:
+            try:
+                name = resolve_name_string(str(text), binding, self.families)
+            except OutOfRange as exc:
+                if not drop_out_of_range:
+                    self.fail(path, str(exc), "only observed neighbours past a line's end are "
+                              "dropped; fix the controlled/inputs entry")
+                continue
+            except NameError_ as exc:
+                self.fail(path, str(exc), f"write a {kind} name such as those under {kind}s")
+                continue
+            if name not in known_set:
+                self.fail(path, f"unknown {kind} {name!r}", f"use one of the names under {kind}s")
+            elif name in out:
+                self.fail(path, f"{name} is listed twice", "list each name once")
+            else:
+                out.append(name)
+        return out
+
+    def _check_partition(self, path: str, key: str, universe: list[str],
+                         parts: list[tuple[str, ...]], section: str) -> None:
+        count: dict[str, int] = {}
+        for part in parts:
+            for name in part:
+                count[name] = count.get(name, 0) + 1
+        missing = [n for n in universe if n not in count]
+        twice = [n for n in universe if count.get(n, 0) > 1]
+        if missing:
+            self.fail(path, f"the `{key}` sets are not a partition of the {section}: "
+                      f"{_short(missing)} in no subsystem", f"put each of them in exactly one "
+                      f"subsystem's `{key}`")
+        if twice:
+            self.fail(path, f"the `{key}` sets are not a partition of the {section}: "
+                      f"{_short(twice)} in more than one subsystem",
+                      f"keep each in exactly one subsystem's `{key}` (use `observed` to share "
+                      "a state)" if key == "controlled" else "keep each in one subsystem")
+
+
+def _short(names: list[str], most: int = 6) -> str:
+    head = ", ".join(names[:most])
+    return head + (f" and {len(names) - most} more" if len(names) > most else "")
