@@ -14,7 +14,7 @@ from symctl.pipeline.abstract import Abstraction
 class Controller:
     """C*_sigma: ``allowed[c, v]`` is u_v in C*_sigma(s_c); ``domain`` is dom(C*_sigma)."""
 
-    abstraction: Abstraction
+    abstraction: Abstraction | None
     allowed: np.ndarray
     domain: np.ndarray
     sweeps: int

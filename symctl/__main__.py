@@ -1,0 +1,5 @@
+"""`python -m symctl` runs the command line."""
+
+from symctl.cli.app import main
+
+main()

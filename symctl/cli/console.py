@@ -1,0 +1,122 @@
+"""Rendering with rich: tables for check/compare, errors, progress bars.
+
+Only this module and `symctl.cli.app` print.  Progress goes to stderr and only
+when stdout is a terminal (and not --quiet), so piped output stays clean.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from symctl.pipeline.jobs import CheckReport, CompareReport
+from symctl.pipeline.run import DecompositionResult
+from symctl.spec.errors import ProblemError
+
+_WIDTH = None if sys.stdout.isatty() else 160
+out = Console(highlight=False, soft_wrap=True, width=_WIDTH)
+err = Console(stderr=True, highlight=False, soft_wrap=True, width=_WIDTH)
+
+
+def show_problem_error(exc: ProblemError) -> None:
+    """One line naming the file, then one line per field: what is wrong and what to do."""
+    err.print(f"[bold red]error:[/] {exc.file}: invalid problem file", markup=True)
+    for issue in exc.issues:
+        err.print(f"  - {issue.render()}", markup=False)
+
+
+def show_error(message: str) -> None:
+    err.print("[bold red]error:[/] ", end="", markup=True)
+    err.print(message, markup=False)
+
+
+@contextmanager
+def progress_bars(quiet: bool) -> Iterator[object]:
+    """A progress callback (step, done, total) drawing one bar per step."""
+    if quiet or not sys.stdout.isatty():
+        yield lambda step, done, total: None
+        return
+    bars = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), console=err, transient=True)
+    tasks: dict[str, int] = {}
+
+    def update(step: str, done: int, total: int) -> None:
+        if step not in tasks:
+            tasks[step] = bars.add_task(step, total=total)
+        bars.update(tasks[step], completed=done)
+
+    with bars:
+        yield update
+
+
+def _fmt(n: int) -> str:
+    text = f"{n:,}"
+    return text if len(text) <= 24 else f"{n:.3e} ({len(str(n))} digits)"
+
+
+def show_check(report: CheckReport) -> None:
+    p = report.problem
+    out.print(f"[bold]{p.name}[/]  {p.flat.description}".rstrip())
+    out.print(f"{p.n_states} states, {len(p.input_names)} inputs; |P| = {_fmt(p.total_cells())} "
+              f"cells, |V| = {_fmt(p.total_inputs())} inputs; reach method "
+              f"{p.flat.reach_method} (partial derivatives' signs verified)")
+    states = Table(title="states", show_edge=False)
+    for col in ("name", "range", "cells"):
+        states.add_column(col)
+    for k, name in enumerate(p.state_names[:12]):
+        states.add_row(name, f"[{p.x_lo[k]:g}, {p.x_hi[k]:g}]", str(p.cells[k]))
+    if p.n_states > 12:
+        states.add_row("…", f"{p.n_states - 12} more", "")
+    out.print(states)
+    for name, rows in report.sizes.items():
+        t = Table(title=f"decomposition {name}: {len(rows)} subsystems", show_edge=False)
+        for col in ("#", "controlled", "observed", "inputs", "cells", "inputs", "pairs"):
+            t.add_column(col, justify="right" if col in ("#", "cells", "pairs") else "left")
+        for k, r in enumerate(rows[:12]):
+            observed = [m for m in r.modeled if m not in r.controlled]
+            t.add_row(str(k), ", ".join(r.controlled), ", ".join(observed), ", ".join(r.inputs),
+                      _fmt(r.cells), _fmt(r.input_values), _fmt(r.pairs))
+        if len(rows) > 12:
+            t.add_row("…", f"{len(rows) - 12} more", "", "", "", "", "")
+        out.print(t)
+        out.print(f"  total state–input pairs: {_fmt(sum(r.pairs for r in rows))}")
+
+
+def _domains(r: DecompositionResult) -> str:
+    doms = r.subsystem_domains
+    text = ", ".join(str(d) for d in doms[:8])
+    return text + (f", … ({len(doms)} in all)" if len(doms) > 8 else "")
+
+
+def show_compare(report: CompareReport) -> None:
+    p = report.problem
+    total = p.total_cells()
+    t = Table(title=f"{p.name}: |P| = {_fmt(total)}, |V| = {_fmt(p.total_inputs())}",
+              show_edge=False)
+    for col in ("decomposition", "subsystems", "|dom C_c|", "fraction", "subsystem domains",
+                "abstract s", "synthesize s", "count s"):
+        t.add_column(col, justify="left" if col in ("decomposition", "subsystem domains")
+                     else "right")
+    for r in report.results:
+        assert r.domain is not None
+        t.add_row(r.name, str(len(r.subsystems)), _fmt(r.domain), f"{r.domain / total:.4f}",
+                  _domains(r), f"{r.seconds['abstract']:.3f}", f"{r.seconds['synthesize']:.3f}",
+                  f"{r.seconds['count']:.3f}")
+    out.print(t)
+    for c in report.checks:
+        mark = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
+        out.print(f"{mark[c.holds]}  {escape(c.name)}: ", end="")
+        out.print(c.detail, markup=False)
+
+
+def show_written(path: str, results: list[DecompositionResult], kind: str) -> None:
+    for r in results:
+        extra = f", |dom C_c| = {_fmt(r.domain)}" if r.domain is not None else ""
+        out.print(f"{r.name}: {len(r.subsystems)} subsystems{extra}")
+    out.print(f"wrote {kind} file {path}")

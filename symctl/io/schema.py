@@ -1,0 +1,77 @@
+"""Names of the on-disk HDF5 layout, in one place (format_version 1).
+
+Layout (all plain HDF5: datasets and attributes, no pickles)::
+
+    /                      attrs: format_version, kind ("abstraction"|"controller"),
+                                  symctl_version, problem_name, problem_file,
+                                  problem_text (the YAML, for provenance and reloading),
+                                  override_cells, override_values (0 = none)
+    /states                names (utf-8), lo, hi, cells, boundaries (flat), boundary_offsets
+    /inputs                names, lo, hi, values, grid (flat V_j), grid_offsets
+    /decompositions/<name> attrs: domain (exact |dom C_c| as a decimal string, controller
+                                  files only), cells_total (|P| as a decimal string),
+                                  n_subsystems
+      /<k:03d>             one group per subsystem, in file order; attrs: label, domain_size,
+                           sweeps; datasets:
+                             modeled (I_sigma), controlled (mask of I^c in I_sigma),
+                             inputs (J_sigma), shape, input_shape   -- always
+                             succ_lo, succ_hi [cells, inputs, dims], out [cells, inputs]
+                                                                    -- abstraction (kept)
+                             allowed_bits [cells, ceil(inputs/8)] (numpy.packbits, big bit
+                             order, along inputs), domain [cells]   -- controller
+
+Cells are flat C-order indices over `shape` (the modeled states in I_sigma
+order); inputs are flat C-order indices over `input_shape`.  An empty successor
+range along a dimension is stored as lo > hi.
+"""
+
+FORMAT_VERSION = 1
+
+KIND_ABSTRACTION = "abstraction"
+KIND_CONTROLLER = "controller"
+
+A_FORMAT = "format_version"
+A_KIND = "kind"
+A_VERSION = "symctl_version"
+A_PROBLEM_NAME = "problem_name"
+A_PROBLEM_FILE = "problem_file"
+A_PROBLEM_TEXT = "problem_text"
+A_OVERRIDE_CELLS = "override_cells"
+A_OVERRIDE_VALUES = "override_values"
+
+G_STATES = "states"
+G_INPUTS = "inputs"
+G_DECOMPOSITIONS = "decompositions"
+
+D_NAMES = "names"
+D_LO = "lo"
+D_HI = "hi"
+D_CELLS = "cells"
+D_BOUNDARIES = "boundaries"
+D_BOUNDARY_OFFSETS = "boundary_offsets"
+D_VALUES = "values"
+D_GRID = "grid"
+D_GRID_OFFSETS = "grid_offsets"
+
+A_DOMAIN = "domain"
+A_CELLS_TOTAL = "cells_total"
+A_N_SUBSYSTEMS = "n_subsystems"
+
+A_LABEL = "label"
+A_DOMAIN_SIZE = "domain_size"
+A_SWEEPS = "sweeps"
+D_MODELED = "modeled"
+D_CONTROLLED = "controlled"
+D_SUB_INPUTS = "inputs"
+D_SHAPE = "shape"
+D_INPUT_SHAPE = "input_shape"
+D_SUCC_LO = "succ_lo"
+D_SUCC_HI = "succ_hi"
+D_OUT = "out"
+D_ALLOWED_BITS = "allowed_bits"
+D_DOMAIN = "domain"
+
+
+def subsystem_key(k: int) -> str:
+    """Group name of the k-th subsystem of a decomposition."""
+    return f"{k:03d}"

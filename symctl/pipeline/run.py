@@ -1,0 +1,83 @@
+"""Run a decomposition end to end: abstract, synthesize, count (Sections 3-4).
+
+This is the one core call behind `abstract`, `synthesize` and `compare`.  It
+never materialises P or the composed abstraction S_c: each subsystem is
+abstracted and synthesized on its own, and |dom C_c| (eq. 9) is counted
+exactly from the subsystems' domain indicators.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from symctl.model.problem import Problem
+from symctl.model.subsystem import Subsystem
+from symctl.pipeline.abstract import Abstraction, abstract_subsystem
+from symctl.pipeline.count import count_domain
+from symctl.pipeline.synthesize import Controller, synthesize_subsystem
+
+Progress = Callable[[str, int, int], None]
+"""Called as progress(step, done, total); the console turns it into a bar."""
+
+
+@dataclass
+class SubsystemResult:
+    """One subsystem's abstraction (if kept) and maximal safety controller."""
+
+    subsystem: Subsystem
+    abstraction: Abstraction | None
+    controller: Controller | None
+
+
+@dataclass
+class DecompositionResult:
+    """Everything computed for one decomposition, with wall times per phase."""
+
+    name: str
+    subsystems: list[SubsystemResult]
+    domain: int | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def subsystem_domains(self) -> list[int]:
+        return [r.controller.domain_size for r in self.subsystems if r.controller is not None]
+
+
+def _noop(step: str, done: int, total: int) -> None:
+    return None
+
+
+def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
+                      count: bool = True, progress: Progress = _noop) -> DecompositionResult:
+    """Abstract every subsystem of decomposition `name`; optionally synthesize and count."""
+    subs = problem.decompositions[name]
+    result = DecompositionResult(name, [])
+    t_abs = t_syn = 0.0
+    for k, sub in enumerate(subs):
+        t0 = time.perf_counter()
+        abstraction = abstract_subsystem(problem, sub)
+        t1 = time.perf_counter()
+        controller = synthesize_subsystem(abstraction) if synthesize else None
+        t2 = time.perf_counter()
+        t_abs += t1 - t0
+        t_syn += t2 - t1
+        result.subsystems.append(SubsystemResult(sub, abstraction, controller))
+        progress(name, k + 1, len(subs))
+    result.seconds = {"abstract": t_abs, "synthesize": t_syn, "count": 0.0}
+    if synthesize and count:
+        t0 = time.perf_counter()
+        result.domain = composed_domain_size(problem, result)
+        result.seconds["count"] = time.perf_counter() - t0
+    return result
+
+
+def composed_domain_size(problem: Problem, result: DecompositionResult) -> int:
+    """|dom C_c| of eq. (9), exactly, by variable elimination over the subsystem domains."""
+    factors = []
+    for r in result.subsystems:
+        assert r.controller is not None
+        shape = r.subsystem.shape(problem.cells)
+        factors.append((r.subsystem.modeled, r.controller.domain.reshape(shape)))
+    return count_domain(problem.cells.tolist(), factors)
