@@ -1,0 +1,66 @@
+"""Each kernel against its naive pure-Python twin (tests/naive.py)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from naive import flat_index, naive_abstraction, naive_safety
+from conftest import DECREASING2, RING3, compile_text
+from symctl.pipeline.abstract import abstract_subsystem
+from symctl.pipeline.synthesize import synthesize_subsystem
+
+CASES = [(RING3, {}), (RING3, {"cells": 2}), (RING3, {"cells": 5, "values": 2}),
+         (DECREASING2, {}), (DECREASING2, {"cells": 7, "values": 3})]
+
+
+def _cases():
+    for text, overrides in CASES:
+        problem = compile_text(text, **overrides)
+        for name, subs in problem.decompositions.items():
+            for k, sub in enumerate(subs):
+                yield pytest.param(problem, sub, id=f"{problem.name}-{overrides}-{name}-{k}")
+
+
+@pytest.mark.parametrize(("problem", "sub"), list(_cases()))
+def test_abstraction_and_safety_match_naive_twins(problem, sub):
+    abstraction = abstract_subsystem(problem, sub)
+    naive = naive_abstraction(problem, sub)
+    shape, in_shape = abstraction.shape, abstraction.input_shape
+    assert len(naive) == abstraction.n_cells * abstraction.n_inputs
+    for (cell, inp), (box, out) in naive.items():
+        c, v = flat_index(cell, shape), flat_index(inp, in_shape)
+        assert bool(abstraction.out[c, v]) == out, (cell, inp)
+        lo, hi = abstraction.succ_lo[c, v], abstraction.succ_hi[c, v]
+        if box is None:
+            assert (lo > hi).any()
+        else:
+            assert [(int(a), int(b)) for a, b in zip(lo, hi, strict=True)] == list(box)
+
+    controller = synthesize_subsystem(abstraction)
+    allowed, safe = naive_safety(problem, sub, naive)
+    expect = np.zeros_like(controller.allowed)
+    for cell, inp in allowed:
+        expect[flat_index(cell, shape), flat_index(inp, in_shape)] = True
+    np.testing.assert_array_equal(controller.allowed, expect)
+    domain = np.zeros(abstraction.n_cells, dtype=bool)
+    for cell in safe:
+        domain[flat_index(cell, shape)] = True
+    np.testing.assert_array_equal(controller.domain, domain)
+
+
+def test_safety_controller_definition_holds(ring3):
+    """C* is a safety controller: every allowed pair avoids Out and stays in the domain."""
+    for subs in ring3.decompositions.values():
+        for sub in subs:
+            a = abstract_subsystem(ring3, sub)
+            c = synthesize_subsystem(a)
+            for cell, v in zip(*np.nonzero(c.allowed), strict=True):
+                assert not a.out[cell, v]
+                ranges = [range(int(lo), int(hi) + 1)
+                          for lo, hi in zip(a.succ_lo[cell, v], a.succ_hi[cell, v], strict=True)]
+                for succ in itertools.product(*ranges):
+                    assert c.domain[flat_index(succ, a.shape)]
+            assert (c.domain == c.allowed.any(axis=1)).all()
