@@ -6,9 +6,9 @@ import itertools
 
 import numpy as np
 import pytest
-
-from naive import flat_index, naive_abstraction, naive_safety
 from conftest import DECREASING2, RING3, compile_text
+from naive import flat_index, naive_abstraction, naive_safety
+
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.pipeline.synthesize import synthesize_subsystem
 

@@ -13,11 +13,11 @@ from __future__ import annotations
 from functools import cache
 
 import numpy as np
+from conftest import DECREASING2, RING3, bundled, compile_text
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from naive import evaluator
-from conftest import DECREASING2, RING3, bundled, compile_text
+
 from symctl.pipeline.abstract import abstract_subsystem
 
 

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import h5py
 import numpy as np
@@ -53,7 +53,7 @@ def write_results(path: str | Path, problem: Problem, results: list[Decompositio
     """Write an abstraction or controller file for the given decompositions."""
     with atomic_h5(path) as fh:
         _write_header(fh, problem, kind)
-        root = fh.create_group(S.G_DECOMPOSITIONS)
+        root = fh.create_group(S.G_DECOMPOSITIONS, track_order=True)
         for res in results:
             g = root.create_group(res.name)
             g.attrs[S.A_CELLS_TOTAL] = str(problem.total_cells())

@@ -8,6 +8,7 @@ Layout (all plain HDF5: datasets and attributes, no pickles)::
                                   override_cells, override_values (0 = none)
     /states                names (utf-8), lo, hi, cells, boundaries (flat), boundary_offsets
     /inputs                names, lo, hi, values, grid (flat V_j), grid_offsets
+    /decompositions        (creation order = file order of the decompositions)
     /decompositions/<name> attrs: domain (exact |dom C_c| as a decimal string, controller
                                   files only), cells_total (|P| as a decimal string),
                                   n_subsystems

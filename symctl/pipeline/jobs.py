@@ -13,8 +13,13 @@ from symctl.io import schema as S
 from symctl.io.hdf5 import StoredFile, read_results, write_results
 from symctl.model.problem import Problem, compile_problem
 from symctl.pipeline.compare import Check, compare_all
-from symctl.pipeline.run import DecompositionResult, Progress, _noop, composed_domain_size
-from symctl.pipeline.run import run_decomposition
+from symctl.pipeline.run import (
+    DecompositionResult,
+    Progress,
+    _noop,
+    composed_domain_size,
+    run_decomposition,
+)
 from symctl.pipeline.synthesize import synthesize_subsystem
 from symctl.spec.errors import Issue, ProblemError
 from symctl.spec.expand import load_problem
