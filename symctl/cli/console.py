@@ -7,12 +7,19 @@ when stdout is a terminal (and not --quiet), so piped output stays clean.
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+)
 from rich.table import Table
 
 from symctl.pipeline.jobs import CheckReport, CompareReport
@@ -26,7 +33,7 @@ err = Console(stderr=True, highlight=False, soft_wrap=True, width=_WIDTH)
 
 def show_problem_error(exc: ProblemError) -> None:
     """One line naming the file, then one line per field: what is wrong and what to do."""
-    err.print(f"[bold red]error:[/] {exc.file}: invalid problem file", markup=True)
+    err.print(f"[bold red]error:[/] {escape(exc.file)}: invalid problem file", markup=True)
     for issue in exc.issues:
         err.print(f"  - {issue.render()}", markup=False)
 
@@ -37,14 +44,14 @@ def show_error(message: str) -> None:
 
 
 @contextmanager
-def progress_bars(quiet: bool) -> Iterator[object]:
+def progress_bars(quiet: bool) -> Iterator[Callable[[str, int, int], None]]:
     """A progress callback (step, done, total) drawing one bar per step."""
     if quiet or not sys.stdout.isatty():
         yield lambda step, done, total: None
         return
     bars = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TimeElapsedColumn(), console=err, transient=True)
-    tasks: dict[str, int] = {}
+    tasks: dict[str, TaskID] = {}
 
     def update(step: str, done: int, total: int) -> None:
         if step not in tasks:
@@ -118,5 +125,5 @@ def show_compare(report: CompareReport) -> None:
 def show_written(path: str, results: list[DecompositionResult], kind: str) -> None:
     for r in results:
         extra = f", |dom C_c| = {_fmt(r.domain)}" if r.domain is not None else ""
-        out.print(f"{r.name}: {len(r.subsystems)} subsystems{extra}")
-    out.print(f"wrote {kind} file {path}")
+        out.print(f"{r.name}: {len(r.subsystems)} subsystems{extra}", markup=False)
+    out.print(f"wrote {kind} file {path}", markup=False)

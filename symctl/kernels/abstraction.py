@@ -21,41 +21,44 @@ from numba import njit, prange
 
 
 @njit(cache=True, inline="always")
-def _first_cell_reaching(bnd: np.ndarray, off: int, n: int, a: float) -> int:
-    """Smallest j in 0..n-1 with b_{j+1} >= a (n if none)."""
-    lo, hi = 0, n
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if bnd[off + mid + 1] >= a:
-            hi = mid
-        else:
-            lo = mid + 1
-    return lo
+def _first_cell_reaching(bnd, off, n, inv_w, a):
+    """Smallest j in 0..n-1 with b_{j+1} >= a (clamped to 0..n-1).
+
+    The guess from the uniform width is only a starting point: the answer is
+    settled by comparisons against the stored boundaries, so it is exact."""
+    g = int((a - bnd[off]) * inv_w) if a > bnd[off] else 0
+    if g > n - 1:
+        g = n - 1
+    while g > 0 and bnd[off + g] >= a:
+        g -= 1
+    while g < n - 1 and bnd[off + g + 1] < a:
+        g += 1
+    return g
 
 
 @njit(cache=True, inline="always")
-def _last_cell_reaching(bnd: np.ndarray, off: int, n: int, b: float) -> int:
-    """Largest j in 0..n-1 with b_j <= b (-1 if none)."""
-    lo, hi = 0, n
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if bnd[off + mid] <= b:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo - 1
+def _last_cell_reaching(bnd, off, n, inv_w, b):
+    """Largest j in 0..n-1 with b_j <= b (clamped to 0..n-1), settled exactly as above."""
+    g = int((b - bnd[off]) * inv_w) if b > bnd[off] else 0
+    if g > n - 1:
+        g = n - 1
+    while g < n - 1 and bnd[off + g + 1] <= b:
+        g += 1
+    while g > 0 and bnd[off + g] > b:
+        g -= 1
+    return g
 
 
-@njit(cache=True)
-def _successor_dim(bnd, off, n, controlled, a, b):
+@njit(cache=True, inline="always")
+def _successor_dim(bnd, off, n, inv_w, controlled, a, b):
     """(lo, hi, out) for one modeled dimension, following eqs. (5)-(6)."""
     lower, upper = bnd[off], bnd[off + n]
     if not (a <= b):  # NaN or an inverted box: nothing can be claimed
         return 1, 0, True
     if b < lower or a > upper:
         return 1, 0, True
-    j_lo = _first_cell_reaching(bnd, off, n, a)
-    j_hi = _last_cell_reaching(bnd, off, n, b)
+    j_lo = _first_cell_reaching(bnd, off, n, inv_w, a)
+    j_hi = _last_cell_reaching(bnd, off, n, inv_w, b)
     out = controlled and (a < lower or b > upper)
     return j_lo, j_hi, out
 
@@ -71,32 +74,49 @@ def _load_cell(c, shape, bnd, bnd_off, xlo, xhi):
         xhi[k] = bnd[bnd_off[k] + j + 1]
 
 
-@njit(cache=True)
-def _load_input(v, in_shape, vals, val_off, ulo, uhi):
-    """Write the values of flat input `v` (C order over `in_shape`) into the first slots."""
-    rem = np.int64(v)
-    for k in range(in_shape.size - 1, -1, -1):
-        j = rem % in_shape[k]
-        rem //= in_shape[k]
-        ulo[k] = vals[val_off[k] + j]
+@njit(cache=True, inline="always")
+def _first_input(in_shape, vals, val_off, digits, ulo, uhi):
+    """Input 0: every digit 0 (C order over `in_shape`)."""
+    for k in range(in_shape.size):
+        digits[k] = 0
+        ulo[k] = vals[val_off[k]]
         uhi[k] = ulo[k]
 
 
+@njit(cache=True, inline="always")
+def _next_input(in_shape, vals, val_off, digits, ulo, uhi):
+    """Advance to the next flat input (odometer, last digit fastest): no divisions."""
+    k = in_shape.size - 1
+    while k >= 0:
+        digits[k] += 1
+        if digits[k] < in_shape[k]:
+            ulo[k] = vals[val_off[k] + digits[k]]
+            uhi[k] = ulo[k]
+            return
+        digits[k] = 0
+        ulo[k] = vals[val_off[k]]
+        uhi[k] = ulo[k]
+        k -= 1
+
+
 @njit(cache=True, parallel=True)
-def _abstract_kernel(reach, shape, bnd, bnd_off, controlled, x_lo0, x_hi0, in_shape, vals,
-                     val_off, u_lo0, u_hi0, succ_lo, succ_hi, out):
+def _abstract_kernel(reach, shape, bnd, bnd_off, inv_w, controlled, x_lo0, x_hi0, in_shape,
+                     vals, val_off, u_lo0, u_hi0, succ_lo, succ_hi, out):
     d = shape.size
     for c in prange(succ_lo.shape[0]):
         xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
         rlo, rhi = np.empty(d), np.empty(d)
+        digits = np.zeros(in_shape.size, dtype=np.int64)
         _load_cell(c, shape, bnd, bnd_off, xlo, xhi)
+        _first_input(in_shape, vals, val_off, digits, ulo, uhi)
         for v in range(succ_lo.shape[1]):
-            _load_input(v, in_shape, vals, val_off, ulo, uhi)
+            if v > 0:
+                _next_input(in_shape, vals, val_off, digits, ulo, uhi)
             reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
             o = False
             for k in range(d):
-                j_lo, j_hi, ok = _successor_dim(bnd, bnd_off[k], shape[k], controlled[k],
-                                                rlo[k], rhi[k])
+                j_lo, j_hi, ok = _successor_dim(bnd, bnd_off[k], shape[k], inv_w[k],
+                                                controlled[k], rlo[k], rhi[k])
                 succ_lo[c, v, k] = j_lo
                 succ_hi[c, v, k] = j_hi
                 o = o or ok
@@ -111,9 +131,12 @@ def _reach_boxes_kernel(reach, shape, bnd, bnd_off, x_lo0, x_hi0, in_shape, vals
     for c in prange(r_lo.shape[0]):
         xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
         rlo, rhi = np.empty(d), np.empty(d)
+        digits = np.zeros(in_shape.size, dtype=np.int64)
         _load_cell(c, shape, bnd, bnd_off, xlo, xhi)
+        _first_input(in_shape, vals, val_off, digits, ulo, uhi)
         for v in range(r_lo.shape[1]):
-            _load_input(v, in_shape, vals, val_off, ulo, uhi)
+            if v > 0:
+                _next_input(in_shape, vals, val_off, digits, ulo, uhi)
             reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
             r_lo[c, v, :] = rlo
             r_hi[c, v, :] = rhi

@@ -197,7 +197,7 @@ def _sympy_interval(e: sympy.Basic, env: Mapping[str, Interval], memo: dict) -> 
     else:
         for cls, fn in _SYMPY_TO_IV:
             if isinstance(e, cls):
-                r = fn(*(_sympy_interval(a, env, memo) for a in e.args))
+                r = fn(*(_sympy_interval(a, env, memo) for a in e.args))  # type: ignore[attr-defined]
                 break
         else:
             raise IntervalDomainError(f"cannot enclose {type(e).__name__}: {e}")

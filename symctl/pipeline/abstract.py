@@ -52,6 +52,7 @@ class KernelArgs:
     shape: np.ndarray
     bnd: np.ndarray
     bnd_off: np.ndarray
+    inv_w: np.ndarray
     controlled: np.ndarray
     x_lo0: np.ndarray
     x_hi0: np.ndarray
@@ -75,6 +76,7 @@ def kernel_args(problem: Problem, sub: Subsystem) -> KernelArgs:
         shape=np.array(sub.shape(problem.cells), dtype=np.int64),
         bnd=np.concatenate(bnds),
         bnd_off=np.cumsum([0] + [b.size for b in bnds]).astype(np.int64),
+        inv_w=np.array([(b.size - 1) / (b[-1] - b[0]) for b in bnds], dtype=np.float64),
         controlled=np.array(sub.controlled, dtype=np.bool_),
         x_lo0=problem.x_lo[states].copy() if states.size else np.zeros(0),
         x_hi0=problem.x_hi[states].copy() if states.size else np.zeros(0),
@@ -96,7 +98,7 @@ def abstract_subsystem(problem: Problem, sub: Subsystem) -> Abstraction:
     succ_lo = np.empty((n_cells, n_inputs, d), dtype=dtype)
     succ_hi = np.empty((n_cells, n_inputs, d), dtype=dtype)
     out = np.empty((n_cells, n_inputs), dtype=np.bool_)
-    _abstract_kernel(a.reach, a.shape, a.bnd, a.bnd_off, a.controlled, a.x_lo0, a.x_hi0,
+    _abstract_kernel(a.reach, a.shape, a.bnd, a.bnd_off, a.inv_w, a.controlled, a.x_lo0, a.x_hi0,
                      a.in_shape, a.vals, a.val_off, a.u_lo0, a.u_hi0, succ_lo, succ_hi, out)
     return Abstraction(sub, shape, in_shape, succ_lo, succ_hi, out)
 

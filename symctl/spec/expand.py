@@ -17,7 +17,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from symctl.spec.errors import Issue, ProblemError
-from symctl.spec.models import ProblemSpec, SubsystemSpec
+from symctl.spec.models import MAX_COUNT, ProblemSpec, SubsystemSpec
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
 from symctl.spec.validation import render_validation_error
 from symctl.spec.yamlload import load_yaml_file, load_yaml_text
@@ -91,8 +91,9 @@ def expand_problem(data: Mapping[str, Any], text: str, file: str, *, cells: int 
                    values: int | None = None) -> FlatProblem:
     """Validate with pydantic, then expand families and check the cross-field rules."""
     for flag, number in (("--cells", cells), ("--values", values)):
-        if number is not None and number < 1:
-            raise ProblemError(file, [Issue(flag, f"must be >= 1, got {number}", "")])
+        if number is not None and not 1 <= number <= MAX_COUNT:
+            raise ProblemError(file, [Issue(flag, f"must be between 1 and {MAX_COUNT}, got "
+                                            f"{number}", f"pass a whole number such as {flag} 10")])
     try:
         spec = ProblemSpec.model_validate(dict(data))
     except ValidationError as exc:
@@ -166,7 +167,8 @@ class _Expander:
         seen: dict[str, str] = {}
         for group, names in groups.items():
             for name in sorted(names):
-                base = split_family(name)[0] if split_family(name) else name
+                parts = split_family(name)
+                base = parts[0] if parts else name
                 for key in {name, base} if group != "families" else {name}:
                     if key in FUNCTIONS:
                         self.fail(f"{group}.{name}", f"{key!r} is the name of a function",
@@ -222,7 +224,7 @@ class _Expander:
                 assert not isinstance(ispec, int)
                 bindings = [{sub.for_: i} for i in range(1, ispec.size + 1)]
             for binding in bindings:
-                where = f"{path}" + (f" ({sub.for_}={binding[sub.for_]})" if binding else "")
+                where = f"{path}" + (f" ({sub.for_}={binding[sub.for_]})" if sub.for_ else "")
                 controlled = self._names(sub.controlled, binding, state_names, f"{where}.controlled",
                                          "state", drop_out_of_range=False)
                 observed = self._names(sub.observed, binding, state_names, f"{where}.observed",
@@ -253,7 +255,8 @@ class _Expander:
                               "dropped; fix the controlled/inputs entry")
                 continue
             except NameError_ as exc:
-                self.fail(path, str(exc), f"write a {kind} name such as those under {kind}s")
+                self.fail(path, str(exc), f"write {'an' if kind == 'input' else 'a'} {kind} name "
+                          f"such as those under {kind}s")
                 continue
             if name not in known_set:
                 self.fail(path, f"unknown {kind} {name!r}", f"use one of the names under {kind}s")
