@@ -73,6 +73,43 @@ def _default_out(problem: Path, suffix: str) -> Path:
     return Path(problem.stem + suffix)
 
 
+def _check_output(out: Path) -> None:
+    """Refuse an output path that cannot be written, before any work is done (exit 2)."""
+    from symctl.cli import console
+
+    problem = ""
+    if out.is_dir():
+        problem = "is a directory; give a file name such as out.h5"
+    else:
+        parent = out.absolute().parent
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            problem = f"cannot be created: {parent} is not a directory"
+        elif not os.access(parent, os.W_OK | os.X_OK):
+            problem = f"cannot be written: no permission to write in {parent}"
+    if problem:
+        console.show_error(f"--output {out}: {problem}")
+        raise typer.Exit(2)
+
+
+def _check_abstraction_file(source: Path) -> None:
+    """An .h5 source for `synthesize` must be an abstraction file (exit 2 otherwise)."""
+    import h5py
+
+    from symctl.cli import console
+
+    try:
+        with h5py.File(source, "r") as fh:
+            kind = fh.attrs.get(S.A_KIND)
+    except OSError:
+        return  # not readable: read_results reports it
+    if kind is not None and str(kind) != S.KIND_ABSTRACTION:
+        console.show_error(f"{source}: this is a {kind} file, not an abstraction file (write one "
+                           f"with `symctl abstract PROBLEM -o FILE`, or pass the problem file)")
+        raise typer.Exit(2)
+
+
 @app.command()
 @_guard
 def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None) -> None:
@@ -101,6 +138,7 @@ def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
 
     out = output or _default_out(problem, ".abstraction.h5")
     p = load(problem, cells=cells, values=values)
+    _check_output(out)
     with console.progress_bars(quiet) as bar:
         results = abstract_job(p, decomposition, out, progress=bar)
     console.show_written(str(out), results, S.KIND_ABSTRACTION)
@@ -128,6 +166,9 @@ def synthesize(source: Annotated[Path, typer.Argument(
         console.show_error("--cells/--values apply to problem files; an abstraction file "
                            "already fixes its grid")
         raise typer.Exit(2)
+    if str(source).endswith((".h5", ".hdf5")):
+        _check_abstraction_file(source)
+    _check_output(out)
     with console.progress_bars(quiet) as bar:
         _, results = synthesize_job(source, decomposition, out, cells=cells, values=values,
                                     progress=bar)

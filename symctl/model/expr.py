@@ -20,6 +20,10 @@ from symctl.spec.names import Family, NameError_, resolve_subscript
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _ARITY = {"min": None, "max": None}
 
+MAX_DEPTH = 100
+"""Deepest nesting of operators and calls in one expression (the generated, fully
+parenthesised source must stay under Python's limit of 200 nested parentheses)."""
+
 
 class ExpressionError(ValueError):
     """An expression outside the allowed maths, or naming something unknown."""
@@ -49,7 +53,30 @@ def parse_expression(text: str, symbols: Symbols, binding: Mapping[str, int]) ->
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"not a valid expression: {exc.msg} at column {exc.offset}") from None
+    except (RecursionError, MemoryError):
+        raise ExpressionError(_TOO_DEEP) from None
+    if _depth(tree.body) > MAX_DEPTH:
+        raise ExpressionError(_TOO_DEEP)
     return _Canon(symbols, binding).visit_node(tree.body)
+
+
+_TOO_DEEP = (f"the expression is nested more than {MAX_DEPTH} levels deep (a sum of more than "
+             f"{MAX_DEPTH} terms counts as that deep); write it more compactly, e.g. with "
+             "parentheses around groups of terms")
+
+
+def _depth(root: ast.expr) -> int:
+    """Nesting depth of a parsed tree, computed without recursion."""
+    deepest = 0
+    stack: list[tuple[ast.AST, int]] = [(root, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > MAX_DEPTH:
+            break
+        stack.extend((child, d + 1) for child in ast.iter_child_nodes(node)
+                     if not isinstance(child, ast.expr_context | ast.operator | ast.unaryop))
+    return deepest
 
 
 class _Canon:

@@ -8,14 +8,23 @@ partition the states, ...) need the expanded index families and live in
 
 from __future__ import annotations
 
+import keyword
 import math
 import re
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic_core import PydanticCustomError
 
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[([A-Za-z_][A-Za-z0-9_]*|\d+)\])?$")
 IDENT_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+MAX_COUNT = 2**31 - 1
+"""Largest number of cells / values / index size (grid indices are int64 products)."""
+
+# strict: YAML gives native types, so `true` or "3" must not pass as a number
+Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+Count = Annotated[int, Field(strict=True, ge=1, le=MAX_COUNT)]
 
 
 class _Strict(BaseModel):
@@ -25,17 +34,29 @@ class _Strict(BaseModel):
 def _check_range(value: tuple[float, float]) -> tuple[float, float]:
     lo, hi = value
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise ValueError("range bounds must be finite numbers")
+        raise PydanticCustomError("range_not_finite", "range bounds must be finite numbers")
     if not lo < hi:
-        raise ValueError(f"range [{lo}, {hi}] is empty: lo must be < hi")
+        raise PydanticCustomError("range_empty", "range [{lo}, {hi}] is empty: lo must be < hi",
+                                  {"lo": lo, "hi": hi})
     return value
+
+
+def _check_name(key: object, kind: str, pattern: re.Pattern[str], hint: str) -> None:
+    text = str(key)
+    if not pattern.match(text):
+        raise PydanticCustomError("bad_name", "{key} is not a valid {kind} name: {hint}",
+                                  {"key": repr(text), "kind": kind, "hint": hint})
+    base = text.split("[", 1)[0]
+    if keyword.iskeyword(base):
+        raise PydanticCustomError("reserved_name", "{key} is a Python keyword and cannot be "
+                                  "written in an expression", {"key": repr(text)})
 
 
 class StateSpec(_Strict):
     """One scalar state component x_i: safe interval X_i split into `cells` equal cells."""
 
-    range: tuple[float, float]
-    cells: Annotated[int, Field(ge=1)]
+    range: tuple[Number, Number]
+    cells: Count
 
     _range = field_validator("range")(_check_range)
 
@@ -43,8 +64,8 @@ class StateSpec(_Strict):
 class InputSpec(_Strict):
     """One scalar input component u_j: V_j = linspace(lo, hi, values)."""
 
-    range: tuple[float, float]
-    values: Annotated[int, Field(ge=1)]
+    range: tuple[Number, Number]
+    values: Count
 
     _range = field_validator("range")(_check_range)
 
@@ -58,7 +79,7 @@ class ReachSpec(_Strict):
 class IndexSpec(_Strict):
     """An index family i = 1..size; cyclic (T[0] is T[size]) unless wrap is false."""
 
-    size: Annotated[int, Field(ge=1)]
+    size: Count
     wrap: bool = True
 
 
@@ -76,54 +97,36 @@ class ProblemSpec(_Strict):
 
     name: Annotated[str, Field(min_length=1)]
     description: str = ""
-    constants: dict[str, float] = Field(default_factory=dict)
-    index: dict[str, IndexSpec | Annotated[int, Field(ge=1)]] = Field(default_factory=dict)
+    constants: dict[str, Number] = Field(default_factory=dict)
+    index: dict[str, IndexSpec] = Field(default_factory=dict)
     states: Annotated[dict[str, StateSpec], Field(min_length=1)]
     inputs: Annotated[dict[str, InputSpec], Field(min_length=1)]
     dynamics: dict[str, str]
     reach: ReachSpec = Field(default_factory=ReachSpec)
-    decompositions: Annotated[dict[str, list[SubsystemSpec]], Field(min_length=1)]
+    decompositions: Annotated[dict[str, Annotated[list[SubsystemSpec], Field(min_length=1)]],
+                              Field(min_length=1)]
 
     @field_validator("states", "inputs", "dynamics")
     @classmethod
     def _names(cls, value: dict[str, object]) -> dict[str, object]:
         for key in value:
-            if not NAME_RE.match(str(key)):
-                raise ValueError(
-                    f"{key!r} is not a valid name: use a letter or _ then letters, digits, _ "
-                    "(optionally a family suffix such as T[i] or T[3])"
-                )
+            _check_name(key, "state or input", NAME_RE, "a letter or _ then letters, digits, _ "
+                        "(optionally a family suffix such as T[i] or T[3])")
         return value
 
     @field_validator("constants")
     @classmethod
     def _constants(cls, value: dict[str, float]) -> dict[str, float]:
-        for key, number in value.items():
-            if not IDENT_RE.match(str(key)):
-                raise ValueError(f"{key!r} is not a valid constant name")
-            if not math.isfinite(number):
-                raise ValueError(f"constant {key} = {number} is not finite")
-        return value
-
-    @field_validator("index")
-    @classmethod
-    def _index(cls, value: dict[str, object]) -> dict[str, object]:
         for key in value:
-            if not IDENT_RE.match(str(key)):
-                raise ValueError(f"{key!r} is not a valid index name")
+            _check_name(key, "constant", IDENT_RE, "a letter or _ then letters, digits, _")
         return value
 
-    @field_validator("decompositions")
+    @field_validator("index", mode="before")
     @classmethod
-    def _decompositions(cls, value: dict[str, list[SubsystemSpec]]) -> dict[str, list[SubsystemSpec]]:
-        for key, subsystems in value.items():
-            if not subsystems:
-                raise ValueError(f"decomposition {key!r} is empty: list at least one subsystem")
-        return value
-
-    @model_validator(mode="after")
-    def _index_sizes(self) -> ProblemSpec:
-        self.index = {
-            k: (v if isinstance(v, IndexSpec) else IndexSpec(size=v)) for k, v in self.index.items()
-        }
-        return self
+    def _index_sizes(cls, value: Any) -> Any:
+        """`i: 20` is short for `i: {size: 20}`."""
+        if not isinstance(value, dict):
+            return value
+        for key in value:
+            _check_name(key, "index", IDENT_RE, "a letter or _ then letters, digits, _")
+        return {k: ({"size": v} if type(v) is int else v) for k, v in value.items()}

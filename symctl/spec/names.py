@@ -82,10 +82,10 @@ def resolve_name_string(text: str, binding: Mapping[str, int],
     """Resolve a name as written in a decomposition list (``T1``, ``T[i-1]``)."""
     try:
         node = ast.parse(text.strip(), mode="eval").body
-    except SyntaxError:
-        raise NameError_(f"{text!r} is not a name") from None
-    if isinstance(node, ast.Name):
-        return node.id
-    if isinstance(node, ast.Subscript):
-        return resolve_subscript(node, binding, families)
+        if isinstance(node, ast.Name):
+            return node.id
+        if isinstance(node, ast.Subscript):
+            return resolve_subscript(node, binding, families)
+    except (SyntaxError, RecursionError, MemoryError):
+        pass
     raise NameError_(f"{text!r} is not a name")

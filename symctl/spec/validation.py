@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from pydantic import ValidationError
+import difflib
+import re
+
+from pydantic import BaseModel, ValidationError
 
 from symctl.spec.errors import Issue
 
@@ -20,6 +23,18 @@ _FIXES = {
     "list_type": "write a list [a, b, ...]",
     "string_type": "write a quoted string",
     "literal_error": "use one of the listed values",
+    "int_type": "write a whole number",
+    "float_type": "write a number",
+    "finite_number": "write a finite number; .inf and .nan are not allowed",
+    "less_than_equal": "use a smaller number",
+    "bool_type": "write true or false",
+    "bool_parsing": "write true or false",
+    "model_type": "write a mapping (key: value)",
+    "model_attributes_type": "write a mapping (key: value)",
+    "range_not_finite": "write finite numbers [lo, hi]; .inf and .nan are not allowed",
+    "range_empty": "write [lo, hi] with lo < hi",
+    "bad_name": "rename it",
+    "reserved_name": "rename it, e.g. with a trailing _",
 }
 
 
@@ -37,13 +52,34 @@ def _loc(loc: tuple[int | str, ...]) -> str:
     return out
 
 
+def _field_names() -> list[str]:
+    """Every field name a problem file may use (for "did you mean" on a typo)."""
+    from symctl.spec import models
+
+    names: set[str] = set()
+    for cls in vars(models).values():
+        if isinstance(cls, type) and issubclass(cls, BaseModel) and cls is not BaseModel:
+            names |= {f.alias or k for k, f in cls.model_fields.items()}
+    return sorted(names)
+
+
 def render_validation_error(exc: ValidationError) -> list[Issue]:
     """One `Issue` per pydantic error: dotted field path, message, fix."""
     issues: list[Issue] = []
     for err in exc.errors():
         kind = err["type"]
         msg = err["msg"]
+        loc = tuple(err["loc"])
+        fix = _FIXES.get(kind, "")
         if kind == "value_error":
             msg = msg.removeprefix("Value error, ")
-        issues.append(Issue(_loc(tuple(err["loc"])), msg, _FIXES.get(kind, "")))
+        if kind in ("model_type", "model_attributes_type"):
+            msg = re.sub(r" or instance of \w+$", "", msg)
+        if loc and loc[-1] == "[key]":  # a mapping key of the wrong type: name the key
+            loc, msg = loc[:-2], f"key {loc[-2]!r}: {msg}"
+        if kind == "extra_forbidden" and loc:
+            close = difflib.get_close_matches(str(loc[-1]), _field_names(), n=1)
+            if close:
+                fix = f"did you mean `{close[0]}`? otherwise remove it"
+        issues.append(Issue(_loc(loc), msg, fix))
     return issues

@@ -47,7 +47,9 @@ def load_yaml_text(text: str, file: str) -> dict[str, Any]:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc)
-        return _raise(file, where, f"not valid YAML: {problem}", "fix the YAML syntax there")
+        fix = ("remove or rename one of the two" if problem.startswith("duplicate key")
+               else "fix the YAML syntax there")
+        return _raise(file, where, f"not valid YAML: {problem}", fix)
     if not isinstance(data, dict):
         return _raise(file, "", "the top level must be a mapping (name:, states:, ...)",
                       "see problems/paper_case1.yaml for an example")

@@ -1,0 +1,1 @@
+# an empty document (only a comment)

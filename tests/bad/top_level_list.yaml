@@ -1,0 +1,3 @@
+# the top level is a list, not a mapping
+- name: tiny2
+- states: {}
