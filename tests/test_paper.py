@@ -118,7 +118,7 @@ def _exact_centralized(cells: int, values: int) -> Abstraction:
             succ_lo[:, v, i] = np.where(empty, 1, np.minimum(j_lo, cells - 1))
             succ_hi[:, v, i] = np.where(empty, 0, np.maximum(j_hi, 0))
             out[:, v] |= (a < bnd[0]) | (b > bnd[-1])
-    return Abstraction(sub, (cells,) * 4, (values,) * 4, succ_lo, succ_hi, out)
+    return Abstraction.from_boxes(sub, (cells,) * 4, (values,) * 4, succ_lo, succ_hi, out)
 
 
 @pytest.mark.parametrize(("cells", "values"), [(5, 4), (10, 3), (10, 4), (20, 3),

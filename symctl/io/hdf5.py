@@ -150,8 +150,8 @@ def _read_subsystem(g: h5py.Group) -> SubsystemResult:
     in_shape = tuple(int(n) for n in g[S.D_INPUT_SHAPE][()])
     abstraction = None
     if S.D_SUCC_LO in g:
-        abstraction = Abstraction(sub, shape, in_shape, g[S.D_SUCC_LO][()], g[S.D_SUCC_HI][()],
-                                  g[S.D_OUT][()])
+        abstraction = Abstraction.from_boxes(sub, shape, in_shape, g[S.D_SUCC_LO][()],
+                                             g[S.D_SUCC_HI][()], g[S.D_OUT][()])
     controller = None
     if S.D_ALLOWED_BITS in g:
         n_inputs = int(np.prod(in_shape))

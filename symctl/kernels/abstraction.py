@@ -7,11 +7,19 @@ inputs to their whole range).  Then per modeled dimension k:
 
 * successors (eq. 5) are the cells meeting the closed interval [a, b]:
   cells j with b_j <= b and a <= b_{j+1} (touching counts), stored as the
-  index range succ_lo..succ_hi; an empty range is stored as lo=1 > hi=0;
+  index range lo..hi; an empty range is stored as lo=1 > hi=0;
 * Out_sigma (eq. 6) iff some dimension meets no cell (first condition), or a
   *controlled* dimension is not inside [b_0, b_cells] (second condition; the
   closed boundary of X counts as inside).  Observed dimensions may leave X
   without Out (the paper's Figure 2.c).  A NaN bound is treated as Out.
+
+Factored form.  The bound along dimension k depends only on the modeled
+states and inputs that f_k reads, so it is computed once per point of that
+smaller grid (a "row table") instead of once per (cell, input) pair.  The
+value of pair (c, v) along k is ``table_k[cell_offset_k(c) + input_offset[v, k]]``
+where the offsets are mixed-radix sums of the digits of c and v that f_k
+reads.  A materialised abstraction is the special case where every table reads
+every digit.
 """
 
 from __future__ import annotations
@@ -22,11 +30,11 @@ from numba import njit, prange
 
 @njit(cache=True, inline="always")
 def _first_cell_reaching(bnd, off, n, inv_w, a):
-    """Smallest j in 0..n-1 with b_{j+1} >= a (clamped to 0..n-1).
+    """Smallest j in 0..n-1 with b_{j+1} >= a (for lower < a <= upper).
 
     The guess from the uniform width is only a starting point: the answer is
     settled by comparisons against the stored boundaries, so it is exact."""
-    g = int((a - bnd[off]) * inv_w) if a > bnd[off] else 0
+    g = int((a - bnd[off]) * inv_w)
     if g > n - 1:
         g = n - 1
     while g > 0 and bnd[off + g] >= a:
@@ -38,8 +46,8 @@ def _first_cell_reaching(bnd, off, n, inv_w, a):
 
 @njit(cache=True, inline="always")
 def _last_cell_reaching(bnd, off, n, inv_w, b):
-    """Largest j in 0..n-1 with b_j <= b (clamped to 0..n-1), settled exactly as above."""
-    g = int((b - bnd[off]) * inv_w) if b > bnd[off] else 0
+    """Largest j in 0..n-1 with b_j <= b (for lower <= b < upper), settled exactly as above."""
+    g = int((b - bnd[off]) * inv_w)
     if g > n - 1:
         g = n - 1
     while g < n - 1 and bnd[off + g + 1] <= b:
@@ -57,86 +65,78 @@ def _successor_dim(bnd, off, n, inv_w, controlled, a, b):
         return 1, 0, True
     if b < lower or a > upper:
         return 1, 0, True
-    j_lo = _first_cell_reaching(bnd, off, n, inv_w, a)
-    j_hi = _last_cell_reaching(bnd, off, n, inv_w, b)
+    j_lo = 0 if a <= lower else _first_cell_reaching(bnd, off, n, inv_w, a)
+    j_hi = n - 1 if b >= upper else _last_cell_reaching(bnd, off, n, inv_w, b)
     out = controlled and (a < lower or b > upper)
     return j_lo, j_hi, out
 
 
-@njit(cache=True)
-def _load_cell(c, shape, bnd, bnd_off, xlo, xhi):
-    """Write the bounds of flat cell `c` (C order over `shape`) into the first slots."""
+@njit(cache=True, parallel=True)
+def _row_table_kernel(reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
+                      x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
+    """Row table of dimension k over the grid of the digits f_k reads (C order: dep_x, dep_u).
+
+    Digits f_k does not read are left at cell 0 / value 0: they cannot change f_k."""
+    d = shape.size
+    nx = dep_x.size
+    nu = dep_u.size
+    for t in prange(t_lo.size):
+        xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
+        rlo, rhi = np.empty(d), np.empty(d)
+        for p in range(d):
+            xlo[p] = bnd[bnd_off[p]]
+            xhi[p] = bnd[bnd_off[p] + 1]
+        for r in range(in_shape.size):
+            ulo[r] = vals[val_off[r]]
+            uhi[r] = ulo[r]
+        rem = np.int64(t)
+        for m in range(nu - 1, -1, -1):
+            r = dep_u[m]
+            j = rem % in_shape[r]
+            rem //= in_shape[r]
+            ulo[r] = vals[val_off[r] + j]
+            uhi[r] = ulo[r]
+        for m in range(nx - 1, -1, -1):
+            p = dep_x[m]
+            j = rem % shape[p]
+            rem //= shape[p]
+            xlo[p] = bnd[bnd_off[p] + j]
+            xhi[p] = bnd[bnd_off[p] + j + 1]
+        reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
+        j_lo, j_hi, o = _successor_dim(bnd, bnd_off[k], shape[k], inv_w[k], controlled[k],
+                                       rlo[k], rhi[k])
+        t_lo[t] = j_lo
+        t_hi[t] = j_hi
+        t_out[t] = o
+
+
+@njit(cache=True, inline="always")
+def _cell_offsets(c, shape, x_stride, tab_off, coff):
+    """coff[k] = tab_off[k] + sum over the digits of c that table k reads."""
+    d = shape.size
+    for k in range(d):
+        coff[k] = tab_off[k]
     rem = np.int64(c)
-    for k in range(shape.size - 1, -1, -1):
-        j = rem % shape[k]
-        rem //= shape[k]
-        xlo[k] = bnd[bnd_off[k] + j]
-        xhi[k] = bnd[bnd_off[k] + j + 1]
-
-
-@njit(cache=True, inline="always")
-def _first_input(in_shape, vals, val_off, digits, ulo, uhi):
-    """Input 0: every digit 0 (C order over `in_shape`)."""
-    for k in range(in_shape.size):
-        digits[k] = 0
-        ulo[k] = vals[val_off[k]]
-        uhi[k] = ulo[k]
-
-
-@njit(cache=True, inline="always")
-def _next_input(in_shape, vals, val_off, digits, ulo, uhi):
-    """Advance to the next flat input (odometer, last digit fastest): no divisions."""
-    k = in_shape.size - 1
-    while k >= 0:
-        digits[k] += 1
-        if digits[k] < in_shape[k]:
-            ulo[k] = vals[val_off[k] + digits[k]]
-            uhi[k] = ulo[k]
-            return
-        digits[k] = 0
-        ulo[k] = vals[val_off[k]]
-        uhi[k] = ulo[k]
-        k -= 1
+    for p in range(d - 1, -1, -1):
+        j = rem % shape[p]
+        rem //= shape[p]
+        for k in range(d):
+            coff[k] += j * x_stride[k, p]
 
 
 @njit(cache=True, parallel=True)
-def _abstract_kernel(reach, shape, bnd, bnd_off, inv_w, controlled, x_lo0, x_hi0, in_shape,
-                     vals, val_off, u_lo0, u_hi0, succ_lo, succ_hi, out):
+def _materialize_kernel(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
+                        out):
+    """Successor boxes and Out flags of every pair, from the row tables."""
     d = shape.size
     for c in prange(succ_lo.shape[0]):
-        xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
-        rlo, rhi = np.empty(d), np.empty(d)
-        digits = np.zeros(in_shape.size, dtype=np.int64)
-        _load_cell(c, shape, bnd, bnd_off, xlo, xhi)
-        _first_input(in_shape, vals, val_off, digits, ulo, uhi)
+        coff = np.empty(d, dtype=np.int64)
+        _cell_offsets(c, shape, x_stride, tab_off, coff)
         for v in range(succ_lo.shape[1]):
-            if v > 0:
-                _next_input(in_shape, vals, val_off, digits, ulo, uhi)
-            reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
             o = False
             for k in range(d):
-                j_lo, j_hi, ok = _successor_dim(bnd, bnd_off[k], shape[k], inv_w[k],
-                                                controlled[k], rlo[k], rhi[k])
-                succ_lo[c, v, k] = j_lo
-                succ_hi[c, v, k] = j_hi
-                o = o or ok
+                t = coff[k] + in_off[v, k]
+                succ_lo[c, v, k] = t_lo[t]
+                succ_hi[c, v, k] = t_hi[t]
+                o = o or t_out[t]
             out[c, v] = o
-
-
-@njit(cache=True, parallel=True)
-def _reach_boxes_kernel(reach, shape, bnd, bnd_off, x_lo0, x_hi0, in_shape, vals, val_off,
-                        u_lo0, u_hi0, r_lo, r_hi):
-    """The raw reach boxes (float bounds) of every pair; used by tests and diagnostics."""
-    d = shape.size
-    for c in prange(r_lo.shape[0]):
-        xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
-        rlo, rhi = np.empty(d), np.empty(d)
-        digits = np.zeros(in_shape.size, dtype=np.int64)
-        _load_cell(c, shape, bnd, bnd_off, xlo, xhi)
-        _first_input(in_shape, vals, val_off, digits, ulo, uhi)
-        for v in range(r_lo.shape[1]):
-            if v > 0:
-                _next_input(in_shape, vals, val_off, digits, ulo, uhi)
-            reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
-            r_lo[c, v, :] = rlo
-            r_hi[c, v, :] = rhi

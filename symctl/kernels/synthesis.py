@@ -1,17 +1,25 @@
 """Maximal safety controller C*_sigma of a subsystem by a fixed point (Section 4).
 
-Start from all (cell, input) pairs without a transition to Out_sigma; repeat:
-a pair stays allowed only if its whole successor box lies in the current safe
-set; a cell stays safe only if it keeps an allowed input.  The box test uses a
-summed-area table of the safe set, so each pair costs 2^d lookups whatever
-the box size.  The iteration is the classical greatest fixed point, so the
-result is the maximal safety controller (Tabuada 2009).
+The safety operator keeps a cell iff some input has no transition to Out_sigma
+and its whole successor box inside the current safe set.  Iterating it from
+X^0_sigma gives the greatest fixed point, dom(C*_sigma) (Tabuada 2009); then
+C*_sigma(s) is every input of s with that property w.r.t. the final domain.
+
+* The box test uses a summed-area table of the safe set: 2^d lookups whatever
+  the box size.
+* While iterating, a cell needs only *one* good input, so the scan of its
+  inputs stops at the first; the full allowed table is computed once, at the
+  end (it dominates the cost: one box test per pair).
+* Successor boxes are read from the factored row tables (see
+  `symctl.kernels.abstraction`), never materialised here.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
+
+from symctl.kernels.abstraction import _cell_offsets
 
 
 @njit(cache=True)
@@ -24,9 +32,8 @@ def _summed_area(safe, shape):
         strides[k] = strides[k + 1] * pshape[k + 1]
     total = strides[0] * pshape[0]
     sat = np.zeros(total, dtype=np.int64)
-    n = safe.size
     idx = np.zeros(d, dtype=np.int64)
-    for c in range(n):
+    for c in range(safe.size):
         rem = c
         flat = 0
         for k in range(d - 1, -1, -1):
@@ -43,23 +50,28 @@ def _summed_area(safe, shape):
 
 
 @njit(cache=True, inline="always")
-def _box_all_safe(sat, strides, lo, hi, d):
-    """Is every cell of the integer box lo..hi safe?  (2^d summed-area lookups)."""
+def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, sat, strides, d):
+    """Pair has no Out and its whole successor box is safe (2^d summed-area lookups)."""
     volume = 1
     for k in range(d):
-        if lo[k] > hi[k]:
+        t = coff[k] + in_off_v[k]
+        if t_out[t]:
             return False
-        volume *= hi[k] - lo[k] + 1
+        lo, hi = np.int64(t_lo[t]), np.int64(t_hi[t])
+        if lo > hi:
+            return False
+        volume *= hi - lo + 1
     count = 0
     for corner in range(1 << d):
         flat = 0
         neg = 0
         for k in range(d):
+            t = coff[k] + in_off_v[k]
             if (corner >> k) & 1:
-                flat += np.int64(lo[k]) * strides[k]
+                flat += np.int64(t_lo[t]) * strides[k]
                 neg += 1
             else:
-                flat += (np.int64(hi[k]) + 1) * strides[k]
+                flat += (np.int64(t_hi[t]) + 1) * strides[k]
         if neg % 2 == 0:
             count += sat[flat]
         else:
@@ -68,37 +80,61 @@ def _box_all_safe(sat, strides, lo, hi, d):
 
 
 @njit(cache=True, parallel=True)
-def _safety_fixed_point(shape, succ_lo, succ_hi, out):
-    n_cells, n_inputs, d = succ_lo.shape
-    allowed = np.empty((n_cells, n_inputs), dtype=np.bool_)
-    for c in prange(n_cells):
-        for v in range(n_inputs):
-            allowed[c, v] = not out[c, v]
-    safe = np.empty(n_cells, dtype=np.bool_)
-    for c in range(n_cells):
-        safe[c] = allowed[c].any()
+def _any_input_ok(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides, keep):
+    d = shape.size
+    for c in prange(safe.size):
+        if not safe[c]:
+            keep[c] = False
+            continue
+        coff = np.empty(d, dtype=np.int64)
+        _cell_offsets(c, shape, x_stride, tab_off, coff)
+        ok = False
+        for v in range(in_off.shape[0]):
+            if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, sat, strides, d):
+                ok = True
+                break
+        keep[c] = ok
+
+
+@njit(cache=True, parallel=True)
+def _allowed_table(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
+                   allowed):
+    d = shape.size
+    for c in prange(safe.size):
+        if not safe[c]:
+            for v in range(in_off.shape[0]):
+                allowed[c, v] = False
+            continue
+        coff = np.empty(d, dtype=np.int64)
+        _cell_offsets(c, shape, x_stride, tab_off, coff)
+        for v in range(in_off.shape[0]):
+            allowed[c, v] = _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, sat, strides, d)
+
+
+@njit(cache=True)
+def _safety_fixed_point(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out):
+    """(allowed[c, v], domain[c], sweeps): C*_sigma and dom(C*_sigma)."""
+    n_cells = 1
+    for k in range(shape.size):
+        n_cells *= shape[k]
+    safe = np.ones(n_cells, dtype=np.bool_)
+    keep = np.empty(n_cells, dtype=np.bool_)
     sweeps = 0
     while True:
         sweeps += 1
         sat, strides = _summed_area(safe, shape)
-        keep = safe.copy()
-        for c in prange(n_cells):
-            if not safe[c]:
-                continue
-            any_ok = False
-            for v in range(n_inputs):
-                if allowed[c, v]:
-                    if _box_all_safe(sat, strides, succ_lo[c, v], succ_hi[c, v], d):
-                        any_ok = True
-                    else:
-                        allowed[c, v] = False
-            keep[c] = any_ok
+        _any_input_ok(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
+                      keep)
         changed = False
         for c in range(n_cells):
             if keep[c] != safe[c]:
                 changed = True
                 break
-        safe = keep
+        safe, keep = keep, safe
         if not changed:
             break
+    sat, strides = _summed_area(safe, shape)
+    allowed = np.empty((n_cells, in_off.shape[0]), dtype=np.bool_)
+    _allowed_table(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
+                   allowed)
     return allowed, safe, sweeps

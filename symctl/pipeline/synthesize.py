@@ -27,6 +27,7 @@ class Controller:
 def synthesize_subsystem(abstraction: Abstraction) -> Controller:
     """Greatest fixed point of the safety operator on S_sigma with safe set X^0_sigma."""
     shape = np.array(abstraction.shape, dtype=np.int64)
-    allowed, domain, sweeps = _safety_fixed_point(shape, abstraction.succ_lo,
-                                                  abstraction.succ_hi, abstraction.out)
+    t = abstraction.tables
+    allowed, domain, sweeps = _safety_fixed_point(shape, t.x_stride, t.in_off, t.tab_off,
+                                                  t.t_lo, t.t_hi, t.t_out)
     return Controller(abstraction, allowed, domain, int(sweeps))
