@@ -6,8 +6,8 @@ import itertools
 
 import numpy as np
 import pytest
-
 from conftest import RING3, bundled, compile_text
+
 from symctl.pipeline.compare import assumption2_map, compare_all
 from symctl.pipeline.run import run_decomposition
 
@@ -61,3 +61,47 @@ def test_corollary6_inclusion_by_domain(ring3):
     cen = run_decomposition(ring3, "centralized")
     ovl = run_decomposition(ring3, "overlapping")
     assert ovl.domain <= cen.domain
+
+
+def _naive_bad_counts(problem, coarse, fine):
+    """Plain-Python twin of the compare kernel, from materialised boxes."""
+    def composed(result, cell, inp):
+        lo = [0] * problem.n_states
+        hi = [int(n) - 1 for n in problem.cells]
+        out, ok = False, True
+        for r in result.subsystems:
+            sub, a = r.subsystem, r.abstraction
+            c = np.ravel_multi_index(tuple(cell[i] for i in sub.modeled), a.shape)
+            v = np.ravel_multi_index(tuple(inp[j] for j in sub.inputs), a.input_shape)
+            out |= bool(a.out[c, v])
+            ok &= bool(r.controller.allowed[c, v])
+            for k, i in enumerate(sub.modeled):
+                lo[i] = max(lo[i], int(a.succ_lo[c, v, k]))
+                hi[i] = min(hi[i], int(a.succ_hi[c, v, k]))
+        return lo, hi, out, ok
+
+    bad = [0, 0, 0]
+    for cell in itertools.product(*[range(int(n)) for n in problem.cells]):
+        for inp in itertools.product(*[range(int(n)) for n in problem.values]):
+            lo_c, hi_c, out_c, ok_c = composed(coarse, cell, inp)
+            lo_f, hi_f, out_f, ok_f = composed(fine, cell, inp)
+            nonempty = all(a <= b for a, b in zip(lo_c, hi_c, strict=True))
+            inside = all(lf <= lc and hc <= hf
+                         for lc, hc, lf, hf in zip(lo_c, hi_c, lo_f, hi_f, strict=True))
+            bad[0] += nonempty and not inside
+            bad[1] += out_c and not out_f
+            bad[2] += ok_f and not ok_c
+    return bad
+
+
+@pytest.mark.parametrize(("a", "b"), [("centralized", "overlapping"), ("overlapping", "centralized"),
+                                      ("pairs", "local"), ("local", "overlapping")])
+def test_compare_kernel_matches_naive_twin(a, b):
+    from symctl.kernels.compare import _compare_kernel
+    from symctl.pipeline.compare import pack
+
+    problem = compile_text(RING3, cells=3)
+    ra, rb = run_decomposition(problem, a), run_decomposition(problem, b)
+    got = _compare_kernel(problem.cells, problem.values, *pack(problem, ra).arrays,
+                          *pack(problem, rb).arrays)
+    assert [int(x) for x in got] == _naive_bad_counts(problem, ra, rb)

@@ -13,7 +13,8 @@ I^c_hat), so detection is a check, not a search.  Then
 
 are checked numerically by enumerating P x V when it is small enough.
 The composed successor set of (s, u) is the intersection of the subsystems'
-cylinders, itself an integer box; it is computed, never stored for all pairs.
+cylinders, itself an integer box; it is computed in a Numba kernel
+(`symctl.kernels.compare`) from the factored tables, never stored.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from symctl.kernels.compare import _compare_kernel
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.run import DecompositionResult
@@ -53,37 +55,65 @@ def assumption2_map(fine: list[Subsystem], coarse: list[Subsystem]) -> list[int]
     return gamma if set(gamma) == set(range(len(coarse))) else None
 
 
-def _local_indices(problem: Problem, sub: Subsystem) -> tuple[np.ndarray, np.ndarray]:
-    """Flat local cell index of every cell of P, local input index of every input of V."""
-    cells = np.arange(problem.total_cells(), dtype=np.int64)
-    multi = np.unravel_index(cells, tuple(problem.cells.tolist()))
-    local_c = np.ravel_multi_index(tuple(multi[i] for i in sub.modeled),
-                                   sub.shape(problem.cells))
-    inputs = np.arange(problem.total_inputs(), dtype=np.int64)
-    umulti = np.unravel_index(inputs, tuple(problem.values.tolist()))
-    local_u = np.ravel_multi_index(tuple(umulti[j] for j in sub.inputs),
-                                   sub.input_shape(problem.values))
-    return np.asarray(local_c), np.asarray(local_u)
+@dataclass
+class Packed:
+    """A decomposition's subsystems as ragged arrays for `_compare_kernel`."""
+
+    arrays: tuple[np.ndarray, ...]
 
 
-def _composed(problem: Problem, result: DecompositionResult, u_slice: slice,
-              index: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, ...]:
-    """Composed successor box (eq. 7), Out (eq. 8) and C_c membership (eq. 9) for a u chunk."""
-    n_p = problem.total_cells()
-    n_u = u_slice.stop - u_slice.start
-    lo = np.zeros((n_p, n_u, problem.n_states), dtype=np.int64)
-    hi = np.tile(problem.cells - 1, (n_p, n_u, 1)).astype(np.int64)
-    out = np.zeros((n_p, n_u), dtype=bool)
-    allowed = np.ones((n_p, n_u), dtype=bool)
-    for r, (lc, lu) in zip(result.subsystems, index, strict=True):
-        assert r.abstraction is not None and r.controller is not None
-        cc, uu = lc[:, None], lu[None, u_slice]
-        out |= r.abstraction.out[cc, uu]
-        allowed &= r.controller.allowed[cc, uu]
-        for k, i in enumerate(r.subsystem.modeled):
-            lo[:, :, i] = np.maximum(lo[:, :, i], r.abstraction.succ_lo[cc, uu, k])
-            hi[:, :, i] = np.minimum(hi[:, :, i], r.abstraction.succ_hi[cc, uu, k])
-    return lo, hi, out, allowed
+def pack(problem: Problem, result: DecompositionResult) -> Packed:
+    """Index sets, strides, row tables and allowed tables of every subsystem, padded."""
+    subs = result.subsystems
+    m = len(subs)
+    dmax = max(len(r.subsystem.modeled) for r in subs)
+    qmax = max(len(r.subsystem.inputs) for r in subs)
+    dims = np.zeros((m, dmax), np.int64)
+    ins = np.zeros((m, qmax), np.int64)
+    nd = np.array([len(r.subsystem.modeled) for r in subs], np.int64)
+    nq = np.array([len(r.subsystem.inputs) for r in subs], np.int64)
+    cstr = np.zeros((m, dmax), np.int64)
+    ustr = np.zeros((m, qmax), np.int64)
+    tab = np.zeros((m, dmax), np.int64)
+    xstr = np.zeros((m, dmax, dmax), np.int64)
+    t_lo, t_hi, t_out, in_offs, allowed = [], [], [], [], []
+    in_base = np.zeros(m, np.int64)
+    al_base = np.zeros(m, np.int64)
+    al_w = np.zeros(m, np.int64)
+    t_base = rows = al = 0
+    for s, r in enumerate(subs):
+        sub, a, ctl = r.subsystem, r.abstraction, r.controller
+        assert a is not None and ctl is not None
+        d, q = len(sub.modeled), len(sub.inputs)
+        dims[s, :d] = sub.modeled
+        ins[s, :q] = sub.inputs
+        cstr[s, :d] = _strides(a.shape)
+        ustr[s, :q] = _strides(a.input_shape)
+        tab[s, :d] = a.tables.tab_off + t_base
+        xstr[s, :d, :d] = a.tables.x_stride
+        t_lo.append(a.tables.t_lo.astype(np.int64))
+        t_hi.append(a.tables.t_hi.astype(np.int64))
+        t_out.append(a.tables.t_out)
+        t_base += a.tables.t_lo.size
+        pad = np.zeros((a.n_inputs, dmax), np.int64)
+        pad[:, :d] = a.tables.in_off
+        in_offs.append(pad)
+        in_base[s] = rows
+        rows += a.n_inputs
+        allowed.append(ctl.allowed.ravel())
+        al_base[s] = al
+        al_w[s] = a.n_inputs
+        al += ctl.allowed.size
+    return Packed((dims, nd, ins, nq, cstr, ustr, tab, xstr, np.concatenate(in_offs), in_base,
+                   np.concatenate(t_lo), np.concatenate(t_hi), np.concatenate(t_out),
+                   np.concatenate(allowed), al_base, al_w))
+
+
+def _strides(shape: tuple[int, ...]) -> np.ndarray:
+    out = np.ones(len(shape), np.int64)
+    for k in range(len(shape) - 2, -1, -1):
+        out[k] = out[k + 1] * shape[k + 1]
+    return out
 
 
 def compare_pair(problem: Problem, coarse: DecompositionResult,
@@ -102,20 +132,9 @@ def compare_pair(problem: Problem, coarse: DecompositionResult,
         if corollary_applies:
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks
-    idx_c = [_local_indices(problem, s) for s in subs_c]
-    idx_f = [_local_indices(problem, s) for s in subs_f]
-    bad_box = bad_out = bad_ctrl = 0
-    n_u = problem.total_inputs()
-    chunk = max(1, 4_000_000 // max(1, problem.total_cells() * problem.n_states))
-    for start in range(0, n_u, chunk):
-        sl = slice(start, min(n_u, start + chunk))
-        lo_c, hi_c, out_c, ok_c = _composed(problem, coarse, sl, idx_c)
-        lo_f, hi_f, out_f, ok_f = _composed(problem, fine, sl, idx_f)
-        nonempty = (lo_c <= hi_c).all(axis=2)
-        inside = ((lo_f <= lo_c) & (hi_c <= hi_f)).all(axis=2)
-        bad_box += int((nonempty & ~inside).sum())
-        bad_out += int((out_c & ~out_f).sum())
-        bad_ctrl += int((ok_f & ~ok_c).sum())
+    bad = _compare_kernel(problem.cells.astype(np.int64), problem.values.astype(np.int64),
+                          *pack(problem, coarse).arrays, *pack(problem, fine).arrays)
+    bad_box, bad_out, bad_ctrl = (int(b) for b in bad)
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
                     f"{size} pairs: {bad_box} successor sets and {bad_out} Out transitions of "
                     f"{coarse.name} missing from {fine.name}")]
