@@ -4,12 +4,12 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test install lint bench bench-quick clean
+.PHONY: demo test install lint bench bench-quick batch clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -e '.[dev,plot]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -19,6 +19,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the fast bundled problems against their `expect:` blocks (also run by `make test`)
+FAST_PROBLEMS := problems/paper_case1.yaml problems/paper_case1_matrix_order.yaml problems/paper_case2.yaml
+batch: $(STAMP)
+	$(BIN)/symctl batch $(FAST_PROBLEMS) --junit batch.xml
 
 lint: $(STAMP)
 	$(BIN)/ruff check symctl tests scripts
@@ -31,4 +36,4 @@ bench-quick: $(STAMP)
 	$(BIN)/python scripts/bench.py --quick
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache bench
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache bench batch.xml

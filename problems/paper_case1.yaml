@@ -36,3 +36,7 @@ decompositions:
     - {controlled: [T2], inputs: [u2]}
     - {controlled: [T3], inputs: [u3]}
     - {controlled: [T4], inputs: [u4]}
+expect:                   # at the file's grid (cells 10, values 4): Table 1's middle row
+  centralized: {domain: 8900, subsystem_domains: [8900], max_seconds: 60}
+  overlapping: {domain: 8710, subsystem_domains: [1000, 1000, 1000, 871], max_seconds: 60}
+  local: {domain: 0, subsystem_domains: [10, 0, 10, 0], max_seconds: 60}

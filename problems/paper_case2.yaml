@@ -17,3 +17,6 @@ decompositions:
     - {for: i, controlled: ["T[i]"], observed: ["T[i-1]", "T[i+1]"], inputs: ["u[i]"]}
   local:                  # S_c^3: room i alone
     - {for: i, controlled: ["T[i]"], inputs: ["u[i]"]}
+expect:                   # the paper: every one of the 10**20 cells for S_c^2, none for S_c^3
+  overlapping: {domain: 100000000000000000000, max_seconds: 120}
+  local: {domain: 0, max_seconds: 120}

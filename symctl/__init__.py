@@ -4,6 +4,29 @@ Implements Meyer, Girard and Witrant, "Compositional abstraction and safety
 synthesis using overlapping symbolic models": a problem file is decomposed
 into overlapping subsystems, each abstracted into a finite transition system,
 each given its maximal safety controller, and the controllers composed (eq. 9).
+
+Public API (imported lazily, so ``import symctl`` stays light):
+
+* `load_controller(path, decomposition=None)` -> `Controller`: the composed
+  controller of a controller file, with ``cell_of``, ``inputs``, ``contains``,
+  ``domain_size`` (see `symctl.controller`).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 __version__ = "0.1.0"
+
+__all__ = ["Controller", "InputSet", "__version__", "load_controller"]
+
+if TYPE_CHECKING:
+    from symctl.controller import Controller, InputSet, load_controller
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("Controller", "InputSet", "load_controller"):
+        from symctl import controller
+
+        return getattr(controller, name)
+    raise AttributeError(f"module 'symctl' has no attribute {name!r}")

@@ -18,6 +18,7 @@ import typer
 
 from symctl.io import schema as S
 from symctl.io.hdf5 import FormatError
+from symctl.pipeline.resources import ResourceError
 from symctl.spec.errors import ProblemError
 
 app = typer.Typer(
@@ -40,6 +41,8 @@ CellsOpt = Annotated[int | None, typer.Option(
 ValuesOpt = Annotated[int | None, typer.Option(
     "--values", help="Override every input's number of values (lambda_u).")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")]
+ForceOpt = Annotated[bool, typer.Option(
+    "--force", help="Run even if the memory estimate exceeds the available memory.")]
 
 
 def _guard(fn: F) -> F:
@@ -54,7 +57,7 @@ def _guard(fn: F) -> F:
         except ProblemError as exc:
             console.show_problem_error(exc)
             raise typer.Exit(2) from None
-        except FormatError as exc:
+        except (FormatError, ResourceError) as exc:
             console.show_error(str(exc))
             raise typer.Exit(2) from None
         except typer.Exit:
@@ -128,7 +131,8 @@ def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None)
 def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
              output: Annotated[Path | None, typer.Option("--output", "-o",
                                help="Abstraction file (default: <problem>.abstraction.h5).")] = None,
-             cells: CellsOpt = None, values: ValuesOpt = None, quiet: QuietOpt = False) -> None:
+             cells: CellsOpt = None, values: ValuesOpt = None, quiet: QuietOpt = False,
+             force: ForceOpt = False) -> None:
     """Build the symbolic subsystems (eqs. 4-6) and write an abstraction file.
 
     Example: symctl abstract problems/paper_case1.yaml -d overlapping -o case1.abs.h5
@@ -140,7 +144,7 @@ def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
     p = load(problem, cells=cells, values=values)
     _check_output(out)
     with console.progress_bars(quiet) as bar:
-        results = abstract_job(p, decomposition, out, progress=bar)
+        results = abstract_job(p, decomposition, out, progress=bar, force=force)
     console.show_written(str(out), results, S.KIND_ABSTRACTION)
 
 
@@ -152,7 +156,7 @@ def synthesize(source: Annotated[Path, typer.Argument(
                output: Annotated[Path | None, typer.Option("--output", "-o",
                                  help="Controller file (default: <name>.controller.h5).")] = None,
                cells: CellsOpt = None, values: ValuesOpt = None,
-               quiet: QuietOpt = False) -> None:
+               quiet: QuietOpt = False, force: ForceOpt = False) -> None:
     """Synthesize the maximal safety controllers and the composed domain; write a controller file.
 
     Example: symctl synthesize problems/paper_case1.yaml -d overlapping -o case1.ctl.h5
@@ -171,6 +175,7 @@ def synthesize(source: Annotated[Path, typer.Argument(
     _check_output(out)
     with console.progress_bars(quiet) as bar:
         _, results = synthesize_job(source, decomposition, out, cells=cells, values=values,
+                                    force=force,
                                     progress=bar)
     console.show_written(str(out), results, S.KIND_CONTROLLER)
 
@@ -180,7 +185,7 @@ def synthesize(source: Annotated[Path, typer.Argument(
 def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOpt = None,
             values: ValuesOpt = None,
             as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-            quiet: QuietOpt = False) -> None:
+            quiet: QuietOpt = False, force: ForceOpt = False) -> None:
     """Run decompositions side by side (paper's Tables 1 and 3) and check Theorem 5 / Corollary 6.
 
     Example: symctl compare problems/paper_case1_matrix_order.yaml --cells 20 --values 4
@@ -190,7 +195,7 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
 
     p = load(problem, cells=cells, values=values)
     with console.progress_bars(quiet or as_json) as bar:
-        report = compare_job(p, decomposition, progress=bar)
+        report = compare_job(p, decomposition, progress=bar, force=force)
     if as_json:
         sys.stdout.write(json.dumps(compare_json(report)) + "\n")
     else:
@@ -200,3 +205,215 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
 def main() -> None:
     """Console entry point."""
     app()
+
+
+# --- using the controllers: simulate, plot, batch, export (issue 5) ---------------------------
+
+ControllerArg = Annotated[Path, typer.Argument(help="Controller file (.h5, from `symctl "
+                                               "synthesize`).", show_default=False)]
+OneDecompOpt = Annotated[str | None, typer.Option(
+    "--decomposition", "-d", help="Decomposition to use (default: the only one, else the first "
+    "with a non-empty domain).")]
+
+
+def _bad_input(fn: F) -> F:
+    """`symctl.controller.BadInput` (a wrong option or file) -> its message and exit 2."""
+
+    @wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from symctl.cli import console
+        from symctl.controller import BadInput
+
+        try:
+            return fn(*args, **kwargs)
+        except BadInput as exc:
+            console.show_error(str(exc))
+            raise typer.Exit(2) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+@app.command("simulate")
+@_guard
+@_bad_input
+def simulate_cmd(
+    controller: ControllerArg,
+    decomposition: OneDecompOpt = None,
+    x0: Annotated[list[str] | None, typer.Option(
+        "--x0", help='Initial state, every component named: "T1=20.1,T2=20.5,..." '
+        "(repeatable).")] = None,
+    x0_random: Annotated[int | None, typer.Option(
+        "--x0-random", help="Draw N initial states uniformly from dom C_c (default: 1).")] = None,
+    steps: Annotated[int, typer.Option("--steps", help="Steps per run.")] = 50,
+    policy: Annotated[str, typer.Option(
+        "--policy", help="Which allowed input to apply: first, random or center.")] = "first",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random draws.")] = 0,
+    disturbance: Annotated[str | None, typer.Option(
+        "--disturbance", help="random, worst or zero (problems with disturbances only).")] = None,
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Write the trajectories to a .csv or .json file.")] = None,
+) -> None:
+    """Run the real dynamics in closed loop with the composed controller; check they stay in X.
+
+    Exit 1 if any run leaves X (or dom C_c): that would contradict Theorem 4, and the
+    offending trajectories are saved to <output or controller>.violations.csv.
+
+    Example: symctl simulate case1.ctl.h5 -d overlapping --x0-random 1000 --steps 50 --policy random
+    """
+    import numpy as np
+
+    from symctl.cli import console
+    from symctl.controller import POLICIES, BadInput, load_controller
+    from symctl.pipeline.simulate import (
+        initial_states,
+        simulate,
+        trajectory_meta,
+        violations_path,
+        write_trajectories,
+    )
+
+    if policy not in POLICIES:
+        raise BadInput(f"--policy {policy!r}: choose from {', '.join(POLICIES)}")
+    if steps < 0:
+        raise BadInput(f"--steps must be >= 0, got {steps}")
+    if output is not None:
+        if output.suffix.lower() not in (".csv", ".json"):
+            raise BadInput(f"--output {output}: the trajectory file must end in .csv or .json")
+        _check_output(output)
+    ctl = load_controller(controller, decomposition)
+    if ctl.domain_size() == 0:
+        raise BadInput(f"{controller}: dom C_c of {ctl.decomposition!r} is empty, there is no "
+                       "state to start from (choose another decomposition with -d)")
+    rng = np.random.default_rng(seed)
+    xs = initial_states(ctl, x0, x0_random, rng)
+    result = simulate(ctl, xs, steps, policy, rng, disturbance)
+    meta = trajectory_meta(ctl, policy=policy, seed=seed,
+                           disturbance=result.meta.get("disturbance"))
+    written = []
+    if output is not None:
+        write_trajectories(output, result, meta)
+        written.append(str(output))
+    bad = [r for r in range(result.n_runs) if result.fail_step[r] >= 0]
+    vfile = None
+    if bad:
+        vpath = violations_path(controller, output)
+        write_trajectories(vpath, result, meta, runs=bad)
+        vfile = str(vpath)
+    console.show_simulation(result, str(controller), ctl.decomposition, policy, seed, written,
+                            vfile)
+    if bad:
+        raise typer.Exit(1)
+
+
+@app.command("plot")
+@_guard
+@_bad_input
+def plot_cmd(
+    source: Annotated[Path, typer.Argument(
+        help="Controller file (.h5) or trajectory file (.csv/.json from `symctl simulate`).",
+        show_default=False)],
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Picture (.png, .svg or .pdf; default: <source>.png).")] = None,
+    decomposition: OneDecompOpt = None,
+    subsystem: Annotated[int, typer.Option(
+        "--subsystem", "-k", help="Subsystem to draw (0-based, file order).")] = 0,
+    slice_: Annotated[str | None, typer.Option(
+        "--slice", help='Fix modeled states at a value, e.g. "T2=20.5" (for more than 3 '
+        "dimensions).")] = None,
+    style: Annotated[str, typer.Option(
+        "--style", help="3-D only: auto, voxels or scatter.")] = "auto",
+    max_runs: Annotated[int, typer.Option(
+        "--max-runs", help="Trajectories: draw at most this many safe runs.")] = 200,
+) -> None:
+    """Draw a subsystem's controller domain (as the paper's Figure 3) or trajectories.
+
+    Example: symctl plot case1.ctl.h5 -d overlapping --subsystem 3 -o dom.png
+    """
+    from symctl.cli import console
+    from symctl.controller import BadInput, load_controller
+    from symctl.pipeline.simulate import read_trajectories
+    from symctl.plot import parse_slices, plot_domain, plot_trajectories
+
+    out = output or Path(source.name.split(".")[0] + ".png")
+    if out.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise BadInput(f"--output {out}: the picture must end in .png, .svg or .pdf")
+    _check_output(out)
+    if source.suffix.lower() in (".csv", ".json"):
+        if slice_ or decomposition:
+            raise BadInput("--slice and -d apply to controller files, not to trajectories")
+        info = plot_trajectories(read_trajectories(source), out, max_runs)
+    else:
+        ctl = load_controller(source, decomposition)
+        info = plot_domain(ctl, subsystem, out, parse_slices(slice_), style)
+    console.show_plot(info)
+
+
+@app.command("batch")
+@_guard
+@_bad_input
+def batch_cmd(
+    problems: Annotated[list[Path], typer.Argument(help="Problem files (YAML).",
+                                                   show_default=False)],
+    json_out: Annotated[Path | None, typer.Option(
+        "--json", help="Write the results as JSON to this file ('-' for stdout).")] = None,
+    junit: Annotated[Path | None, typer.Option(
+        "--junit", help="Write JUnit XML (one testcase per problem x decomposition).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Problem files run in parallel.")] = 1,
+) -> None:
+    """Compare every decomposition of many problems and check their `expect:` blocks (for CI).
+
+    Exit 1 if any expectation is not met (the differences are printed).
+
+    Example: symctl batch problems/*.yaml --junit batch.xml --jobs 2
+    """
+    from symctl.cli import console
+    from symctl.controller import BadInput
+    from symctl.pipeline.batch import batch_json, junit_xml, run_batch
+
+    if jobs < 1:
+        raise BadInput(f"--jobs must be >= 1, got {jobs}")
+    for path in (json_out, junit):
+        if path is not None and str(path) != "-":
+            _check_output(path)
+    report = run_batch([str(p) for p in problems], jobs)
+    if json_out is not None:
+        text = json.dumps(batch_json(report)) + "\n"
+        if str(json_out) == "-":
+            sys.stdout.write(text)
+        else:
+            json_out.write_text(text, encoding="utf-8")
+    if junit is not None:
+        junit.write_text(junit_xml(report), encoding="utf-8")
+    if str(json_out) != "-":
+        console.show_batch(report)
+    if not report.ok:
+        raise typer.Exit(1)
+
+
+@app.command("export")
+@_guard
+@_bad_input
+def export_cmd(
+    controller: ControllerArg,
+    fmt: Annotated[str, typer.Option("--format", "-f", help="c (C99 source + header) or json.")
+                   ] = "c",
+    output: Annotated[Path, typer.Option("--output", "-o", help="Directory to write into.")
+                      ] = Path("."),
+    decomposition: OneDecompOpt = None,
+    name: Annotated[str, typer.Option(
+        "--name", help="File stem and C prefix (symctl -> symctl.c, symctl_inputs()).")
+                    ] = "symctl",
+) -> None:
+    """Export the composed controller's tables as C99 (for embedding) or JSON.
+
+    The C function symctl_inputs(x, idx, count) returns the allowed input indices of
+    every subsystem at state x (their product is C_c(H(x))); see the generated header.
+
+    Example: symctl export case1.ctl.h5 -d overlapping --format c -o build/ctl
+    """
+    from symctl.cli import console
+    from symctl.controller import load_controller
+    from symctl.pipeline.export import export
+
+    ctl = load_controller(controller, decomposition)
+    console.show_export(export(ctl, fmt, output, name), fmt)

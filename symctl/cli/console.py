@@ -23,6 +23,7 @@ from rich.progress import (
 from rich.table import Table
 
 from symctl.pipeline.jobs import CheckReport, CompareReport
+from symctl.pipeline.resources import human
 from symctl.pipeline.run import DecompositionResult
 from symctl.spec.errors import ProblemError
 
@@ -71,8 +72,8 @@ def show_check(report: CheckReport) -> None:
     p = report.problem
     out.print(f"[bold]{p.name}[/]  {p.flat.description}".rstrip())
     out.print(f"{p.n_states} states, {len(p.input_names)} inputs; |P| = {_fmt(p.total_cells())} "
-              f"cells, |V| = {_fmt(p.total_inputs())} inputs; reach method "
-              f"{p.flat.reach_method} (partial derivatives' signs verified)")
+              f"cells, |V| = {_fmt(p.total_inputs())} inputs")
+    out.print(f"reach method {p.reach_method}: {p.reach_reason}; {p.reach_status}", markup=False)
     states = Table(title="states", show_edge=False)
     for col in ("name", "range", "cells"):
         states.add_column(col)
@@ -92,7 +93,11 @@ def show_check(report: CheckReport) -> None:
         if len(rows) > 12:
             t.add_row("…", f"{len(rows) - 12} more", "", "", "", "", "")
         out.print(t)
-        out.print(f"  total state–input pairs: {_fmt(sum(r.pairs for r in rows))}")
+        est = report.estimates.get(name)
+        if est is not None:
+            out.print(f"  total state–input pairs: {_fmt(est.pairs)}; memory estimate "
+                      f"{human(est.total(False))} (synthesize, compare), "
+                      f"{human(est.total(True))} (abstract, with successor boxes)")
 
 
 def _domains(r: DecompositionResult) -> str:
@@ -127,3 +132,87 @@ def show_written(path: str, results: list[DecompositionResult], kind: str) -> No
         extra = f", |dom C_c| = {_fmt(r.domain)}" if r.domain is not None else ""
         out.print(f"{r.name}: {len(r.subsystems)} subsystems{extra}", markup=False)
     out.print(f"wrote {kind} file {path}", markup=False)
+
+
+# --- using the controllers: simulate, plot, batch, export (issue 5) ---------------------------
+
+def show_simulation(result: object, controller: str, decomposition: str, policy: str,
+                    seed: int, written: list[str], violations_file: str | None) -> None:
+    """Per-run status (every run up to 20, else the violations) and the count that stayed in X."""
+    from symctl.pipeline.simulate import SimulationResult
+
+    assert isinstance(result, SimulationResult)
+    n, k = result.n_runs, result.steps
+    out.print(f"{controller}: decomposition {decomposition}, {n} run{'s' * (n != 1)} of {k} "
+              f"steps, policy {policy}, seed {seed}", markup=False)
+    bad = [r for r in range(n) if result.fail_step[r] >= 0]
+    shown = list(range(n)) if n <= 20 else bad[:20]
+    if shown:
+        t = Table(show_edge=False)
+        for col in ("run", "x(0)", "stayed in X", "detail"):
+            t.add_column(col)
+        for r in shown:
+            x0 = ", ".join(f"{v:.6g}" for v in result.states[0, r][:6])
+            x0 += ", …" if result.states.shape[2] > 6 else ""
+            if result.fail_step[r] < 0:
+                t.add_row(str(r), x0, "[green]yes[/]", f"all {k} steps")
+            else:
+                t.add_row(str(r), x0, "[bold red]NO[/]",
+                          f"{escape(result.reason[r])} at step {int(result.fail_step[r])}")
+        out.print(t)
+    if len(bad) > len(shown):
+        out.print(f"… and {len(bad) - len(shown)} more violating runs", markup=False)
+    mark = "[green]safe[/]" if not bad else "[bold red]VIOLATION[/]"
+    out.print(f"{mark}  {n - len(bad)}/{n} runs stayed in X (and in dom C_c) for {k} steps")
+    for path in written:
+        out.print(f"wrote trajectories {path}", markup=False)
+    if violations_file:
+        out.print(f"wrote the {len(bad)} offending trajectories to {violations_file} "
+                  "(this contradicts Theorem 4: the controller file is wrong, please report it)",
+                  markup=False)
+
+
+def show_plot(info: object) -> None:
+    from symctl.plot import PlotInfo
+
+    assert isinstance(info, PlotInfo)
+    out.print(f"wrote {info.kind} picture {info.path} ({info.detail})", markup=False)
+
+
+def show_batch(report: object) -> None:
+    """One row per problem x decomposition, then a readable diff for each failure."""
+    from symctl.pipeline.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
+
+    assert isinstance(report, BatchReport)
+    t = Table(title=f"symctl batch: {len(report.files)} problem files", show_edge=False)
+    for col in ("problem", "decomposition", "|dom C_c|", "expected", "seconds", "result"):
+        t.add_column(col, justify="right" if col in ("|dom C_c|", "expected", "seconds")
+                     else "left")
+    marks = {PASS: "[green]pass[/]", FAIL: "[bold red]FAIL[/]", ERROR: "[bold red]ERROR[/]",
+             UNCHECKED: "[yellow]no expectation[/]"}
+    for c in report.cases:
+        exp = "" if not c.expected else _fmt(int(c.expected["domain"]))
+        t.add_row(escape(c.problem), escape(c.decomposition),
+                  "" if c.domain is None else _fmt(c.domain), exp, f"{c.seconds:.3f}",
+                  marks[c.status])
+    out.print(t)
+    for c in report.cases:
+        if c.status in (FAIL, ERROR):
+            out.print(f"[bold red]{c.status}[/] {escape(c.file)}: {escape(c.problem)} / "
+                      f"{escape(c.decomposition)}")
+            for line in c.diffs:
+                out.print(f"  - {line}", markup=False)
+    n_bad = report.count(FAIL) + report.count(ERROR)
+    summary = (f"{report.count(PASS)} passed, {report.count(FAIL)} failed, "
+               f"{report.count(ERROR)} errors, {report.count(UNCHECKED)} without expectation "
+               f"in {report.seconds:.1f} s")
+    out.print(("[green]ok[/]  " if not n_bad else "[bold red]FAILED[/]  ") + summary)
+
+
+def show_export(exported: object, fmt: str) -> None:
+    from symctl.pipeline.export import Exported
+
+    assert isinstance(exported, Exported)
+    for path in exported.files:
+        out.print(f"wrote {path}", markup=False)
+    out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables", markup=False)

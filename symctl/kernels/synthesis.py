@@ -5,8 +5,9 @@ and its whole successor box inside the current safe set.  Iterating it from
 X^0_sigma gives the greatest fixed point, dom(C*_sigma) (Tabuada 2009); then
 C*_sigma(s) is every input of s with that property w.r.t. the final domain.
 
-* The box test uses a summed-area table of the safe set: 2^d lookups whatever
-  the box size.
+* The box test scans small boxes (at most 2^d cells) directly in the safe
+  byte mask, with an early exit, and uses a summed-area table of the safe set
+  for larger ones: 2^d lookups whatever the box size.
 * While iterating, a cell needs only *one* good input, so the scan of its
   inputs stops at the first; the full allowed table is computed once, at the
   end (it dominates the cost: one box test per pair).
@@ -50,28 +51,51 @@ def _summed_area(safe, shape):
 
 
 @njit(cache=True, inline="always")
-def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, sat, strides, d):
-    """Pair has no Out and its whole successor box is safe (2^d summed-area lookups)."""
+def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi, pos):
+    """Pair has no Out and its whole successor box is safe.
+
+    Small boxes (at most 2^d cells, the common case) are scanned directly in the
+    byte mask `safe` with an early exit; larger ones use 2^d summed-area lookups.
+    `lo`, `hi`, `pos` are scratch arrays of length d."""
     volume = 1
     for k in range(d):
         t = coff[k] + in_off_v[k]
         if t_out[t]:
             return False
-        lo, hi = np.int64(t_lo[t]), np.int64(t_hi[t])
-        if lo > hi:
+        lo[k] = np.int64(t_lo[t])
+        hi[k] = np.int64(t_hi[t])
+        if lo[k] > hi[k]:
             return False
-        volume *= hi - lo + 1
+        volume *= hi[k] - lo[k] + 1
+    if volume <= (1 << d):
+        flat = 0
+        for k in range(d):
+            pos[k] = lo[k]
+            flat += lo[k] * cstr[k]
+        while True:
+            if not safe[flat]:
+                return False
+            k = d - 1
+            while k >= 0:
+                if pos[k] < hi[k]:
+                    pos[k] += 1
+                    flat += cstr[k]
+                    break
+                flat -= (pos[k] - lo[k]) * cstr[k]
+                pos[k] = lo[k]
+                k -= 1
+            if k < 0:
+                return True
     count = 0
     for corner in range(1 << d):
         flat = 0
         neg = 0
         for k in range(d):
-            t = coff[k] + in_off_v[k]
             if (corner >> k) & 1:
-                flat += np.int64(t_lo[t]) * strides[k]
+                flat += lo[k] * strides[k]
                 neg += 1
             else:
-                flat += (np.int64(t_hi[t]) + 1) * strides[k]
+                flat += (hi[k] + 1) * strides[k]
         if neg % 2 == 0:
             count += sat[flat]
         else:
@@ -79,18 +103,30 @@ def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, sat, strides, d):
     return count == volume
 
 
+@njit(cache=True)
+def _c_strides(shape):
+    d = shape.size
+    out = np.ones(d, dtype=np.int64)
+    for k in range(d - 2, -1, -1):
+        out[k] = out[k + 1] * shape[k + 1]
+    return out
+
+
 @njit(cache=True, parallel=True)
 def _any_input_ok(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides, keep):
     d = shape.size
+    cstr = _c_strides(shape)
     for c in prange(safe.size):
         if not safe[c]:
             keep[c] = False
             continue
         coff = np.empty(d, dtype=np.int64)
+        lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
         _cell_offsets(c, shape, x_stride, tab_off, coff)
         ok = False
         for v in range(in_off.shape[0]):
-            if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, sat, strides, d):
+            if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi,
+                        pos):
                 ok = True
                 break
         keep[c] = ok
@@ -100,15 +136,18 @@ def _any_input_ok(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat
 def _allowed_table(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
                    allowed):
     d = shape.size
+    cstr = _c_strides(shape)
     for c in prange(safe.size):
         if not safe[c]:
             for v in range(in_off.shape[0]):
                 allowed[c, v] = False
             continue
         coff = np.empty(d, dtype=np.int64)
+        lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
         _cell_offsets(c, shape, x_stride, tab_off, coff)
         for v in range(in_off.shape[0]):
-            allowed[c, v] = _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, sat, strides, d)
+            allowed[c, v] = _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat,
+                                     strides, d, lo, hi, pos)
 
 
 @njit(cache=True)

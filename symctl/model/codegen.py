@@ -5,37 +5,47 @@ For subsystem sigma the reach function maps a box (local state bounds
 pi_{I_sigma}(F-bar(box)) (eq. 4).  Local slots: the modeled states I_sigma
 first (in order), then the other states the rows read (fixed by the caller to
 their whole safe interval), then the modeled inputs J_sigma, then the other
-inputs read (fixed to their whole range).
+inputs read (fixed to their whole range), then the disturbances read (fixed to
+their range: the box covers every disturbance).  For a sampled continuous-time
+system "read" is the transitive closure (`Problem.row_variables`).
 
-With the monotone method the bound of f_i is f_i at a corner of the box: the
-upper bound takes each variable at its upper end when the partial is >= 0, at
-its lower end otherwise (and the reverse for the lower bound).  The code is
-generated from the canonical tree in the order written: no reordering, no
-fastmath.  Subsystems identical up to renaming produce the same source, so
-they share one module; modules are written once to a cache directory
+The body depends on the reach method (README, "Reach methods"):
+`symctl.model.reach_monotone` (f at one corner), `symctl.model.reach_interval`
+(natural interval extension), `symctl.model.reach_mixed` (decomposition
+function from Jacobian bounds) and `symctl.model.reach_sampled` (growth bound
+and mixed-monotone embedding integrated by RK4).  Row k's bounds only read the
+slots row k depends on, so the row tables of `symctl.pipeline.abstract` stay
+valid.  The code is generated from the canonical tree in the order written: no
+reordering, no fastmath.  Subsystems identical up to renaming produce the same
+source, so they share one module; modules are written once to a cache directory
 (``$SYMCTL_CACHE_DIR`` or ``~/.cache/symctl``) where Numba caches the machine
-code, so a second run compiles nothing.
+code, so a second run compiles nothing.  Sources that call the helpers of
+`symctl.model.reach_runtime` carry the hash of that file, so editing a helper
+changes the file names and never reuses a stale Numba cache.
 """
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import importlib.util
 import os
+import re
 import sys
 import tempfile
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from symctl.model.expr import input_var, state_var, to_source, variables
+from symctl.model.expr import disturbance_var, input_var, state_var
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 
 GENERATOR_VERSION = "1"
 _LOADED: dict[str, ModuleType] = {}
+_HELPER_CALL = re.compile(r"\b_[a-z]+\(|\bNAN\b")
+"""A call of a `symctl.model.reach_runtime` helper (generated names never start with _)."""
 
 
 @dataclass(frozen=True)
@@ -43,7 +53,8 @@ class ReachLayout:
     """Local slots of a subsystem's reach function (see module docstring)."""
 
     states: tuple[int, ...]   # global state index of each local state slot
-    inputs: tuple[int, ...]   # global input index of each local input slot
+    inputs: tuple[int, ...]   # per local input slot: global input index, or
+    #                           n_inputs + k for disturbance k (see Problem.uw_lo)
     n_modeled: int            # the first n_modeled state slots are I_sigma
     n_inputs: int             # the first n_inputs input slots are J_sigma
 
@@ -52,46 +63,73 @@ def reach_layout(problem: Problem, sub: Subsystem) -> ReachLayout:
     """Slots for `sub`: modeled first, then what its rows also read."""
     used: set[str] = set()
     for i in sub.modeled:
-        used |= variables(problem.dynamics[i])
+        used |= problem.row_variables(i)
+    n_in = len(problem.input_names)
     extra_x = sorted(int(v[1:]) for v in used if v[0] == "x" and int(v[1:]) not in sub.modeled)
     extra_u = sorted(int(v[1:]) for v in used if v[0] == "u" and int(v[1:]) not in sub.inputs)
-    return ReachLayout(tuple(sub.modeled) + tuple(extra_x), tuple(sub.inputs) + tuple(extra_u),
+    extra_w = sorted(n_in + int(v[1:]) for v in used if v[0] == "w")
+    return ReachLayout(tuple(sub.modeled) + tuple(extra_x),
+                       tuple(sub.inputs) + tuple(extra_u) + tuple(extra_w),
                        len(sub.modeled), len(sub.inputs))
 
 
-def reach_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
-    """Python/Numba source of the monotone reach function of `sub`."""
+def slot_maps(problem: Problem, layout: ReachLayout) -> tuple[dict[str, int], dict[str, int]]:
+    """Canonical variable -> local state slot, and -> local input/disturbance slot."""
+    n_in = len(problem.input_names)
     x_slot = {state_var(g): k for k, g in enumerate(layout.states)}
-    u_slot = {input_var(g): k for k, g in enumerate(layout.inputs)}
-    lines = []
-    for r, i in enumerate(sub.modeled):
-        expr = problem.dynamics[i]
-        signs = problem.signs[i] if problem.signs else {}
-        lines.append(f"    rlo[{r}] = {_corner(expr, signs, x_slot, u_slot, upper=False)}")
-        lines.append(f"    rhi[{r}] = {_corner(expr, signs, x_slot, u_slot, upper=True)}")
-    body = "\n".join(lines)
+    u_slot = {(input_var(g) if g < n_in else disturbance_var(g - n_in)): k
+              for k, g in enumerate(layout.inputs)}
+    return x_slot, u_slot
+
+
+def reach_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
+    """Python/Numba source of the reach function of `sub` for the problem's method."""
+    from symctl.model import reach_interval, reach_mixed, reach_monotone, reach_sampled
+
+    x_slot, u_slot = slot_maps(problem, layout)
+    outward = problem.rounding == "outward"
+    rows = [(r, i) for r, i in enumerate(sub.modeled)]
+    method = problem.reach_method
+    if problem.sampling is not None:
+        lines = reach_sampled.body(problem, layout, x_slot, u_slot)
+    elif method == "monotone":
+        lines = reach_monotone.body(problem, rows, x_slot, u_slot, outward)
+    elif method == "mixed_monotone":
+        lines = reach_mixed.body(problem, rows, x_slot, u_slot, outward)
+    elif method == "interval":
+        box = problem.box()
+        lines = reach_interval.interval_rows([(r, problem.dynamics[i], box) for r, i in rows],
+                                             x_slot, u_slot, outward)
+    else:  # pragma: no cover - resolve_reach only sets the methods above
+        raise AssertionError(f"unknown reach method {method!r}")
+    return wrap_body(lines, any(_HELPER_CALL.search(line) for line in lines))
+
+
+@cache
+def runtime_hash() -> str:
+    """Hash of `symctl.model.reach_runtime`'s source (see module docstring)."""
+    from symctl.model import reach_runtime
+
+    return hashlib.sha256(Path(reach_runtime.__file__).read_bytes()).hexdigest()[:16]
+
+
+def wrap_body(lines: list[str], helpers: bool) -> str:
+    """A complete generated module around the body lines of `reach`."""
+    body = "\n".join("    " + line for line in lines) if lines else "    pass"
+    runtime = (f"# runtime {runtime_hash()}\n" if helpers else "")
+    imports = ("from symctl.model.reach_runtime import *  # noqa: F403\n" if helpers else "")
     return (
         "# generated by symctl.model.codegen: do not edit\n"
         f"# generator {GENERATOR_VERSION}\n"
+        f"{runtime}"
         "import math\n"
-        "from numba import cfunc, types\n\n"
+        "from numba import cfunc, types\n"
+        f"{imports}\n"
         "_P = types.CPointer(types.float64)\n\n\n"
         "@cfunc(types.void(_P, _P, _P, _P, _P, _P), cache=True, error_model='numpy')\n"
         "def reach(xlo, xhi, ulo, uhi, rlo, rhi):\n"
         f"{body}\n"
     )
-
-
-def _corner(expr: ast.expr, signs: dict[str, int], x_slot: dict[str, int],
-            u_slot: dict[str, int], *, upper: bool) -> str:
-    rename: dict[str, str] = {}
-    for var in variables(expr):
-        high = (signs.get(var, 0) >= 0) == upper
-        if var in x_slot:
-            rename[var] = f"{'xhi' if high else 'xlo'}[{x_slot[var]}]"
-        else:
-            rename[var] = f"{'uhi' if high else 'ulo'}[{u_slot[var]}]"
-    return to_source(expr, rename)
 
 
 def cache_dir() -> Path:

@@ -4,15 +4,16 @@ Problem files are never executed.  An expression may only contain numbers,
 names, + - * / **, unary minus/plus, parentheses and calls of the functions in
 `FUNCTIONS`.  The canonical tree keeps the user's evaluation order exactly
 (the paper's Table 1 depends on it, see README "Floating-point order"):
-states become ``x<k>``, inputs ``u<k>`` (k = global index), constants are
-inlined as float literals.
+states become ``x<k>``, inputs ``u<k>``, disturbances ``w<k>`` (k = global
+index), constants are inlined as float literals.
 """
 
 from __future__ import annotations
 
 import ast
+import functools
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from symctl.spec.expand import FUNCTIONS
 from symctl.spec.names import Family, NameError_, resolve_subscript
@@ -37,6 +38,7 @@ class Symbols:
     inputs: Mapping[str, int]
     constants: Mapping[str, float]
     families: Mapping[str, Family]
+    disturbances: Mapping[str, int] = field(default_factory=dict)
 
 
 def state_var(k: int) -> str:
@@ -45,6 +47,10 @@ def state_var(k: int) -> str:
 
 def input_var(k: int) -> str:
     return f"u{k}"
+
+
+def disturbance_var(k: int) -> str:
+    return f"w{k}"
 
 
 def parse_expression(text: str, symbols: Symbols, binding: Mapping[str, int]) -> ast.expr:
@@ -111,13 +117,16 @@ class _Canon:
             return ast.Name(state_var(s.states[name]), ast.Load())
         if name in s.inputs:
             return ast.Name(input_var(s.inputs[name]), ast.Load())
+        if name in s.disturbances:
+            return ast.Name(disturbance_var(s.disturbances[name]), ast.Load())
         if name in s.constants:
             return ast.Constant(float(s.constants[name]))
         if name in self.binding:
             return ast.Constant(self.binding[name])
         if name in FUNCTIONS:
             raise ExpressionError(f"{name} is a function: call it as {name}(...)")
-        raise ExpressionError(f"unknown name {name!r}: not a state, input or constant")
+        what = "state, input, disturbance" if s.disturbances else "state, input"
+        raise ExpressionError(f"unknown name {name!r}: not a {what} or constant")
 
     def _call(self, node: ast.Call) -> ast.expr:
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
@@ -143,9 +152,14 @@ def _describe(node: ast.AST) -> str:
         return type(node).__name__
 
 
-def variables(expr: ast.expr) -> set[str]:
-    """Canonical variable names (``x<k>``, ``u<k>``) used by a canonical tree."""
-    return {n.id for n in ast.walk(expr) if isinstance(n, ast.Name) and n.id not in FUNCTIONS}
+@functools.cache
+def variables(expr: ast.expr) -> frozenset[str]:
+    """Canonical variable names (``x<k>``, ``u<k>``, ``w<k>``) used by a canonical tree.
+
+    Cached per tree (trees are never mutated after parsing): large index families
+    ask for the same rows' variables many times."""
+    return frozenset(n.id for n in ast.walk(expr)
+                     if isinstance(n, ast.Name) and n.id not in FUNCTIONS)
 
 
 def to_source(expr: ast.expr, rename: Mapping[str, str] | None = None) -> str:

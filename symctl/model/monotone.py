@@ -20,6 +20,7 @@ import math
 from collections import deque
 from collections.abc import Callable, Mapping
 from fractions import Fraction
+from typing import NamedTuple
 
 import sympy
 
@@ -28,7 +29,8 @@ from symctl.model.interval import Interval, IntervalDomainError
 
 __all__ = [
     "NotMonotoneError", "UndefinedOnBoxError", "UnknownVariableError", "IntervalDomainError",
-    "to_sympy", "eval_interval", "eval_ast_interval", "derivative_signs",
+    "to_sympy", "eval_interval", "eval_ast_interval", "derivative_signs", "JacobianError",
+    "Partial", "partial_bounds",
 ]
 
 Box = Mapping[str, tuple[float, float]]
@@ -367,3 +369,109 @@ def derivative_signs(expr: ast.expr, box: Box, *,
         d = sympy.diff(f, sympy.Symbol(v, real=True))
         signs[v] = 0 if d == 0 else _derivative_sign(d, v, env, max_subboxes)
     return signs
+
+
+# --- Jacobian bounds (mixed-monotone and sampled reach methods) ---------------------------
+
+
+class JacobianError(ValueError):
+    """∂f/∂variable cannot be enclosed on the box (e.g. it is unbounded near a domain edge)."""
+
+    def __init__(self, variable: str, derivative: str, reason: str) -> None:
+        self.variable, self.derivative, self.reason = variable, derivative, reason
+        super().__init__(f"d/d{variable} = {derivative} cannot be enclosed: {reason}")
+
+    def __reduce__(self):  # keep picklable across worker processes
+        return (type(self), (self.variable, self.derivative, self.reason))
+
+
+class Partial(NamedTuple):
+    """Sound facts about one partial derivative on a box: ``(sign, lo, hi)``.
+
+    ``sign`` is +1 / -1 when proved >= 0 / <= 0 on the box (by the bisection of
+    `derivative_signs`), 0 when f does not depend on the variable there, None when neither
+    sign could be proved; ``[lo, hi]`` encloses the derivative on the whole box (the hull of
+    enclosures over up to ``max_subboxes`` pieces), already intersected with the sign.
+    """
+
+    sign: int | None
+    lo: float
+    hi: float
+
+
+def _hull_enclosure(d: sympy.Expr, env: dict[str, Interval], names: list[str],
+                    budget: int) -> Interval:
+    """Hull of the enclosures of d over a breadth-first bisection into <= budget pieces."""
+    pieces: deque[dict[str, Interval]] = deque([env])
+    while len(pieces) < budget:
+        parts = _split(pieces[0], names)
+        if parts is None:
+            break
+        pieces.popleft()
+        pieces.extend(parts)
+    lo, hi = math.inf, -math.inf
+    for sub in pieces:
+        r = _sympy_interval(d, sub, {})
+        lo, hi = min(lo, r.lo), max(hi, r.hi)
+    return Interval(lo, hi)
+
+
+def _sign_or_none(d: sympy.Expr, v: str, env: dict[str, Interval], budget: int) -> int | None:
+    """Proved sign of d on the box, else None.  If the expanded form fails, the factored
+    form is tried too: K*m - K encloses as [K, 2K] - K, which rounding keeps from proving
+    <= 0 on m in [1, 2], while K*(m - 1) is exactly K * [0, 1]."""
+    try:
+        return _derivative_sign(d, v, env, budget)
+    except NotMonotoneError:
+        pass
+    try:
+        alt = sympy.factor_terms(d)
+        if alt == d and d.is_polynomial():
+            alt = sympy.factor(d)
+    except Exception:  # pragma: no cover - sympy rewrite failure: keep "no sign"
+        return None
+    if alt == d:
+        return None
+    try:
+        return _derivative_sign(alt, v, env, budget)
+    except NotMonotoneError:
+        return None
+
+
+def partial_bounds(expr: ast.expr, box: Box, *,
+                   max_subboxes: int = DEFAULT_MAX_SUBBOXES) -> dict[str, Partial]:
+    """Sign and enclosure of ∂f/∂v on the box for every variable v that f reads.
+
+    Raises UndefinedOnBoxError if f itself cannot be enclosed on the box, JacobianError if
+    some partial derivative has neither a proved sign nor a finite enclosure, and
+    UnknownVariableError for variables missing from ``box``.
+    """
+    env = _box_intervals(box)
+    used = _variables(expr)
+    for name in used:
+        _lookup(env, name)
+    _check_domain(expr, env, used, max_subboxes)
+    f = to_sympy(expr)
+    out: dict[str, Partial] = {}
+    for v in used:
+        d = sympy.diff(f, sympy.Symbol(v, real=True))
+        if d == 0:
+            out[v] = Partial(0, 0.0, 0.0)
+            continue
+        sign = _sign_or_none(d, v, env, max_subboxes)
+        names = sorted(s.name for s in d.free_symbols)
+        try:
+            hull = _hull_enclosure(d, env, names, max_subboxes)
+            lo, hi = hull.lo, hull.hi
+        except IntervalDomainError as exc:
+            if sign is None:
+                raise JacobianError(v, _pretty(d), str(exc)) from None
+            lo, hi = -math.inf, math.inf  # only the proved sign is known
+        if sign == 0:
+            lo = hi = 0.0
+        elif sign == 1:
+            lo = max(lo, 0.0)
+        elif sign == -1:
+            hi = min(hi, 0.0)
+        out[v] = Partial(sign, lo, hi)
+    return out

@@ -1,9 +1,13 @@
 """The compiled model of a problem: grids, canonical dynamics, decompositions.
 
 `compile_problem` turns the spec layer's `FlatProblem` into arrays and index
-sets, parses every dynamics row (never executing it) and, for the monotone
-reach method, verifies soundly that each f_i is monotone on the safe box times
-the input box, recording the sign of each partial derivative.
+sets, parses every dynamics row (never executing it) and resolves the reach
+method (`symctl.model.reach`): for `monotone` it verifies soundly that each f_i
+is monotone on the safe box times the input box (times the disturbance box),
+recording the sign of each partial derivative; for `mixed_monotone` and the
+sampled methods it proves Jacobian bounds; for `interval` it proves that every
+operation stays in its domain; `auto` picks monotone when the signs verify,
+else mixed_monotone, and records why.
 """
 
 from __future__ import annotations
@@ -13,9 +17,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from symctl.model.expr import ExpressionError, Symbols, input_var, parse_expression, state_var
+from symctl.model.expr import (
+    ExpressionError,
+    Symbols,
+    disturbance_var,
+    input_var,
+    parse_expression,
+    state_var,
+    variables,
+)
 from symctl.model.grid import cell_boundaries, input_values
-from symctl.model.monotone import NotMonotoneError, derivative_signs
+from symctl.model.monotone import NotMonotoneError, Partial, derivative_signs
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.errors import Issue, ProblemError
 from symctl.spec.expand import FlatProblem
@@ -39,6 +51,17 @@ class Problem:
     dynamics: list[ast.expr]   # canonical tree of f_i, in state order
     signs: list[dict[str, int]] = field(default_factory=list)  # monotone: sign of each partial
     decompositions: dict[str, list[Subsystem]] = field(default_factory=dict)
+    disturbance_names: list[str] = field(default_factory=list)
+    w_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    w_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reach_method: str = "monotone"   # the method in use (`auto` resolved)
+    reach_reason: str = ""           # why / what was proved, for `symctl check`
+    rounding: str = "nearest"        # "nearest" | "outward"
+    sampling: float | None = None    # tau of a sampled continuous-time system, else None
+    substeps: int = 0                # RK4 steps per sampling period (sampled systems)
+    partials: list[dict[str, Partial]] = field(default_factory=list)  # Jacobian facts per row
+    domain: dict[str, tuple[float, float]] = field(default_factory=dict)  # box of the partials
+    reads: list[frozenset[str]] = field(default_factory=list)  # see `row_variables`
 
     @property
     def name(self) -> str:
@@ -63,12 +86,51 @@ class Problem:
         return total
 
     def box(self) -> dict[str, tuple[float, float]]:
-        """Safe box times input box, keyed by canonical variable names."""
+        """Safe box times input box times disturbance box, keyed by canonical names."""
         out = {state_var(k): (float(lo), float(hi))
                for k, (lo, hi) in enumerate(zip(self.x_lo, self.x_hi, strict=True))}
         out.update({input_var(k): (float(lo), float(hi))
                     for k, (lo, hi) in enumerate(zip(self.u_lo, self.u_hi, strict=True))})
+        out.update({disturbance_var(k): (float(lo), float(hi))
+                    for k, (lo, hi) in enumerate(zip(self.w_lo, self.w_hi, strict=True))})
         return out
+
+    @property
+    def uw_lo(self) -> np.ndarray:
+        """Lower bounds of the reach functions' parameter slots: inputs, then disturbances."""
+        return np.concatenate([self.u_lo, self.w_lo]).astype(np.float64)
+
+    @property
+    def uw_hi(self) -> np.ndarray:
+        return np.concatenate([self.u_hi, self.w_hi]).astype(np.float64)
+
+    def row_variables(self, i: int) -> frozenset[str]:
+        """Canonical variables the reach bound of row i depends on.
+
+        Discrete time: the variables f_i reads.  Sampled continuous time: the transitive
+        closure (x_i after one period depends on everything its derivative reads, and on
+        what those states' derivatives read, ...)."""
+        if self.reads:
+            return self.reads[i]
+        return frozenset(variables(self.dynamics[i]))
+
+    def user_names(self) -> dict[str, str]:
+        """Canonical variable -> the name written in the problem file."""
+        names = {state_var(k): n for k, n in enumerate(self.state_names)}
+        names.update({input_var(k): n for k, n in enumerate(self.input_names)})
+        names.update({disturbance_var(k): n for k, n in enumerate(self.disturbance_names)})
+        return names
+
+    @property
+    def reach_status(self) -> str:
+        """What the computed boxes guarantee, in one phrase (README, "Reach methods")."""
+        if self.sampling is not None:
+            return ("sampled continuous time: RK4 integration error is NOT bounded (not "
+                    "validated, like SCOTS)")
+        if self.rounding == "outward":
+            return "rounding outward: certified (each box contains the exact real image)"
+        return ("rounding nearest: sound up to the last-bit rounding of each bound (not "
+                "certified; `reach: {rounding: outward}` certifies)")
 
 
 def compile_problem(flat: FlatProblem) -> Problem:
@@ -76,7 +138,8 @@ def compile_problem(flat: FlatProblem) -> Problem:
     states, inputs = flat.states, flat.inputs
     s_index = {s.name: k for k, s in enumerate(states)}
     u_index = {u.name: k for k, u in enumerate(inputs)}
-    symbols = Symbols(s_index, u_index, flat.constants, flat.families)
+    w_index = {w.name: k for k, w in enumerate(flat.disturbances)}
+    symbols = Symbols(s_index, u_index, flat.constants, flat.families, w_index)
     issues: list[Issue] = []
     dynamics: list[ast.expr] = []
     for row in flat.rows:
@@ -98,8 +161,14 @@ def compile_problem(flat: FlatProblem) -> Problem:
         u_hi=np.array([u.hi for u in inputs], dtype=np.float64),
         values=np.array([u.count for u in inputs], dtype=np.int64),
         boundaries=[cell_boundaries(s.lo, s.hi, s.count) for s in states],
-        input_grid=[input_values(u.lo, u.hi, u.count) for u in inputs],
+        input_grid=[np.array(u.points, dtype=np.float64) if u.points is not None
+                    else input_values(u.lo, u.hi, u.count) for u in inputs],
         dynamics=dynamics,
+        disturbance_names=[w.name for w in flat.disturbances],
+        w_lo=np.array([w.lo for w in flat.disturbances], dtype=np.float64),
+        w_hi=np.array([w.hi for w in flat.disturbances], dtype=np.float64),
+        rounding=flat.reach_rounding,
+        sampling=flat.sampling,
     )
     problem.decompositions = {
         name: [make_subsystem([s_index[n] for n in sub.controlled],
@@ -107,16 +176,16 @@ def compile_problem(flat: FlatProblem) -> Problem:
                               [u_index[n] for n in sub.inputs], sub.field) for sub in subs]
         for name, subs in flat.decompositions.items()
     }
-    if flat.reach_method == "monotone":
-        problem.signs = _verify_monotone(problem)
+    from symctl.model.reach_methods import resolve_reach
+
+    resolve_reach(problem)
     return problem
 
 
 def _verify_monotone(problem: Problem) -> list[dict[str, int]]:
     """Sign of every partial derivative of every f_i, or a ProblemError naming f_i and v."""
     box = problem.box()
-    names = {state_var(k): n for k, n in enumerate(problem.state_names)}
-    names.update({input_var(k): n for k, n in enumerate(problem.input_names)})
+    names = problem.user_names()
     signs: list[dict[str, int]] = []
     issues: list[Issue] = []
     for row, expr in zip(problem.flat.rows, problem.dynamics, strict=True):
@@ -139,4 +208,4 @@ def _verify_monotone(problem: Problem) -> list[dict[str, int]]:
 def _pretty(text: str, names: dict[str, str]) -> str:
     import re
 
-    return re.sub(r"\b([xu]\d+)\b", lambda m: names.get(m.group(1), m.group(1)), text)
+    return re.sub(r"\b([xuw]\d+)\b", lambda m: names.get(m.group(1), m.group(1)), text)

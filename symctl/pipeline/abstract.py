@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from symctl.kernels.abstraction import _materialize_kernel, _row_table_kernel
-from symctl.model.codegen import load_reach, reach_layout, reach_source
-from symctl.model.expr import input_var, state_var, variables
+from symctl.model.codegen import ReachLayout, load_reach, reach_layout, reach_source
+from symctl.model.expr import input_var, state_var
 from symctl.model.grid import cell_index_dtype
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
@@ -111,10 +111,41 @@ def _c_strides(shape: tuple[int, ...]) -> np.ndarray:
     return strides
 
 
-def abstract_subsystem(problem: Problem, sub: Subsystem) -> Abstraction:
-    """S_sigma of eqs. (4)-(6) for one subsystem, in factored form."""
+def subsystem_key(problem: Problem, sub: Subsystem, source: str, states: np.ndarray,
+                  inputs: np.ndarray) -> tuple:
+    """Everything S_sigma depends on, up to renaming: the reach source (over local slots),
+    the grids of the modeled states and inputs, the fixed ranges of the other slots and
+    which modeled states are controlled.  Equal keys give identical abstractions."""
+    grids = tuple(problem.boundaries[i].tobytes() for i in sub.modeled)
+    vals = tuple(problem.input_grid[j].tobytes() for j in sub.inputs)
+    return (source, grids, vals, problem.x_lo[states].tobytes(), problem.x_hi[states].tobytes(),
+            problem.uw_lo[inputs].tobytes(), problem.uw_hi[inputs].tobytes(), sub.controlled)
+
+
+def abstract_subsystem(problem: Problem, sub: Subsystem,
+                       memo: dict[tuple, Abstraction] | None = None) -> Abstraction:
+    """S_sigma of eqs. (4)-(6) for one subsystem, in factored form.
+
+    With a `memo`, a subsystem identical up to renaming to one already abstracted
+    (see `subsystem_key`) shares its tables instead of recomputing them: a
+    homogeneous ring costs a handful of subsystems, whatever its length."""
     layout = reach_layout(problem, sub)
-    reach = load_reach(reach_source(problem, sub, layout))
+    source = reach_source(problem, sub, layout)
+    key = None
+    if memo is not None:
+        key = subsystem_key(problem, sub, source, np.array(layout.states, dtype=np.int64),
+                            np.array(layout.inputs, dtype=np.int64))
+        hit = memo.get(key)
+        if hit is not None:
+            return Abstraction(sub, hit.shape, hit.input_shape, hit.tables, hit._boxes)
+    result = _abstract(problem, sub, layout, source)
+    if memo is not None and key is not None:
+        memo[key] = result
+    return result
+
+
+def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str) -> Abstraction:
+    reach = load_reach(source)
     shape = sub.shape(problem.cells)
     in_shape = sub.input_shape(problem.values)
     d, q = len(shape), len(in_shape)
@@ -131,14 +162,14 @@ def abstract_subsystem(problem: Problem, sub: Subsystem) -> Abstraction:
     val = np.concatenate(vals)
     val_off = np.cumsum([0] + [v.size for v in vals]).astype(np.int64)
     x_lo0, x_hi0 = problem.x_lo[states].copy(), problem.x_hi[states].copy()
-    u_lo0, u_hi0 = problem.u_lo[inputs].copy(), problem.u_hi[inputs].copy()
+    u_lo0, u_hi0 = problem.uw_lo[inputs], problem.uw_hi[inputs]  # inputs, then disturbances
 
     dtype = cell_index_dtype(max(shape) + 1)
     x_stride = np.zeros((d, d), dtype=np.int64)
     u_stride = np.zeros((d, q), dtype=np.int64)
     parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     for k, i in enumerate(sub.modeled):
-        used = variables(problem.dynamics[i])
+        used = problem.row_variables(i)
         dep_x = [p for p, g in enumerate(sub.modeled) if state_var(g) in used]
         dep_u = [r for r, g in enumerate(sub.inputs) if input_var(g) in used]
         grid = [shape[p] for p in dep_x] + [in_shape[r] for r in dep_u]

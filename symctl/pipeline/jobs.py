@@ -13,6 +13,7 @@ from symctl.io import schema as S
 from symctl.io.hdf5 import StoredFile, read_results, write_results
 from symctl.model.problem import Problem, compile_problem
 from symctl.pipeline.compare import Check, compare_all
+from symctl.pipeline.resources import Estimate, estimate, guard
 from symctl.pipeline.run import (
     DecompositionResult,
     Progress,
@@ -61,6 +62,7 @@ class SubsystemSize:
 class CheckReport:
     problem: Problem
     sizes: dict[str, list[SubsystemSize]] = field(default_factory=dict)
+    estimates: dict[str, Estimate] = field(default_factory=dict)
 
 
 def check_job(problem: Problem) -> CheckReport:
@@ -79,21 +81,25 @@ def check_job(problem: Problem) -> CheckReport:
                                       [problem.state_names[i] for i in sub.controlled_states],
                                       [problem.input_names[j] for j in sub.inputs], cells, vals))
         report.sizes[name] = rows
+        report.estimates[name] = estimate(problem, name)
     return report
 
 
 def abstract_job(problem: Problem, names: list[str] | None, out: str | Path,
-                 progress: Progress = _noop) -> list[DecompositionResult]:
+                 progress: Progress = _noop, force: bool = False) -> list[DecompositionResult]:
     """Build the abstractions of the chosen decompositions and write them."""
+    chosen = select(problem, names)
+    guard(problem, chosen, materialize=True, force=force)
     results = [run_decomposition(problem, n, synthesize=False, progress=progress)
-               for n in select(problem, names)]
+               for n in chosen]
     write_results(out, problem, results, kind=S.KIND_ABSTRACTION)
     return results
 
 
 def synthesize_job(source: str | Path, names: list[str] | None, out: str | Path, *,
                    cells: int | None = None, values: int | None = None,
-                   progress: Progress = _noop) -> tuple[Problem, list[DecompositionResult]]:
+                   progress: Progress = _noop,
+                   force: bool = False) -> tuple[Problem, list[DecompositionResult]]:
     """Controllers from a problem file, or from an abstraction file; writes a controller file."""
     if str(source).endswith((".h5", ".hdf5")):
         stored = read_results(source)
@@ -101,8 +107,9 @@ def synthesize_job(source: str | Path, names: list[str] | None, out: str | Path,
         results = _synthesize_stored(stored, names, progress)
     else:
         problem = load(source, cells=cells, values=values)
-        results = [run_decomposition(problem, n, progress=progress)
-                   for n in select(problem, names)]
+        chosen = select(problem, names)
+        guard(problem, chosen, materialize=False, force=force)
+        results = [run_decomposition(problem, n, progress=progress) for n in chosen]
     write_results(out, problem, results, kind=S.KIND_CONTROLLER)
     return problem, results
 
@@ -133,9 +140,11 @@ class CompareReport:
 
 
 def compare_job(problem: Problem, names: list[str] | None,
-                progress: Progress = _noop) -> CompareReport:
+                progress: Progress = _noop, force: bool = False) -> CompareReport:
     """Run every chosen decomposition and the paper's comparison checks between them."""
-    results = [run_decomposition(problem, n, progress=progress) for n in select(problem, names)]
+    chosen = select(problem, names)
+    guard(problem, chosen, materialize=False, force=force)
+    results = [run_decomposition(problem, n, progress=progress) for n in chosen]
     return CompareReport(problem, results, compare_all(problem, results))
 
 

@@ -51,15 +51,25 @@ def _noop(step: str, done: int, total: int) -> None:
 
 def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
                       count: bool = True, progress: Progress = _noop) -> DecompositionResult:
-    """Abstract every subsystem of decomposition `name`; optionally synthesize and count."""
+    """Abstract every subsystem of decomposition `name`; optionally synthesize and count.
+
+    Subsystems identical up to renaming share one abstraction and one controller
+    (`symctl.pipeline.abstract.subsystem_key`)."""
     subs = problem.decompositions[name]
     result = DecompositionResult(name, [])
     t_abs = t_syn = 0.0
+    memo: dict[tuple, Abstraction] = {}
+    controllers: dict[int, Controller] = {}  # by id of the shared row tables
     for k, sub in enumerate(subs):
         t0 = time.perf_counter()
-        abstraction = abstract_subsystem(problem, sub)
+        abstraction = abstract_subsystem(problem, sub, memo)
         t1 = time.perf_counter()
-        controller = synthesize_subsystem(abstraction) if synthesize else None
+        controller = None
+        if synthesize:
+            shared = controllers.get(id(abstraction.tables))
+            if shared is None:
+                shared = controllers[id(abstraction.tables)] = synthesize_subsystem(abstraction)
+            controller = Controller(abstraction, shared.allowed, shared.domain, shared.sweeps)
         t2 = time.perf_counter()
         t_abs += t1 - t0
         t_syn += t2 - t1

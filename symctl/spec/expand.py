@@ -9,7 +9,7 @@ I^o_sigma is disjoint from I^c_sigma.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,7 +17,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from symctl.spec.errors import Issue, ProblemError
-from symctl.spec.models import MAX_COUNT, ProblemSpec, SubsystemSpec
+from symctl.spec.models import MAX_COUNT, ExpectSpec, ProblemSpec, SubsystemSpec
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
 from symctl.spec.validation import render_validation_error
 from symctl.spec.yamlload import load_yaml_file, load_yaml_text
@@ -28,12 +28,17 @@ FUNCTIONS = frozenset({"sin", "cos", "tan", "exp", "log", "sqrt", "abs", "min", 
 
 @dataclass(frozen=True)
 class FlatComponent:
-    """A state (cells) or input (values) component after expansion."""
+    """A state (cells), input (values or explicit points) or disturbance after expansion.
+
+    For an input with `points`, ``count`` is their number and ``lo``/``hi`` their range
+    (the declared one, or the hull of the points); disturbances have ``count`` 1.
+    """
 
     name: str
     lo: float
     hi: float
     count: int
+    points: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -72,6 +77,11 @@ class FlatProblem:
     decompositions: dict[str, list[FlatSubsystem]]
     reach_method: str
     overrides: dict[str, int] = field(default_factory=dict)
+    expect: dict[str, ExpectSpec] = field(default_factory=dict)  # `expect:` block, per decomposition
+    disturbances: list[FlatComponent] = field(default_factory=list)
+    reach_rounding: str = "nearest"   # "nearest" | "outward"
+    sampling: float | None = None     # time.sampling: dynamics are dx/dt, period tau
+    substeps: int | None = None       # reach.substeps (integration steps per period)
 
 
 def load_problem(path: str | Path, *, cells: int | None = None,
@@ -114,9 +124,12 @@ class _Expander:
         spec = self.spec
         states = self._components("states", {k: (v.range, v.cells) for k, v in spec.states.items()},
                                   cells)
-        inputs = self._components("inputs", {k: (v.range, v.values) for k, v in spec.inputs.items()},
-                                  values)
-        self._check_clashes(states, inputs)
+        inputs = self._inputs(values)
+        disturbances = self._components("disturbances",
+                                        {k: (v.range, 1) for k, v in spec.disturbances.items()},
+                                        None)
+        self._check_clashes(states, inputs, disturbances)
+        self._check_time()
         self._raise()
         rows = self._rows([s.name for s in states])
         state_names = [s.name for s in states]
@@ -127,7 +140,10 @@ class _Expander:
         overrides = {k: v for k, v in (("cells", cells), ("values", values)) if v is not None}
         return FlatProblem(self.file, self.text, spec.name, spec.description, dict(spec.constants),
                            states, inputs, rows, self.families, decomps, spec.reach.method,
-                           overrides)
+                           overrides, dict(spec.expect),
+                           disturbances=disturbances, reach_rounding=spec.reach.rounding,
+                           sampling=spec.time.sampling if spec.time is not None else None,
+                           substeps=spec.reach.substeps)
 
     def _raise(self) -> None:
         if self.issues:
@@ -159,8 +175,65 @@ class _Expander:
             seen.add(comp.name)
         return out
 
-    def _check_clashes(self, states: list[FlatComponent], inputs: list[FlatComponent]) -> None:
+    def _inputs(self, override: int | None) -> list[FlatComponent]:
+        """Inputs: `range` + `values` (linspace), or explicit `points` (range optional).
+
+        --values overrides `values` only; an explicit list of points is kept as written."""
+        entries: dict[str, tuple[tuple[float, float], int]] = {}
+        points: dict[str, tuple[float, ...]] = {}
+        for key, spec in self.spec.inputs.items():
+            path = f"inputs.{key}"
+            if (spec.values is None) == (spec.points is None):
+                self.fail(path, "give exactly one of `values` (a number of evenly spaced "
+                          "values) and `points` (an explicit list)",
+                          "write e.g. `values: 4` or `points: [0, 1]`")
+                continue
+            if spec.points is not None:
+                pts = tuple(float(v) for v in spec.points)
+                if any(b <= a for a, b in zip(pts, pts[1:], strict=False)):
+                    self.fail(f"{path}.points", "points must be strictly increasing",
+                              "sort the list and remove repeated values")
+                    continue
+                rng = spec.range if spec.range is not None else (pts[0], pts[-1])
+                if spec.range is not None and not (rng[0] <= pts[0] and pts[-1] <= rng[1]):
+                    self.fail(f"{path}.points", f"points {list(pts)} are not all inside the "
+                              f"range [{rng[0]:g}, {rng[1]:g}]",
+                              "widen the range or drop the points outside it")
+                    continue
+                points[key] = pts
+                entries[key] = (rng, len(pts))
+            elif spec.range is None:
+                self.fail(f"{path}.range", "an input with `values` needs a `range`",
+                          "add `range: [lo, hi]`")
+            else:
+                assert spec.values is not None
+                entries[key] = (spec.range, spec.values if override is None else override)
+        out = []
+        for comp in self._components("inputs", entries, None):
+            base = split_family(comp.name)
+            key = comp.name if comp.name in points else (
+                f"{base[0]}[{self.families[base[0]].index}]" if base and base[0] in self.families
+                else comp.name)
+            found = points.get(key)
+            out.append(comp if found is None else FlatComponent(comp.name, comp.lo, comp.hi,
+                                                                comp.count, found))
+        return out
+
+    def _check_time(self) -> None:
+        """`time.sampling` > 0; `reach.substeps` only for sampled systems."""
+        t, reach = self.spec.time, self.spec.reach
+        if t is not None and not t.sampling > 0:
+            self.fail("time.sampling", f"the sampling period must be > 0, got {t.sampling:g}",
+                      "write a positive period such as `sampling: 0.5`")
+        if t is None and reach.substeps is not None:
+            self.fail("reach.substeps", "substeps only apply to sampled continuous-time "
+                      "systems (`time: {sampling: ...}`)", "remove `substeps` or add a `time:` "
+                      "block")
+
+    def _check_clashes(self, states: list[FlatComponent], inputs: list[FlatComponent],
+                       disturbances: list[FlatComponent] | None = None) -> None:
         groups = {"states": {s.name for s in states}, "inputs": {u.name for u in inputs},
+                  "disturbances": {w.name for w in disturbances or []},
                   "constants": set(self.spec.constants), "index": set(self.spec.index)}
         for fam in self.families:
             groups.setdefault("families", set()).add(fam)
@@ -210,6 +283,7 @@ class _Expander:
 
     def _decomposition(self, dname: str, subs: list[SubsystemSpec], state_names: list[str],
                        input_names: list[str]) -> list[FlatSubsystem]:
+        state_set, input_set = frozenset(state_names), frozenset(input_names)
         flat: list[FlatSubsystem] = []
         for k, sub in enumerate(subs):
             path = f"decompositions.{dname}[{k}]"
@@ -225,11 +299,11 @@ class _Expander:
                 bindings = [{sub.for_: i} for i in range(1, ispec.size + 1)]
             for binding in bindings:
                 where = f"{path}" + (f" ({sub.for_}={binding[sub.for_]})" if sub.for_ else "")
-                controlled = self._names(sub.controlled, binding, state_names, f"{where}.controlled",
+                controlled = self._names(sub.controlled, binding, state_set, f"{where}.controlled",
                                          "state", drop_out_of_range=False)
-                observed = self._names(sub.observed, binding, state_names, f"{where}.observed",
+                observed = self._names(sub.observed, binding, state_set, f"{where}.observed",
                                        "state", drop_out_of_range=True)
-                inputs = self._names(sub.inputs, binding, input_names, f"{where}.inputs", "input",
+                inputs = self._names(sub.inputs, binding, input_set, f"{where}.inputs", "input",
                                      drop_out_of_range=False)
                 both = sorted(set(controlled) & set(observed))
                 if both:
@@ -242,10 +316,10 @@ class _Expander:
                               [s.inputs for s in flat], "inputs")
         return flat
 
-    def _names(self, raw: list[str], binding: dict[str, int], known: list[str], path: str,
+    def _names(self, raw: list[str], binding: dict[str, int], known: Collection[str], path: str,
                kind: str, *, drop_out_of_range: bool) -> list[str]:
         out: list[str] = []
-        known_set = set(known)
+        known_set = known if isinstance(known, set | frozenset) else set(known)
         for text in raw:
             try:
                 name = resolve_name_string(str(text), binding, self.families)

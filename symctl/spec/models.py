@@ -22,6 +22,9 @@ IDENT_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 MAX_COUNT = 2**31 - 1
 """Largest number of cells / values / index size (grid indices are int64 products)."""
 
+MAX_POINTS = 1_000_000
+"""Longest explicit `points:` list of an input."""
+
 # strict: YAML gives native types, so `true` or "3" must not pass as a number
 Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Count = Annotated[int, Field(strict=True, ge=1, le=MAX_COUNT)]
@@ -62,18 +65,49 @@ class StateSpec(_Strict):
 
 
 class InputSpec(_Strict):
-    """One scalar input component u_j: V_j = linspace(lo, hi, values)."""
+    """One scalar input component u_j: V_j = linspace(lo, hi, values), or explicit `points`.
+
+    Exactly one of `values` and `points` (checked in `symctl.spec.expand`, which can name
+    the fix); `range` is required with `values` and optional with `points` (default: the
+    hull of the points).
+    """
+
+    range: tuple[Number, Number] | None = None
+    values: Count | None = None
+    points: Annotated[list[Number], Field(min_length=1, max_length=MAX_POINTS)] | None = None
+
+    @field_validator("range")
+    @classmethod
+    def _range(cls, value: tuple[float, float] | None) -> tuple[float, float] | None:
+        return None if value is None else _check_range(value)
+
+
+class DisturbanceSpec(_Strict):
+    """One scalar disturbance w_k, anywhere in [lo, hi] at every step (F is set-valued)."""
 
     range: tuple[Number, Number]
-    values: Count
 
     _range = field_validator("range")(_check_range)
 
 
-class ReachSpec(_Strict):
-    """How the over-approximation F-bar of eq. (3) is computed."""
+REACH_METHODS = ("auto", "monotone", "interval", "mixed_monotone", "growth_bound")
+"""`reach.method` spellings; `auto` resolves to one of the others (symctl.model.problem)."""
 
-    method: Literal["monotone"] = "monotone"
+MAX_SUBSTEPS = 100_000
+
+
+class ReachSpec(_Strict):
+    """How the over-approximation F-bar of eq. (3) is computed (README, "Reach methods")."""
+
+    method: Literal["auto", "monotone", "interval", "mixed_monotone", "growth_bound"] = "auto"
+    rounding: Literal["nearest", "outward"] = "nearest"
+    substeps: Annotated[int, Field(strict=True, ge=1, le=MAX_SUBSTEPS)] | None = None
+
+
+class TimeSpec(_Strict):
+    """`time: {sampling: tau}`: dynamics are dx/dt, sampled with period tau (> 0)."""
+
+    sampling: Number
 
 
 class IndexSpec(_Strict):
@@ -92,6 +126,18 @@ class SubsystemSpec(_Strict):
     for_: str | None = Field(default=None, alias="for")
 
 
+class ExpectSpec(_Strict):
+    """Expected results of one decomposition at the file's own grid (`symctl batch` checks them).
+
+    ``domain`` is the exact |dom C_c|; ``subsystem_domains`` the |dom C*_sigma| in file order;
+    ``max_seconds`` bounds the decomposition's abstract + synthesize + count time.
+    """
+
+    domain: Annotated[int, Field(strict=True, ge=0)]
+    subsystem_domains: list[Annotated[int, Field(strict=True, ge=0)]] | None = None
+    max_seconds: Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)] | None = None
+
+
 class ProblemSpec(_Strict):
     """A whole problem file, before index families are expanded."""
 
@@ -101,12 +147,15 @@ class ProblemSpec(_Strict):
     index: dict[str, IndexSpec] = Field(default_factory=dict)
     states: Annotated[dict[str, StateSpec], Field(min_length=1)]
     inputs: Annotated[dict[str, InputSpec], Field(min_length=1)]
+    disturbances: dict[str, DisturbanceSpec] = Field(default_factory=dict)
     dynamics: dict[str, str]
+    time: TimeSpec | None = None
     reach: ReachSpec = Field(default_factory=ReachSpec)
     decompositions: Annotated[dict[str, Annotated[list[SubsystemSpec], Field(min_length=1)]],
                               Field(min_length=1)]
+    expect: dict[str, ExpectSpec] = Field(default_factory=dict)
 
-    @field_validator("states", "inputs", "dynamics")
+    @field_validator("states", "inputs", "disturbances", "dynamics")
     @classmethod
     def _names(cls, value: dict[str, object]) -> dict[str, object]:
         for key in value:

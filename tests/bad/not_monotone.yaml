@@ -10,6 +10,7 @@ inputs:
 dynamics:
   x1: "a*x1 + b*x1*x2 + u1"
   x2: "a*x2 + b*x1 + u2"
+reach: {method: monotone}
 decompositions:
   split:
     - {controlled: [x1], observed: [x2], inputs: [u1]}

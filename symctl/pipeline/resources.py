@@ -1,0 +1,99 @@
+"""Estimate memory before the heavy steps, and refuse runs that cannot fit.
+
+The estimate is computed from the grid sizes alone, before anything is
+abstracted: for each subsystem the allowed-input table (one byte per
+state-input pair), the domain mask and summed-area table, the row tables, and,
+when the per-pair successor boxes must be materialised (abstraction files),
+``pairs * (2 * dims * index_bytes + 1)`` bytes.  Shared (identical) subsystems are
+counted as if distinct, so the estimate is an upper bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from symctl.model.grid import cell_index_dtype
+
+if TYPE_CHECKING:
+    from symctl.model.problem import Problem
+
+BASE_BYTES = 300 * 2**20
+"""Interpreter, Numba and libraries."""
+
+
+class ResourceError(RuntimeError):
+    """A run whose memory estimate exceeds what the machine has available."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Sizes of one decomposition's run."""
+
+    name: str
+    pairs: int
+    synth_bytes: int       # abstraction (factored) + synthesis
+    boxes_bytes: int       # extra, to materialise successor boxes (abstraction file)
+
+    def total(self, materialize: bool) -> int:
+        return BASE_BYTES + self.synth_bytes + (self.boxes_bytes if materialize else 0)
+
+
+def estimate(problem: Problem, name: str) -> Estimate:
+    """Upper bound on the memory of running decomposition `name`."""
+    pairs = synth = boxes = 0
+    for sub in problem.decompositions[name]:
+        shape = sub.shape(problem.cells)
+        cells = 1
+        for n in shape:
+            cells *= n
+        inputs = 1
+        for n in sub.input_shape(problem.values):
+            inputs *= n
+        d = len(shape)
+        item = cell_index_dtype(max(shape) + 1).itemsize
+        p = cells * inputs
+        pairs += p
+        # allowed table + domain + summed-area table (int64, padded) + row tables (<= pairs)
+        synth += p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * min(p, 2**24)
+        boxes += p * (2 * d * item + 1)
+    return Estimate(name, pairs, synth, boxes)
+
+
+def available_bytes() -> int | None:
+    """MemAvailable from /proc/meminfo (None where it cannot be read)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def guard(problem: Problem, names: list[str], *, materialize: bool, force: bool) -> None:
+    """Raise ResourceError if a chosen decomposition's estimate exceeds available memory."""
+    if force:
+        return
+    avail = available_bytes()
+    if avail is None:
+        return
+    ests = {n: estimate(problem, n) for n in problem.decompositions}
+    for n in names:
+        need = ests[n].total(materialize)
+        if need > avail:
+            fits = [m for m, e in ests.items() if e.total(materialize) <= avail]
+            hint = (f"try decomposition {' or '.join(fits)}" if fits else
+                    "try a coarser grid (--cells/--values) or a finer decomposition")
+            raise ResourceError(
+                f"decomposition {n!r} needs about {human(need)} of memory "
+                f"({ests[n].pairs:,} state-input pairs), {human(avail)} is available; {hint}, "
+                "or pass --force to run anyway")
+
+
+def human(n: int) -> str:
+    for unit, size in (("GB", 2**30), ("MB", 2**20), ("kB", 2**10)):
+        if n >= size:
+            return f"{n / size:.1f} {unit}"
+    return f"{n} B"
