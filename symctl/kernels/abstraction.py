@@ -71,43 +71,68 @@ def _successor_dim(bnd, off, n, inv_w, controlled, a, b):
     return j_lo, j_hi, out
 
 
-@njit(cache=True, parallel=True)
-def _row_table_kernel(reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
-                      x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
-    """Row table of dimension k over the grid of the digits f_k reads (C order: dep_x, dep_u).
+PARALLEL_MIN_WORK = 1 << 15
+"""Below this many loop iterations a kernel runs serially: waking the thread pool costs more
+(up to a scheduler time slice on a loaded machine) than the work itself."""
+
+
+@njit(cache=True)
+def _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0, x_hi0,
+               in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
+    """Entry t of the row table of dimension k (digits in C order: dep_x, then dep_u).
 
     Digits f_k does not read are left at cell 0 / value 0: they cannot change f_k."""
     d = shape.size
-    nx = dep_x.size
-    nu = dep_u.size
+    xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
+    rlo, rhi = np.empty(d), np.empty(d)
+    for p in range(d):
+        xlo[p] = bnd[bnd_off[p]]
+        xhi[p] = bnd[bnd_off[p] + 1]
+    for r in range(in_shape.size):
+        ulo[r] = vals[val_off[r]]
+        uhi[r] = ulo[r]
+    rem = np.int64(t)
+    for m in range(dep_u.size - 1, -1, -1):
+        r = dep_u[m]
+        j = rem % in_shape[r]
+        rem //= in_shape[r]
+        ulo[r] = vals[val_off[r] + j]
+        uhi[r] = ulo[r]
+    for m in range(dep_x.size - 1, -1, -1):
+        p = dep_x[m]
+        j = rem % shape[p]
+        rem //= shape[p]
+        xlo[p] = bnd[bnd_off[p] + j]
+        xhi[p] = bnd[bnd_off[p] + j + 1]
+    reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
+    j_lo, j_hi, o = _successor_dim(bnd, bnd_off[k], shape[k], inv_w[k], controlled[k],
+                                   rlo[k], rhi[k])
+    t_lo[t] = j_lo
+    t_hi[t] = j_hi
+    t_out[t] = o
+
+
+@njit(cache=True, parallel=True)
+def _row_table_parallel(reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
+                        x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
     for t in prange(t_lo.size):
-        xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
-        rlo, rhi = np.empty(d), np.empty(d)
-        for p in range(d):
-            xlo[p] = bnd[bnd_off[p]]
-            xhi[p] = bnd[bnd_off[p] + 1]
-        for r in range(in_shape.size):
-            ulo[r] = vals[val_off[r]]
-            uhi[r] = ulo[r]
-        rem = np.int64(t)
-        for m in range(nu - 1, -1, -1):
-            r = dep_u[m]
-            j = rem % in_shape[r]
-            rem //= in_shape[r]
-            ulo[r] = vals[val_off[r] + j]
-            uhi[r] = ulo[r]
-        for m in range(nx - 1, -1, -1):
-            p = dep_x[m]
-            j = rem % shape[p]
-            rem //= shape[p]
-            xlo[p] = bnd[bnd_off[p] + j]
-            xhi[p] = bnd[bnd_off[p] + j + 1]
-        reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
-        j_lo, j_hi, o = _successor_dim(bnd, bnd_off[k], shape[k], inv_w[k], controlled[k],
-                                       rlo[k], rhi[k])
-        t_lo[t] = j_lo
-        t_hi[t] = j_hi
-        t_out[t] = o
+        _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
+                   x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
+
+
+@njit(cache=True)
+def _row_table_serial(reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
+                      x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
+    for t in range(t_lo.size):
+        _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
+                   x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
+
+
+def row_table(parallel: bool | None, *args) -> None:
+    """Fill a row table; `parallel=None` decides by size (PARALLEL_MIN_WORK)."""
+    size = args[-3].size
+    use = size >= PARALLEL_MIN_WORK if parallel is None else parallel
+    (_row_table_parallel if use else _row_table_serial)(*args)
 
 
 @njit(cache=True, inline="always")
@@ -124,19 +149,42 @@ def _cell_offsets(c, shape, x_stride, tab_off, coff):
             coff[k] += j * x_stride[k, p]
 
 
-@njit(cache=True, parallel=True)
-def _materialize_kernel(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
-                        out):
-    """Successor boxes and Out flags of every pair, from the row tables."""
+@njit(cache=True)
+def _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
+                      out):
     d = shape.size
+    coff = np.empty(d, dtype=np.int64)
+    _cell_offsets(c, shape, x_stride, tab_off, coff)
+    for v in range(succ_lo.shape[1]):
+        o = False
+        for k in range(d):
+            t = coff[k] + in_off[v, k]
+            succ_lo[c, v, k] = t_lo[t]
+            succ_hi[c, v, k] = t_hi[t]
+            o = o or t_out[t]
+        out[c, v] = o
+
+
+@njit(cache=True, parallel=True)
+def _materialize_parallel(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
+                          out):
+    """Successor boxes and Out flags of every pair, from the row tables."""
     for c in prange(succ_lo.shape[0]):
-        coff = np.empty(d, dtype=np.int64)
-        _cell_offsets(c, shape, x_stride, tab_off, coff)
-        for v in range(succ_lo.shape[1]):
-            o = False
-            for k in range(d):
-                t = coff[k] + in_off[v, k]
-                succ_lo[c, v, k] = t_lo[t]
-                succ_hi[c, v, k] = t_hi[t]
-                o = o or t_out[t]
-            out[c, v] = o
+        _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo,
+                          succ_hi, out)
+
+
+@njit(cache=True)
+def _materialize_serial(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
+                        out):
+    for c in range(succ_lo.shape[0]):
+        _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo,
+                          succ_hi, out)
+
+
+def materialize(parallel: bool | None, *args) -> None:
+    """Materialise boxes; `parallel=None` decides by the number of pairs."""
+    succ_lo = args[-3]
+    use = succ_lo.shape[0] * succ_lo.shape[1] >= PARALLEL_MIN_WORK if parallel is None \
+        else parallel
+    (_materialize_parallel if use else _materialize_serial)(*args)

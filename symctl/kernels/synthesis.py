@@ -112,68 +112,99 @@ def _c_strides(shape):
     return out
 
 
-@njit(cache=True, parallel=True)
-def _any_input_ok(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides, keep):
+@njit(cache=True, inline="always")
+def _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                 strides):
+    """Does safe cell c keep some good input?  (stops at the first)"""
     d = shape.size
-    cstr = _c_strides(shape)
-    for c in prange(safe.size):
-        if not safe[c]:
-            keep[c] = False
-            continue
-        coff = np.empty(d, dtype=np.int64)
-        lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        _cell_offsets(c, shape, x_stride, tab_off, coff)
-        ok = False
+    coff = np.empty(d, dtype=np.int64)
+    lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+    _cell_offsets(c, shape, x_stride, tab_off, coff)
+    for v in range(in_off.shape[0]):
+        if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi, pos):
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                  strides, allowed):
+    """Row c of the allowed table w.r.t. the final safe set."""
+    d = shape.size
+    if not safe[c]:
         for v in range(in_off.shape[0]):
-            if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi,
-                        pos):
-                ok = True
-                break
-        keep[c] = ok
+            allowed[c, v] = False
+        return
+    coff = np.empty(d, dtype=np.int64)
+    lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+    _cell_offsets(c, shape, x_stride, tab_off, coff)
+    for v in range(in_off.shape[0]):
+        allowed[c, v] = _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides,
+                                 d, lo, hi, pos)
 
 
 @njit(cache=True, parallel=True)
-def _allowed_table(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
-                   allowed):
-    d = shape.size
-    cstr = _c_strides(shape)
+def _sweep_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                    strides, keep):
     for c in prange(safe.size):
-        if not safe[c]:
-            for v in range(in_off.shape[0]):
-                allowed[c, v] = False
-            continue
-        coff = np.empty(d, dtype=np.int64)
-        lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        _cell_offsets(c, shape, x_stride, tab_off, coff)
-        for v in range(in_off.shape[0]):
-            allowed[c, v] = _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat,
-                                     strides, d, lo, hi, pos)
+        keep[c] = safe[c] and _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo,
+                                           t_hi, t_out, safe, sat, strides)
 
 
 @njit(cache=True)
-def _safety_fixed_point(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out):
-    """(allowed[c, v], domain[c], sweeps): C*_sigma and dom(C*_sigma)."""
-    n_cells = 1
-    for k in range(shape.size):
-        n_cells *= shape[k]
+def _sweep_serial(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
+                  keep):
+    for c in range(safe.size):
+        keep[c] = safe[c] and _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo,
+                                           t_hi, t_out, safe, sat, strides)
+
+
+@njit(cache=True, parallel=True)
+def _allowed_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                      strides, allowed):
+    for c in prange(safe.size):
+        _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                      strides, allowed)
+
+
+@njit(cache=True)
+def _allowed_serial(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                    strides, allowed):
+    for c in range(safe.size):
+        _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                      strides, allowed)
+
+
+@njit(cache=True)
+def _changed(a, b):
+    for c in range(a.size):
+        if a[c] != b[c]:
+            return True
+    return False
+
+
+def safety_fixed_point(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, parallel):
+    """(allowed[c, v], domain[c], sweeps): C*_sigma and dom(C*_sigma).
+
+    The driver loop is plain Python (a handful of sweeps); each sweep is one kernel
+    call, parallel over cells when `parallel` (calling a parallel kernel from inside
+    another jitted function would run it serially)."""
+    n_cells = int(np.prod(shape))
+    cstr = _c_strides(shape)
+    sweep = _sweep_parallel if parallel else _sweep_serial
+    fill = _allowed_parallel if parallel else _allowed_serial
     safe = np.ones(n_cells, dtype=np.bool_)
     keep = np.empty(n_cells, dtype=np.bool_)
     sweeps = 0
     while True:
         sweeps += 1
         sat, strides = _summed_area(safe, shape)
-        _any_input_ok(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
-                      keep)
-        changed = False
-        for c in range(n_cells):
-            if keep[c] != safe[c]:
-                changed = True
-                break
+        sweep(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides, keep)
+        changed = _changed(keep, safe)
         safe, keep = keep, safe
         if not changed:
             break
     sat, strides = _summed_area(safe, shape)
     allowed = np.empty((n_cells, in_off.shape[0]), dtype=np.bool_)
-    _allowed_table(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
-                   allowed)
+    fill(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides, allowed)
     return allowed, safe, sweeps

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from symctl.kernels.abstraction import _materialize_kernel, _row_table_kernel
+from symctl.kernels.abstraction import materialize, row_table
 from symctl.model.codegen import ReachLayout, load_reach, reach_layout, reach_source
 from symctl.model.expr import input_var, state_var
 from symctl.model.grid import cell_index_dtype
@@ -68,7 +68,7 @@ class Abstraction:
             succ_hi = np.empty_like(succ_lo)
             out = np.empty((self.n_cells, self.n_inputs), dtype=np.bool_)
             t = self.tables
-            _materialize_kernel(np.array(self.shape, dtype=np.int64), t.x_stride, t.in_off,
+            materialize(None, np.array(self.shape, dtype=np.int64), t.x_stride, t.in_off,
                                 t.tab_off, t.t_lo, t.t_hi, t.t_out, succ_lo, succ_hi, out)
             self._boxes = (succ_lo, succ_hi, out)
         return self._boxes
@@ -123,7 +123,8 @@ def subsystem_key(problem: Problem, sub: Subsystem, source: str, states: np.ndar
 
 
 def abstract_subsystem(problem: Problem, sub: Subsystem,
-                       memo: dict[tuple, Abstraction] | None = None) -> Abstraction:
+                       memo: dict[tuple, Abstraction] | None = None,
+                       parallel: bool | None = None) -> Abstraction:
     """S_sigma of eqs. (4)-(6) for one subsystem, in factored form.
 
     With a `memo`, a subsystem identical up to renaming to one already abstracted
@@ -138,13 +139,14 @@ def abstract_subsystem(problem: Problem, sub: Subsystem,
         hit = memo.get(key)
         if hit is not None:
             return Abstraction(sub, hit.shape, hit.input_shape, hit.tables, hit._boxes)
-    result = _abstract(problem, sub, layout, source)
+    result = _abstract(problem, sub, layout, source, parallel)
     if memo is not None and key is not None:
         memo[key] = result
     return result
 
 
-def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str) -> Abstraction:
+def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str,
+              parallel: bool | None) -> Abstraction:
     reach = load_reach(source)
     shape = sub.shape(problem.cells)
     in_shape = sub.input_shape(problem.values)
@@ -182,10 +184,9 @@ def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str
         t_lo = np.empty(size, dtype=dtype)
         t_hi = np.empty(size, dtype=dtype)
         t_out = np.empty(size, dtype=np.bool_)
-        _row_table_kernel(reach, k, np.array(dep_x, dtype=np.int64),
-                          np.array(dep_u, dtype=np.int64), shape_a, bnd, bnd_off, inv_w,
-                          controlled, x_lo0, x_hi0, in_shape_a, val, val_off, u_lo0, u_hi0,
-                          t_lo, t_hi, t_out)
+        row_table(parallel, reach, k, np.array(dep_x, dtype=np.int64),
+                  np.array(dep_u, dtype=np.int64), shape_a, bnd, bnd_off, inv_w, controlled,
+                  x_lo0, x_hi0, in_shape_a, val, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
         parts.append((t_lo, t_hi, t_out))
     n_inputs = int(np.prod(in_shape, dtype=np.int64))
     digits = np.stack(np.unravel_index(np.arange(n_inputs), in_shape), axis=1) if q else \

@@ -1,0 +1,30 @@
+"""The parallel (prange, both cores) and serial paths give identical tables."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import RING3, bundled, compile_text
+from symctl.pipeline.abstract import abstract_subsystem
+from symctl.pipeline.synthesize import synthesize_subsystem
+
+
+@pytest.mark.parametrize(("problem", "name"), [
+    (bundled("paper_case1_matrix_order.yaml", cells=10, values=4), "centralized"),
+    (bundled("paper_case1_matrix_order.yaml", cells=10, values=4), "overlapping"),
+    (compile_text(RING3, cells=6), "pairs"),
+])
+def test_parallel_and_serial_paths_agree(problem, name):
+    for sub in problem.decompositions[name]:
+        par = abstract_subsystem(problem, sub, parallel=True)
+        ser = abstract_subsystem(problem, sub, parallel=False)
+        for field in ("t_lo", "t_hi", "t_out"):
+            np.testing.assert_array_equal(getattr(par.tables, field), getattr(ser.tables, field))
+        np.testing.assert_array_equal(par.succ_lo, ser.succ_lo)
+        np.testing.assert_array_equal(par.out, ser.out)
+        c_par = synthesize_subsystem(par, parallel=True)
+        c_ser = synthesize_subsystem(ser, parallel=False)
+        np.testing.assert_array_equal(c_par.allowed, c_ser.allowed)
+        np.testing.assert_array_equal(c_par.domain, c_ser.domain)
+        assert c_par.sweeps == c_ser.sweeps
