@@ -2,7 +2,8 @@
 # theta is measured from the hanging position; the safe set |theta| <= 2 rad reaches past
 # pi/2, where d(sin theta)/d theta = cos(theta) changes sign, so the dynamics are NOT
 # monotone and `auto` picks mixed_monotone (`interval` works too; `monotone` is refused).
-# Torques u1, u2 in [-10, 10].  Expected outcome: see tests/test_reach_problems.py.
+# Torques u1, u2 in [-10, 10].  Expected outcome (tests/test_reach_problems.py): 8100 of
+# 10000 cells for every decomposition (interval: 7284 centralized).
 name: pendulum-pair
 description: Two spring-coupled pendulums, Euler map, |theta| <= 2 (non-monotone)
 constants: {h: 0.1, g: 9.81, l: 1.0, b: 2.0, k: 1.0}
@@ -28,3 +29,7 @@ decompositions:
   local:
     - {controlled: [th1, om1], inputs: [u1]}
     - {controlled: [th2, om2], inputs: [u2]}
+expect:
+  centralized: {domain: 8100}
+  overlapping: {domain: 8100}
+  local: {domain: 8100}

@@ -4,7 +4,8 @@
 # room 2 has none.  a = 1 - 2*eta - beta.  Grid as published: eta_x = 0.1 (20 cells per
 # room), eta_u = 0.2 (6 values per heater).  Every partial derivative is sign-definite on
 # X x U, so `auto` picks monotone.  Expected outcome (tests/test_reach_problems.py):
-# centralized keeps all of X (8000 cells), overlapping too, local loses part of it.
+# centralized 7165 of 8000 cells; overlapping and local 0 (room 2 needs both neighbours
+# warm, and a subsystem without heater 2 must assume room 3 anywhere it can take it).
 name: roomtemp3
 description: AMYTISS roomtemp3, 3-room ring, heaters in rooms 1 and 3 (deterministic)
 constants: {eta: 0.2, beta: 0.022, gamma: 0.05, Th: 50.0, Te: -1.0}
@@ -28,3 +29,7 @@ decompositions:
   local:
     - {controlled: [T1, T2], inputs: [u1]}
     - {controlled: [T3], inputs: [u2]}
+expect:
+  centralized: {domain: 7165}
+  overlapping: {domain: 0}
+  local: {domain: 0}

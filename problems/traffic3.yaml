@@ -28,3 +28,7 @@ decompositions:
   local:
     - {controlled: [x1, x2], inputs: [u1]}
     - {controlled: [x3], inputs: [u2]}
+expect:
+  centralized: {domain: 8000}
+  overlapping: {domain: 8000}
+  local: {domain: 8000}

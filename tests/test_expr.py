@@ -8,8 +8,8 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
 from naive import evaluator
+
 from symctl.model.expr import ExpressionError, Symbols, parse_expression, to_source
 from symctl.spec.names import Family
 

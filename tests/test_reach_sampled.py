@@ -211,3 +211,26 @@ def test_reason_says_not_validated():
     assert p.substeps == 5 and p.sampling == 0.1
     auto = compile_text(PENDULUM.replace("method: METHOD, ", ""))
     assert auto.reach_method == "mixed_monotone" and auto.reach_reason.startswith("auto:")
+
+
+def test_flow_step_source_integrates_one_period(tmp_path):
+    """The closed-loop step of a sampled system (for `symctl simulate`)."""
+    import importlib.util
+
+    from symctl.model.reach_sampled import flow_step_source
+
+    p = _reach(PENDULUM, "mixed_monotone").problem
+    path = tmp_path / "flow_step.py"
+    path.write_text(flow_step_source(p, steps=200))
+    spec = importlib.util.spec_from_file_location("flow_step_test", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    x = np.array([[0.3, -1.0], [-0.8, 1.5]])
+    u = np.array([[2.0], [-2.0]])
+    w = np.array([[0.05], [-0.1]])
+    out = np.empty_like(x)
+    module.step(x, u, w, out)
+    for r in range(2):
+        ref = reference_flow(p, x[r], {"u0": u[r, 0], "w0": w[r, 0]}, steps=200)
+        np.testing.assert_allclose(out[r], ref, rtol=0, atol=1e-12)

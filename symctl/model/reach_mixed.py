@@ -23,6 +23,14 @@ the two methods give identical abstractions there.
 The constants a, b come from outward-rounded interval arithmetic, so they are sound.  With
 ``rounding: outward`` the corner value, the widths, products and sums are rounded
 outward as well.
+
+Per-box refinement.  For a mixed variable the generated code also evaluates the interval
+extension of the symbolic derivative (sympy, turned back into a tree by `sympy_to_ast`)
+over the current box and intersects it with [a, b]; the end and the correction are then
+chosen at run time by the same rule, so a box on which the derivative has one sign gets
+no correction at all.  This is what makes the method tighter than `interval` on, e.g.,
+sin(theta) over small cells, while the whole-domain [a, b] keeps it sound when the box
+evaluation fails (NaN leaves [a, b]).
 """
 
 from __future__ import annotations
