@@ -197,7 +197,10 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
     with console.progress_bars(quiet or as_json) as bar:
         report = compare_job(p, decomposition, progress=bar, force=force)
     if as_json:
-        sys.stdout.write(json.dumps(compare_json(report)) + "\n")
+        from symctl.bigint import unlimited_digits
+
+        with unlimited_digits():
+            sys.stdout.write(json.dumps(compare_json(report)) + "\n")
     else:
         console.show_compare(report)
 

@@ -22,6 +22,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from symctl.bigint import short
 from symctl.pipeline.jobs import CheckReport, CompareReport
 from symctl.pipeline.resources import human
 from symctl.pipeline.run import DecompositionResult
@@ -64,8 +65,7 @@ def progress_bars(quiet: bool) -> Iterator[Callable[[str, int, int], None]]:
 
 
 def _fmt(n: int) -> str:
-    text = f"{n:,}"
-    return text if len(text) <= 24 else f"{n:.3e} ({len(str(n))} digits)"
+    return short(n)
 
 
 def show_check(report: CheckReport) -> None:

@@ -17,6 +17,7 @@ import h5py
 import numpy as np
 
 from symctl import __version__
+from symctl.bigint import from_text, to_text
 from symctl.io import schema as S
 from symctl.model.problem import Problem, compile_problem
 from symctl.model.subsystem import Subsystem
@@ -56,10 +57,10 @@ def write_results(path: str | Path, problem: Problem, results: list[Decompositio
         root = fh.create_group(S.G_DECOMPOSITIONS, track_order=True)
         for res in results:
             g = root.create_group(res.name)
-            g.attrs[S.A_CELLS_TOTAL] = str(problem.total_cells())
+            g.attrs[S.A_CELLS_TOTAL] = to_text(problem.total_cells())
             g.attrs[S.A_N_SUBSYSTEMS] = len(res.subsystems)
             if kind == S.KIND_CONTROLLER and res.domain is not None:
-                g.attrs[S.A_DOMAIN] = str(res.domain)
+                g.attrs[S.A_DOMAIN] = to_text(res.domain)
             for k, r in enumerate(res.subsystems):
                 _write_subsystem(g.create_group(S.subsystem_key(k)), problem, r, kind)
 
@@ -138,7 +139,7 @@ def read_results(path: str | Path) -> StoredFile:
 
 def _read_decomposition(name: str, g: h5py.Group) -> DecompositionResult:
     subs = [_read_subsystem(g[S.subsystem_key(k)]) for k in range(int(g.attrs[S.A_N_SUBSYSTEMS]))]
-    domain = int(g.attrs[S.A_DOMAIN]) if S.A_DOMAIN in g.attrs else None
+    domain = from_text(str(g.attrs[S.A_DOMAIN])) if S.A_DOMAIN in g.attrs else None
     return DecompositionResult(name, subs, domain)
 
 

@@ -55,6 +55,13 @@ def disturbance_var(k: int) -> str:
 
 def parse_expression(text: str, symbols: Symbols, binding: Mapping[str, int]) -> ast.expr:
     """Return the canonical tree of `text`, or raise `ExpressionError` saying what to change."""
+    return _Canon(symbols, binding).visit_node(_parse(text))
+
+
+@functools.lru_cache(maxsize=4096)
+def _parse(text: str) -> ast.expr:
+    """Parsed and depth-checked tree of `text`; cached because every member of an index
+    family has the same text (the tree is only read: canonicalisation builds a new one)."""
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
@@ -63,7 +70,7 @@ def parse_expression(text: str, symbols: Symbols, binding: Mapping[str, int]) ->
         raise ExpressionError(_TOO_DEEP) from None
     if _depth(tree.body) > MAX_DEPTH:
         raise ExpressionError(_TOO_DEEP)
-    return _Canon(symbols, binding).visit_node(tree.body)
+    return tree.body
 
 
 _TOO_DEEP = (f"the expression is nested more than {MAX_DEPTH} levels deep (a sum of more than "

@@ -13,6 +13,7 @@ else mixed_monotone, and records why.
 from __future__ import annotations
 
 import ast
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,13 +25,14 @@ from symctl.model.expr import (
     input_var,
     parse_expression,
     state_var,
+    to_source,
     variables,
 )
 from symctl.model.grid import cell_boundaries, input_values
 from symctl.model.monotone import NotMonotoneError, Partial, derivative_signs
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.errors import Issue, ProblemError
-from symctl.spec.expand import FlatProblem
+from symctl.spec.expand import FUNCTIONS, FlatProblem
 
 
 @dataclass
@@ -182,24 +184,78 @@ def compile_problem(flat: FlatProblem) -> Problem:
     return problem
 
 
+class _FirstSeen(dict[str, str]):
+    """A renaming that names variables v0, v1, ... in the order `to_source` meets them."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.order: list[str] = []
+
+    def __bool__(self) -> bool:  # `to_source` treats an empty mapping as "no renaming"
+        return True
+
+    def get(self, key: str, default: str | None = None) -> str:  # type: ignore[override]
+        if key not in self:
+            self[key] = f"v{len(self.order)}"
+            self.order.append(key)
+        return self[key]
+
+
+def _row_signature(expr: ast.expr, box: Mapping[str, tuple[float, float]]
+                   ) -> tuple[tuple[str, tuple[tuple[float, float], ...]], list[str]]:
+    """The row up to renaming: its source over v0, v1, ... (order of first appearance) and the
+    box of those variables; rows of an index family share one signature."""
+    rename = _FirstSeen()
+    source = to_source(expr, rename)
+    return (source, tuple(box[v] for v in rename.order)), rename.order
+
+
+def row_signature(problem: Problem, i: int) -> tuple[tuple, list[str]]:
+    """`_row_signature` of row i, computed once per problem."""
+    cache = problem.__dict__.setdefault("_row_signatures", {})
+    if i not in cache:
+        if "box" not in cache:
+            cache["box"] = problem.box()
+        cache[i] = _row_signature(problem.dynamics[i], cache["box"])
+    return cache[i]
+
+
 def _verify_monotone(problem: Problem) -> list[dict[str, int]]:
-    """Sign of every partial derivative of every f_i, or a ProblemError naming f_i and v."""
+    """Sign of every partial derivative of every f_i, or a ProblemError naming f_i and v.
+
+    The check (symbolic derivatives in interval arithmetic) runs once per row
+    signature (`_row_signature`): a 100,000-room family is checked once."""
     box = problem.box()
     names = problem.user_names()
     signs: list[dict[str, int]] = []
     issues: list[Issue] = []
-    for row, expr in zip(problem.flat.rows, problem.dynamics, strict=True):
-        try:
-            signs.append(derivative_signs(expr, box))
-        except NotMonotoneError as exc:
-            var = names.get(exc.variable, exc.variable)
+    done: dict[tuple, dict[str, int] | NotMonotoneError] = {}
+    for i, (row, expr) in enumerate(zip(problem.flat.rows, problem.dynamics, strict=True)):
+        sig, order = row_signature(problem, i)
+        to_template = {v: f"v{k}" for k, v in enumerate(order)}
+        if sig not in done:
+            try:
+                found = derivative_signs(expr, {v: box[v] for v in order})
+                done[sig] = {to_template[v]: sgn for v, sgn in found.items() if v in to_template}
+            except NotMonotoneError as exc:
+                exc.variable = to_template.get(exc.variable, exc.variable)
+                exc.derivative = _pretty(exc.derivative, to_template)
+                done[sig] = exc
+        result = done[sig]
+        from_template = dict(enumerate(order))
+        if isinstance(result, NotMonotoneError):
+            local = {f"v{k}": names.get(v, v) for k, v in from_template.items()}
+            var = local.get(result.variable, result.variable)
             issues.append(Issue(f"dynamics.{row.state}",
-                                f"not monotone in {var}: d/d{var} = {_pretty(exc.derivative, names)} "
-                                f"takes both signs on the safe box x input box "
-                                f"(enclosure [{exc.lo:.6g}, {exc.hi:.6g}])",
+                                f"not monotone in {var}: d/d{var} = "
+                                f"{_pretty(result.derivative, local)} takes both signs on the "
+                                f"safe box x input box (enclosure [{result.lo:.6g}, "
+                                f"{result.hi:.6g}])",
                                 "the monotone reach method needs sign-definite partial "
                                 "derivatives; shrink the ranges or change the model"))
             signs.append({})
+        else:
+            signs.append({from_template[int(t[1:])]: sgn for t, sgn in result.items()})
     if issues:
         raise ProblemError(problem.flat.file, issues)
     return signs
@@ -208,4 +264,4 @@ def _verify_monotone(problem: Problem) -> list[dict[str, int]]:
 def _pretty(text: str, names: dict[str, str]) -> str:
     import re
 
-    return re.sub(r"\b([xuw]\d+)\b", lambda m: names.get(m.group(1), m.group(1)), text)
+    return re.sub(r"\b([xuwv]\d+)\b", lambda m: names.get(m.group(1), m.group(1)), text)

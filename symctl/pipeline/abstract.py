@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from symctl.kernels.abstraction import materialize, row_table
-from symctl.model.codegen import ReachLayout, load_reach, reach_layout, reach_source
+from symctl.model.codegen import ReachLayout, load_reach, reach_layout, reach_source, slot_maps
 from symctl.model.expr import input_var, state_var
 from symctl.model.grid import cell_index_dtype
-from symctl.model.problem import Problem
+from symctl.model.problem import Problem, row_signature
 from symctl.model.subsystem import Subsystem
 
 
@@ -131,18 +131,36 @@ def abstract_subsystem(problem: Problem, sub: Subsystem,
     (see `subsystem_key`) shares its tables instead of recomputing them: a
     homogeneous ring costs a handful of subsystems, whatever its length."""
     layout = reach_layout(problem, sub)
-    source = reach_source(problem, sub, layout)
-    key = None
-    if memo is not None:
-        key = subsystem_key(problem, sub, source, np.array(layout.states, dtype=np.int64),
-                            np.array(layout.inputs, dtype=np.int64))
-        hit = memo.get(key)
+    states = np.array(layout.states, dtype=np.int64)
+    inputs = np.array(layout.inputs, dtype=np.int64)
+    fast = _structural_source(problem, sub, layout) if memo is not None else None
+    if memo is not None and fast is not None:
+        hit = memo.get(subsystem_key(problem, sub, fast, states, inputs))
         if hit is not None:
             return Abstraction(sub, hit.shape, hit.input_shape, hit.tables, hit._boxes)
+    source = reach_source(problem, sub, layout)
     result = _abstract(problem, sub, layout, source, parallel)
-    if memo is not None and key is not None:
-        memo[key] = result
+    if memo is not None:
+        memo[subsystem_key(problem, sub, fast or source, states, inputs)] = result
     return result
+
+
+def _structural_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str | None:
+    """A stand-in for the reach source that is cheap to compute: each modeled row's signature
+    (its expression up to renaming and the ranges of its variables, see
+    `symctl.model.problem._row_signature`) with the local slot of each variable, plus the
+    method.  Every discrete-time reach method generates a row's code from exactly these, so
+    equal stand-ins mean equal sources.  None for sampled systems (their rows read the
+    transitive closure), which then key on the generated source itself."""
+    if problem.sampling is not None:
+        return None
+    x_slot, u_slot = slot_maps(problem, layout)
+    rows = []
+    for i in sub.modeled:
+        sig, order = row_signature(problem, i)
+        rows.append((sig, tuple(("x", x_slot[v]) if v in x_slot else ("u", u_slot[v])
+                                for v in order)))
+    return repr((problem.reach_method, problem.rounding, rows))
 
 
 def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str,

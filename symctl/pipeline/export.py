@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from symctl import __version__
+from symctl.bigint import to_text
 from symctl.controller import BadInput, Controller
 
 FORMATS = ("c", "json")
@@ -123,7 +124,7 @@ def export_json(ctl: Controller, packed: list[np.ndarray] | None = None) -> dict
     return {
         "format": "symctl-controller-tables", "version": 1, "symctl_version": __version__,
         "problem": p.name, "decomposition": ctl.decomposition, "controller_file": ctl.path,
-        "domain": str(ctl.domain_size()),
+        "domain": to_text(ctl.domain_size()),
         "cell_rule": "cell k of state i is the closed interval [boundaries[k], boundaries[k+1]]; "
                      "H(x)_i is the smallest k with x_i <= boundaries[k+1], for boundaries[0] <= "
                      "x_i <= boundaries[-1]; outside that, x is not in X",
