@@ -9,12 +9,13 @@ import json
 import xml.etree.ElementTree as ET
 
 import pytest
-from conftest import PROBLEMS, RING3
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
 from symctl.spec.errors import ProblemError
 from symctl.spec.expand import load_problem_text
+
+from conftest import PROBLEMS, RING3
 
 runner = CliRunner()
 # The fast bundled problems (seconds each at their own grid): `make test` batches these.

@@ -13,10 +13,11 @@ from pathlib import Path
 
 import h5py
 import pytest
-from conftest import DECREASING2, PROBLEMS, RING3
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
+
+from conftest import DECREASING2, PROBLEMS, RING3
 
 runner = CliRunner()
 CASE1 = PROBLEMS / "paper_case1.yaml"

@@ -6,10 +6,11 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import RING3, bundled, compile_text
 
 from symctl.pipeline.compare import assumption2_map, compare_all
 from symctl.pipeline.run import run_decomposition
+
+from conftest import RING3, bundled, compile_text
 
 
 @pytest.mark.parametrize("overrides", [{}, {"cells": 3}, {"cells": 5, "values": 2}])

@@ -14,12 +14,13 @@ import time
 import h5py
 import numpy as np
 import pytest
-from conftest import PROBLEMS, RING3
 
 import symctl
 from symctl.controller import BadInput, Controller, load_controller
 from symctl.io.hdf5 import FormatError
 from symctl.pipeline.jobs import abstract_job, load, synthesize_job
+
+from conftest import PROBLEMS, RING3
 
 
 @pytest.fixture(scope="module")

@@ -10,12 +10,13 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS, RING3
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
 from symctl.controller import load_controller
 from symctl.pipeline.jobs import synthesize_job
+
+from conftest import PROBLEMS, RING3
 
 runner = CliRunner()
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")

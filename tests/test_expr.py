@@ -8,10 +8,11 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from naive import evaluator
 
 from symctl.model.expr import ExpressionError, Symbols, parse_expression, to_source
 from symctl.spec.names import Family
+
+from naive import evaluator
 
 SYMBOLS = Symbols({"x": 0, "y": 1, "T[1]": 2, "T[2]": 3, "T[3]": 4}, {"u": 0},
                   {"a": 0.45, "neg": -1.0}, {"T": Family("T", "i", 3, True)})

@@ -6,11 +6,12 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import DECREASING2, RING3, compile_text
-from naive import flat_index, naive_abstraction, naive_safety
 
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.pipeline.synthesize import synthesize_subsystem
+
+from conftest import DECREASING2, RING3, compile_text
+from naive import flat_index, naive_abstraction, naive_safety
 
 CASES = [(RING3, {}), (RING3, {"cells": 2}), (RING3, {"cells": 5, "values": 2}),
          (DECREASING2, {}), (DECREASING2, {"cells": 7, "values": 3})]

@@ -11,11 +11,12 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from conftest import bundled
 
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem
 from symctl.pipeline.run import run_decomposition
 from symctl.pipeline.synthesize import synthesize_subsystem
+
+from conftest import bundled
 
 # Table 1: (lambda_T, lambda_u) -> |dom C_c^1|, |dom C_c^2|, |dom C_c^3|
 TABLE1 = {(5, 3): (525, 0, 0), (5, 4): (525, 0, 0), (10, 3): (8900, 8710, 0),

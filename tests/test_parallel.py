@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import RING3, bundled, compile_text
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.pipeline.synthesize import synthesize_subsystem
+
+from conftest import RING3, bundled, compile_text
 
 
 @pytest.mark.parametrize(("problem", "name"), [

@@ -6,11 +6,12 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import DECREASING2, PROBLEMS
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
 from symctl.pipeline.jobs import synthesize_job
+
+from conftest import DECREASING2, PROBLEMS
 
 pytest.importorskip("matplotlib")
 from matplotlib.image import imread  # noqa: E402

@@ -20,14 +20,15 @@ from pathlib import Path
 import mpmath
 import numpy as np
 import pytest
-from conftest import DECREASING2, PROBLEMS, compile_text
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from reach_support import Reach, exact_eval, float_eval, whole_subsystem
 
 from symctl.model.codegen import reach_layout, reach_source
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.pipeline.run import run_decomposition
+
+from conftest import DECREASING2, PROBLEMS, compile_text
+from reach_support import Reach, exact_eval, float_eval, whole_subsystem
 
 # Every whitelisted function, a disturbance, non-monotone rows.
 ZOO = """

@@ -10,14 +10,15 @@ from functools import cache
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS, bundled, compile_text
-from reach_support import float_eval
 from test_reach_sampled import reference_flow
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.spec.errors import ProblemError
+
+from conftest import PROBLEMS, bundled, compile_text
+from reach_support import float_eval
 
 # file -> (method chosen, {decomposition: |dom C_c|})
 EXPECTED = {

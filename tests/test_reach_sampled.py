@@ -12,13 +12,14 @@ from functools import cache
 
 import numpy as np
 import pytest
-from conftest import bundled, compile_text
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from reach_support import Reach, float_eval, whole_subsystem
 
 from symctl.model.reach_methods import closures
 from symctl.pipeline.abstract import abstract_subsystem
+
+from conftest import bundled, compile_text
+from reach_support import Reach, float_eval, whole_subsystem
 
 PENDULUM = """
 name: pendulum-ct

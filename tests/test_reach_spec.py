@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import compile_text
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
 from symctl.model.monotone import derivative_signs
 from symctl.spec.errors import ProblemError
 from symctl.spec.expand import load_problem_text
+
+from conftest import compile_text
 
 BASE = """
 name: base

@@ -12,8 +12,6 @@ import shutil
 import h5py
 import numpy as np
 import pytest
-from conftest import PROBLEMS, RING3, compile_text
-from naive import evaluator
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
@@ -31,6 +29,9 @@ from symctl.pipeline.simulate import (
     violations_path,
     write_trajectories,
 )
+
+from conftest import PROBLEMS, RING3, compile_text
+from naive import evaluator
 
 runner = CliRunner()
 

@@ -13,12 +13,13 @@ from __future__ import annotations
 from functools import cache
 
 import numpy as np
-from conftest import DECREASING2, RING3, bundled, compile_text
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from naive import evaluator
 
 from symctl.pipeline.abstract import abstract_subsystem
+
+from conftest import DECREASING2, RING3, bundled, compile_text
+from naive import evaluator
 
 
 @cache

@@ -12,7 +12,6 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import PROBLEMS
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
@@ -20,6 +19,8 @@ from symctl.model.expr import variables
 from symctl.model.problem import compile_problem
 from symctl.spec.errors import ProblemError
 from symctl.spec.expand import load_problem, load_problem_text
+
+from conftest import PROBLEMS
 
 BAD = Path(__file__).resolve().parent / "bad"
 

@@ -32,7 +32,7 @@ from symctl.model.grid import cell_boundaries, input_values
 from symctl.model.monotone import NotMonotoneError, Partial, derivative_signs
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.errors import Issue, ProblemError
-from symctl.spec.expand import FUNCTIONS, FlatProblem
+from symctl.spec.expand import FlatProblem
 
 
 @dataclass
