@@ -341,3 +341,14 @@ def test_disturbed_problem_through_the_cli(tmp_path):
         assert header[-2:] == ["w1", "status"]
     r = run("simulate", ctl, "--disturbance", "often")
     assert r.exit_code == 2 and "choose from random, worst, zero" in r.output
+
+
+def test_sampled_system_integrates_one_period_in_closed_loop(tmp_path):
+    """dcdc_boost.yaml's dynamics are dx/dt: simulate integrates one sampling period (RK4),
+    it does not apply dx/dt as x(t+1); every closed-loop run stays in X."""
+    out = tmp_path / "dcdc.h5"
+    synthesize_job(PROBLEMS / "dcdc_boost.yaml", None, out)
+    ctl = load_controller(out)
+    x0 = ctl.sample(100, np.random.default_rng(1))
+    result = simulate(ctl, x0, 20, policy="random", rng=np.random.default_rng(2))
+    assert result.n_safe == 100

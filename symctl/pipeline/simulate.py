@@ -97,7 +97,12 @@ def load_step(problem: Problem) -> Callable[[np.ndarray, np.ndarray, np.ndarray,
     """Compile (or load from the cache directory) the `step` function of a problem."""
     from symctl.model.codegen import cache_dir
 
-    source = step_source(problem)
+    if problem.sampling is not None:  # dynamics are dx/dt: integrate one sampling period
+        from symctl.model.reach_sampled import flow_step_source
+
+        source = flow_step_source(problem)
+    else:
+        source = step_source(problem)
     name = "symctl_step_" + hashlib.sha256(source.encode()).hexdigest()[:20]
     if name not in _LOADED:
         path = cache_dir() / f"{name}.py"
