@@ -141,12 +141,12 @@ def cache_dir() -> Path:
     return path
 
 
-def load_reach(source: str) -> Any:
-    """Compile (or load from cache) the `reach` cfunc of a generated source."""
-    digest = hashlib.sha256(source.encode()).hexdigest()[:20]
-    name = f"symctl_reach_{digest}"
+def load_generated(source: str, prefix: str) -> ModuleType:
+    """Import a generated module, written once to the cache directory under a name made of
+    `prefix` and the hash of its source (so Numba's on-disk cache of it is reused)."""
+    name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
     if name in _LOADED:
-        return _LOADED[name].reach
+        return _LOADED[name]
     path = cache_dir() / f"{name}.py"
     if not path.exists():
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
@@ -159,4 +159,9 @@ def load_reach(source: str) -> Any:
     sys.modules[name] = module
     spec.loader.exec_module(module)
     _LOADED[name] = module
-    return module.reach
+    return module
+
+
+def load_reach(source: str) -> Any:
+    """Compile (or load from cache) the `reach` cfunc of a generated source."""
+    return load_generated(source, "symctl_reach").reach

@@ -26,14 +26,10 @@ successor has the smallest normalised margin to X's boundary, a greedy adversary
 from __future__ import annotations
 
 import csv
-import hashlib
-import importlib.util
 import itertools
 import json
 import math
 import os
-import sys
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -95,7 +91,7 @@ def step_source(problem: Problem) -> str:
 
 def load_step(problem: Problem) -> Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]:
     """Compile (or load from the cache directory) the `step` function of a problem."""
-    from symctl.model.codegen import cache_dir
+    from symctl.model.codegen import load_generated
 
     if problem.sampling is not None:  # dynamics are dx/dt: integrate one sampling period
         from symctl.model.reach_sampled import flow_step_source
@@ -103,21 +99,8 @@ def load_step(problem: Problem) -> Callable[[np.ndarray, np.ndarray, np.ndarray,
         source = flow_step_source(problem)
     else:
         source = step_source(problem)
-    name = "symctl_step_" + hashlib.sha256(source.encode()).hexdigest()[:20]
-    if name not in _LOADED:
-        path = cache_dir() / f"{name}.py"
-        if not path.exists():
-            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(source)
-            os.replace(tmp, path)
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-        _LOADED[name] = module
-    fn: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None] = _LOADED[name].step
+    fn: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None] = \
+        load_generated(source, "symctl_step").step
     return fn
 
 
