@@ -47,8 +47,7 @@ from symctl.model.monotone import Partial, to_sympy
 from symctl.model.problem import Problem
 from symctl.model.reach_interval import DomainProblem, Emitter, Val, _lit, enclose, slot_env
 from symctl.model.reach_monotone import (
-    corner_source,
-    outward_corner,
+    corner_rows,
     safe_enclosures,
     slot_bound,
 )
@@ -88,15 +87,7 @@ def body(problem: Problem, rows: list[tuple[int, int]], x_slot: Mapping[str, int
             lines += _refined_row(problem, r, expr, partials, mixed, x_slot, u_slot, outward)
             continue
         (low, lo_terms), (high, hi_terms) = (choices(partials, upper=u) for u in (False, True))
-        if not outward:
-            lines.append(f"rlo[{r}] = {corner_source(expr, low, x_slot, u_slot)}")
-            lines.append(f"rhi[{r}] = {corner_source(expr, high, x_slot, u_slot)}")
-            continue
-        enc = safe_enclosures(expr, problem.domain or problem.box())
-        lo_lines, lo = outward_corner(expr, low, x_slot, u_slot, enc, f"r{r}a")
-        hi_lines, hi = outward_corner(expr, high, x_slot, u_slot, enc, f"r{r}b")
-        lines += lo_lines + hi_lines
-        lines.append(f"rlo[{r}], rhi[{r}] = _fin({lo.lo}, {hi.hi})")
+        lines += corner_rows(problem, r, expr, low, high, x_slot, u_slot, outward)
     return lines
 
 

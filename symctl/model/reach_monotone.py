@@ -74,13 +74,19 @@ def body(problem: Problem, rows: list[tuple[int, int]], x_slot: Mapping[str, int
         expr = problem.dynamics[i]
         signs = problem.signs[i] if problem.signs else {}
         low, high = (corner_choice(expr, signs, upper=u) for u in (False, True))
-        if not outward:
-            lines.append(f"rlo[{r}] = {corner_source(expr, low, x_slot, u_slot)}")
-            lines.append(f"rhi[{r}] = {corner_source(expr, high, x_slot, u_slot)}")
-            continue
-        enc = safe_enclosures(expr, problem.domain or problem.box())
-        lo_lines, lo = outward_corner(expr, low, x_slot, u_slot, enc, f"r{r}a")
-        hi_lines, hi = outward_corner(expr, high, x_slot, u_slot, enc, f"r{r}b")
-        lines += lo_lines + hi_lines
-        lines.append(f"rlo[{r}], rhi[{r}] = _fin({lo.lo}, {hi.hi})")
+        lines += corner_rows(problem, r, expr, low, high, x_slot, u_slot, outward)
     return lines
+
+
+def corner_rows(problem: Problem, r: int, expr: ast.expr, low: Mapping[str, bool],
+                high: Mapping[str, bool], x_slot: Mapping[str, int], u_slot: Mapping[str, int],
+                outward: bool) -> list[str]:
+    """rlo[r] = f at the `low` corner, rhi[r] = f at the `high` corner (outward-rounded
+    when asked); shared by the monotone and the mixed-monotone methods."""
+    if not outward:
+        return [f"rlo[{r}] = {corner_source(expr, low, x_slot, u_slot)}",
+                f"rhi[{r}] = {corner_source(expr, high, x_slot, u_slot)}"]
+    enc = safe_enclosures(expr, problem.domain or problem.box())
+    lo_lines, lo = outward_corner(expr, low, x_slot, u_slot, enc, f"r{r}a")
+    hi_lines, hi = outward_corner(expr, high, x_slot, u_slot, enc, f"r{r}b")
+    return lo_lines + hi_lines + [f"rlo[{r}], rhi[{r}] = _fin({lo.lo}, {hi.hi})"]
