@@ -98,9 +98,13 @@ def run_one(spec: dict) -> dict:
     t_run = time.perf_counter() - t1
     total = t_run + (t_load if spec["kind"] == "whole" else 0.0)
     pairs = sum(r.abstraction.n_cells * r.abstraction.n_inputs for r in res.subsystems)
-    digits = len(str(res.domain))
+    from symctl.bigint import digits as count_digits
+    from symctl.bigint import to_text
+
+    digits = count_digits(res.domain)
     cells = problem.total_cells()
-    return {**spec, "domain": str(res.domain) if digits <= 10_000 else f"({digits} digits)",
+    return {**spec, "domain": to_text(res.domain) if digits <= 10_000 else f"({digits} digits)",
+            "domain_digits": digits,
             "fraction": res.domain / cells if digits < 300 else _fraction(res.domain, cells),
             "seconds": {"load": t_load, **res.seconds}, "total_seconds": total,
             "pairs": pairs, "pairs_per_second": pairs / max(total, 1e-9),
@@ -131,7 +135,7 @@ def run_command(spec: dict) -> dict:
 
 
 def _target(case: str) -> tuple[float, float | None] | None:
-    for key, target in TARGETS.items():
+    for key, target in sorted(TARGETS.items(), key=lambda kv: -len(kv[0])):
         if all(part in case for part in key.split()):
             return target
     return None

@@ -15,6 +15,7 @@ from __future__ import annotations
 import ast
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -97,12 +98,14 @@ class Problem:
                     for k, (lo, hi) in enumerate(zip(self.w_lo, self.w_hi, strict=True))})
         return out
 
-    @property
+    @cached_property
     def uw_lo(self) -> np.ndarray:
-        """Lower bounds of the reach functions' parameter slots: inputs, then disturbances."""
+        """Lower bounds of the reach functions' parameter slots: inputs, then disturbances.
+
+        Cached (the bounds never change after compilation): asked once per subsystem."""
         return np.concatenate([self.u_lo, self.w_lo]).astype(np.float64)
 
-    @property
+    @cached_property
     def uw_hi(self) -> np.ndarray:
         return np.concatenate([self.u_hi, self.w_hi]).astype(np.float64)
 
