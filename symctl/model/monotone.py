@@ -343,6 +343,18 @@ def _variables(expr: ast.expr) -> list[str]:
                    if isinstance(n, ast.Name) and id(n) not in callees})
 
 
+def _prepare(expr: ast.expr, box: Mapping[str, tuple[float, float]], max_subboxes: int
+             ) -> tuple[dict[str, Interval], list[str], sympy.Expr]:
+    """Intervals of the box, the variables used (each checked to be in the box), f as sympy;
+    raises if f itself cannot be enclosed on the box."""
+    env = _box_intervals(box)
+    used = _variables(expr)
+    for name in used:
+        _lookup(env, name)
+    _check_domain(expr, env, used, max_subboxes)
+    return env, used, to_sympy(expr)
+
+
 def derivative_signs(expr: ast.expr, box: Box, *,
                      max_subboxes: int = DEFAULT_MAX_SUBBOXES) -> dict[str, int]:
     """Proved sign of ∂f/∂v over the whole box, for every variable v in ``box`` (in order).
@@ -355,12 +367,7 @@ def derivative_signs(expr: ast.expr, box: Box, *,
     be enclosed on the box (e.g. log of a possibly non-positive argument: corner values would
     be meaningless); UnknownVariableError (a ValueError) for variables missing from ``box``.
     """
-    env = _box_intervals(box)
-    used = _variables(expr)
-    for name in used:
-        _lookup(env, name)
-    _check_domain(expr, env, used, max_subboxes)
-    f = to_sympy(expr)
+    env, used, f = _prepare(expr, box, max_subboxes)
     signs: dict[str, int] = {}
     for v in box:
         if v not in used:
@@ -446,12 +453,7 @@ def partial_bounds(expr: ast.expr, box: Box, *,
     some partial derivative has neither a proved sign nor a finite enclosure, and
     UnknownVariableError for variables missing from ``box``.
     """
-    env = _box_intervals(box)
-    used = _variables(expr)
-    for name in used:
-        _lookup(env, name)
-    _check_domain(expr, env, used, max_subboxes)
-    f = to_sympy(expr)
+    env, used, f = _prepare(expr, box, max_subboxes)
     out: dict[str, Partial] = {}
     for v in used:
         d = sympy.diff(f, sympy.Symbol(v, real=True))
