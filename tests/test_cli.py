@@ -268,3 +268,18 @@ def test_abstraction_file_opens_with_plain_h5py(tiny, tmp_path):
         assert fh.attrs["problem_text"] == DECREASING2
         assert fh.attrs["kind"] == "abstraction"
         assert list(fh["decompositions"]) == ["centralized", "overlapping"]
+
+
+def test_interrupt_gives_exit_130_and_no_output(tmp_path, monkeypatch):
+    import symctl.pipeline.run as run_mod
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_mod, "abstract_subsystem", interrupted)
+    out = tmp_path / "ctl.h5"
+    result = CliRunner().invoke(app, ["synthesize", str(PROBLEMS / "paper_case1.yaml"),
+                                      "--cells", "5", "-o", str(out), "-q"])
+    assert result.exit_code == 130
+    assert "interrupted" in result.output and "Traceback" not in result.output
+    assert not out.exists()

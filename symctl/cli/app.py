@@ -62,6 +62,10 @@ def _guard(fn: F) -> F:
             raise typer.Exit(2) from None
         except typer.Exit:
             raise
+        except KeyboardInterrupt:
+            console.show_error("interrupted; no output file was written (outputs are renamed "
+                               "into place only when complete)")
+            raise typer.Exit(130) from None
         except Exception as exc:
             if os.environ.get("SYMCTL_DEBUG"):
                 raise
