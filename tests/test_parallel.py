@@ -1,4 +1,4 @@
-"""The parallel (prange, both cores) and serial paths give identical tables."""
+"""The parallel path (every thread) and the serial path (one thread) give identical tables."""
 
 from __future__ import annotations
 

@@ -27,6 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from symctl.kernels.threads import threads_for
+
 
 @njit(cache=True, inline="always")
 def _first_cell_reaching(bnd, off, n, inv_w, a):
@@ -69,11 +71,6 @@ def _successor_dim(bnd, off, n, inv_w, controlled, a, b):
     j_hi = n - 1 if b >= upper else _last_cell_reaching(bnd, off, n, inv_w, b)
     out = controlled and (a < lower or b > upper)
     return j_lo, j_hi, out
-
-
-PARALLEL_MIN_WORK = 1 << 15
-"""Below this many loop iterations a kernel runs serially: waking the thread pool costs more
-(up to a scheduler time slice on a loaded machine) than the work itself."""
 
 
 @njit(cache=True)
@@ -120,19 +117,10 @@ def _row_table_parallel(reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, cont
                    x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
 
 
-@njit(cache=True)
-def _row_table_serial(reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
-                      x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
-    for t in range(t_lo.size):
-        _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
-                   x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
-
-
 def row_table(parallel: bool | None, *args) -> None:
-    """Fill a row table; `parallel=None` decides by size (PARALLEL_MIN_WORK)."""
-    size = args[-3].size
-    use = size >= PARALLEL_MIN_WORK if parallel is None else parallel
-    (_row_table_parallel if use else _row_table_serial)(*args)
+    """Fill a row table (threads: see `symctl.kernels.threads`)."""
+    with threads_for(args[-3].size, parallel):
+        _row_table_parallel(*args)
 
 
 @njit(cache=True, inline="always")
@@ -174,17 +162,8 @@ def _materialize_parallel(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, s
                           succ_hi, out)
 
 
-@njit(cache=True)
-def _materialize_serial(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
-                        out):
-    for c in range(succ_lo.shape[0]):
-        _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo,
-                          succ_hi, out)
-
-
 def materialize(parallel: bool | None, *args) -> None:
-    """Materialise boxes; `parallel=None` decides by the number of pairs."""
+    """Materialise boxes (threads: see `symctl.kernels.threads`)."""
     succ_lo = args[-3]
-    use = succ_lo.shape[0] * succ_lo.shape[1] >= PARALLEL_MIN_WORK if parallel is None \
-        else parallel
-    (_materialize_parallel if use else _materialize_serial)(*args)
+    with threads_for(succ_lo.shape[0] * succ_lo.shape[1], parallel):
+        _materialize_parallel(*args)

@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit, prange
 
 from symctl.kernels.abstraction import _cell_offsets
+from symctl.kernels.threads import threads_for
 
 
 @njit(cache=True)
@@ -151,26 +152,10 @@ def _sweep_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, s
                                            t_hi, t_out, safe, sat, strides)
 
 
-@njit(cache=True)
-def _sweep_serial(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides,
-                  keep):
-    for c in range(safe.size):
-        keep[c] = safe[c] and _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo,
-                                           t_hi, t_out, safe, sat, strides)
-
-
 @njit(cache=True, parallel=True)
 def _allowed_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
                       strides, allowed):
     for c in prange(safe.size):
-        _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                      strides, allowed)
-
-
-@njit(cache=True)
-def _allowed_serial(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                    strides, allowed):
-    for c in range(safe.size):
         _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
                       strides, allowed)
 
@@ -187,24 +172,29 @@ def safety_fixed_point(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, para
     """(allowed[c, v], domain[c], sweeps): C*_sigma and dom(C*_sigma).
 
     The driver loop is plain Python (a handful of sweeps); each sweep is one kernel
-    call, parallel over cells when `parallel` (calling a parallel kernel from inside
-    another jitted function would run it serially)."""
+    call, parallel over cells; `parallel` chooses all threads or one
+    (`symctl.kernels.threads`; None decides by the number of pairs)."""
     n_cells = int(np.prod(shape))
     cstr = _c_strides(shape)
-    sweep = _sweep_parallel if parallel else _sweep_serial
-    fill = _allowed_parallel if parallel else _allowed_serial
+    with threads_for(n_cells * in_off.shape[0], parallel):
+        return _fixed_point(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, n_cells)
+
+
+def _fixed_point(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, n_cells):
     safe = np.ones(n_cells, dtype=np.bool_)
     keep = np.empty(n_cells, dtype=np.bool_)
     sweeps = 0
     while True:
         sweeps += 1
         sat, strides = _summed_area(safe, shape)
-        sweep(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides, keep)
+        _sweep_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                        strides, keep)
         changed = _changed(keep, safe)
         safe, keep = keep, safe
         if not changed:
             break
     sat, strides = _summed_area(safe, shape)
     allowed = np.empty((n_cells, in_off.shape[0]), dtype=np.bool_)
-    fill(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat, strides, allowed)
+    _allowed_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                      strides, allowed)
     return allowed, safe, sweeps

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from symctl.kernels.abstraction import PARALLEL_MIN_WORK
 from symctl.kernels.synthesis import safety_fixed_point
 from symctl.pipeline.abstract import Abstraction
 
@@ -31,8 +30,6 @@ def synthesize_subsystem(abstraction: Abstraction, parallel: bool | None = None)
     `parallel=None` uses both cores when there are enough state-input pairs."""
     shape = np.array(abstraction.shape, dtype=np.int64)
     t = abstraction.tables
-    if parallel is None:
-        parallel = abstraction.n_cells * abstraction.n_inputs >= PARALLEL_MIN_WORK
     allowed, domain, sweeps = safety_fixed_point(shape, t.x_stride, t.in_off, t.tab_off,
                                                   t.t_lo, t.t_hi, t.t_out, parallel)
     return Controller(abstraction, allowed, domain, int(sweeps))
