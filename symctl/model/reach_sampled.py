@@ -95,8 +95,7 @@ def _embedding(problem: Problem, layout, x_slot: Mapping[str, int],
             inner.append(f"dh{stage}_{k} = {hi_src}")
     sixth = _lit(h / 6.0)
     for k in range(n):
-        inner.append(f"l{k} = l{k} + {sixth} * (dl1_{k} + 2.0 * dl2_{k} + 2.0 * dl3_{k} + dl4_{k})")
-        inner.append(f"h{k} = h{k} + {sixth} * (dh1_{k} + 2.0 * dh2_{k} + 2.0 * dh3_{k} + dh4_{k})")
+        inner += [_rk4_update("l", "dl", k, sixth), _rk4_update("h", "dh", k, sixth)]
         inner.append(_domain_lines(problem, layout, f"l{k}", f"h{k}", k))
     lines += ["    " + line for line in inner]
     lines += _finish(problem, layout, x_slot, "l{k}", "h{k}")
@@ -185,12 +184,17 @@ def _growth_bound(problem: Problem, layout, x_slot: Mapping[str, int],
             inner.append(f"dr{stage}_{k} = {src}")
     sixth = _lit(h / 6.0)
     for k in range(n):
-        inner.append(f"c{k} = c{k} + {sixth} * (dc1_{k} + 2.0 * dc2_{k} + 2.0 * dc3_{k} + dc4_{k})")
-        inner.append(f"r{k} = r{k} + {sixth} * (dr1_{k} + 2.0 * dr2_{k} + 2.0 * dr3_{k} + dr4_{k})")
+        inner += [_rk4_update("c", "dc", k, sixth), _rk4_update("r", "dr", k, sixth)]
         inner.append(_domain_lines(problem, layout, f"c{k} - r{k}", f"c{k} + r{k}", k))
     lines += ["    " + line for line in inner]
     lines += _finish(problem, layout, x_slot, "c{k} - r{k}", "c{k} + r{k}")
     return lines
+
+
+def _rk4_update(var: str, slope: str, k: int, sixth: str) -> str:
+    """``var_k += h/6 (slope1 + 2 slope2 + 2 slope3 + slope4)``, the RK4 combination."""
+    return (f"{var}{k} = {var}{k} + {sixth} * ({slope}1_{k} + 2.0 * {slope}2_{k} + "
+            f"2.0 * {slope}3_{k} + {slope}4_{k})")
 
 
 def flow_step_source(problem: Problem, steps: int | None = None) -> str:

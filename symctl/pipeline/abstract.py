@@ -92,7 +92,7 @@ class Abstraction:
         d = len(shape)
         n_cells, n_inputs = succ_lo.shape[0], succ_lo.shape[1]
         size = n_cells * n_inputs
-        cell_strides = _c_strides(shape) * n_inputs
+        cell_strides = c_strides(shape) * n_inputs
         tables = RowTables(
             t_lo=np.ascontiguousarray(succ_lo.transpose(2, 0, 1)).ravel(),
             t_hi=np.ascontiguousarray(succ_hi.transpose(2, 0, 1)).ravel(),
@@ -104,7 +104,8 @@ class Abstraction:
         return cls(sub, shape, input_shape, tables, (succ_lo, succ_hi, out))
 
 
-def _c_strides(shape: tuple[int, ...]) -> np.ndarray:
+def c_strides(shape: tuple[int, ...]) -> np.ndarray:
+    """Strides (in elements) of a C-order array of `shape`."""
     strides = np.ones(len(shape), dtype=np.int64)
     for k in range(len(shape) - 2, -1, -1):
         strides[k] = strides[k + 1] * shape[k + 1]
@@ -193,7 +194,7 @@ def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str
         dep_x = [p for p, g in enumerate(sub.modeled) if state_var(g) in used]
         dep_u = [r for r, g in enumerate(sub.inputs) if input_var(g) in used]
         grid = [shape[p] for p in dep_x] + [in_shape[r] for r in dep_u]
-        strides = _c_strides(tuple(grid))
+        strides = c_strides(tuple(grid))
         for m, p in enumerate(dep_x):
             x_stride[k, p] = strides[m]
         for m, r in enumerate(dep_u):

@@ -26,6 +26,7 @@ import numpy as np
 from symctl.kernels.compare import _compare_kernel
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
+from symctl.pipeline.abstract import c_strides
 from symctl.pipeline.run import DecompositionResult
 
 ENUMERATION_LIMIT = 50_000_000
@@ -87,8 +88,8 @@ def pack(problem: Problem, result: DecompositionResult) -> Packed:
         d, q = len(sub.modeled), len(sub.inputs)
         dims[s, :d] = sub.modeled
         ins[s, :q] = sub.inputs
-        cstr[s, :d] = _strides(a.shape)
-        ustr[s, :q] = _strides(a.input_shape)
+        cstr[s, :d] = c_strides(a.shape)
+        ustr[s, :q] = c_strides(a.input_shape)
         tab[s, :d] = a.tables.tab_off + t_base
         xstr[s, :d, :d] = a.tables.x_stride
         t_lo.append(a.tables.t_lo.astype(np.int64))
@@ -107,13 +108,6 @@ def pack(problem: Problem, result: DecompositionResult) -> Packed:
     return Packed((dims, nd, ins, nq, cstr, ustr, tab, xstr, np.concatenate(in_offs), in_base,
                    np.concatenate(t_lo), np.concatenate(t_hi), np.concatenate(t_out),
                    np.concatenate(allowed), al_base, al_w))
-
-
-def _strides(shape: tuple[int, ...]) -> np.ndarray:
-    out = np.ones(len(shape), np.int64)
-    for k in range(len(shape) - 2, -1, -1):
-        out[k] = out[k + 1] * shape[k + 1]
-    return out
 
 
 def compare_pair(problem: Problem, coarse: DecompositionResult,
