@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test install lint bench bench-quick batch clean
+.PHONY: demo test test-all install lint bench bench-quick batch clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,10 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# everything, the large cases behind the `slow` marker included
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q -m ''
+
 # the fast bundled problems against their `expect:` blocks (also run by `make test`)
 FAST_PROBLEMS := problems/paper_case1.yaml problems/paper_case1_matrix_order.yaml problems/paper_case2.yaml
 batch: $(STAMP)
@@ -28,6 +32,7 @@ batch: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check symctl tests scripts
 	$(BIN)/mypy symctl
+	$(BIN)/lint-imports
 
 bench: $(STAMP)
 	$(BIN)/python scripts/bench.py

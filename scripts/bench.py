@@ -85,7 +85,7 @@ def _rss_mb() -> float:
 
 def run_one(spec: dict) -> dict:
     """Runs inside the subprocess."""
-    from symctl.pipeline.jobs import load
+    from symctl.app.jobs import load
     from symctl.pipeline.run import run_decomposition
 
     t0 = time.perf_counter()

@@ -9,24 +9,26 @@ Public API (imported lazily, so ``import symctl`` stays light):
 
 * `load_controller(path, decomposition=None)` -> `Controller`: the composed
   controller of a controller file, with ``cell_of``, ``inputs``, ``contains``,
-  ``domain_size`` (see `symctl.controller`).
+  ``domain_size`` (see `symctl.use.controller`).
 """
 
 from __future__ import annotations
 
+from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from symctl.version import __version__
 
 __all__ = ["Controller", "InputSet", "__version__", "load_controller"]
 
+_LAZY = {"Controller": "symctl.use.controller", "InputSet": "symctl.use.controller",
+         "load_controller": "symctl.use.controller"}
+
 if TYPE_CHECKING:
-    from symctl.controller import Controller, InputSet, load_controller
+    from symctl.use.controller import Controller, InputSet, load_controller
 
 
 def __getattr__(name: str) -> Any:
-    if name in ("Controller", "InputSet", "load_controller"):
-        from symctl import controller
-
-        return getattr(controller, name)
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'symctl' has no attribute {name!r}")

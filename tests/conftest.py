@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from symctl.model.problem import Problem, compile_problem
+from symctl.model.problem import Problem
+from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem, load_problem_text
 
 ROOT = Path(__file__).resolve().parent.parent

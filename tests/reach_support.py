@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping
 import mpmath
 import numpy as np
 
-from symctl.model.codegen import load_reach, reach_layout, reach_source, slot_maps
+from symctl.codegen.reach import load_reach, reach_layout, reach_source, slot_maps
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 
@@ -101,3 +101,23 @@ def whole_subsystem(problem: Problem) -> Subsystem:
 
     n, m = problem.n_states, len(problem.input_names)
     return make_subsystem(list(range(n)), [], list(range(m)), "all")
+
+
+def reference_flow(problem, x, params, steps=400):
+    """x(tau) under constant inputs/disturbances, RK4 with many steps (float)."""
+    tau = problem.sampling
+    h = tau / steps
+    names = [f"x{k}" for k in range(problem.n_states)]
+
+    def f(state):
+        env = dict(zip(names, state, strict=True)) | params
+        return np.array([float_eval(e, env) for e in problem.dynamics])
+
+    y = np.array(x, dtype=float)
+    for _ in range(steps):
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return y

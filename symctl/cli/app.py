@@ -16,10 +16,8 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 
+from symctl.errors import FormatError, ProblemError, ResourceError
 from symctl.io import schema as S
-from symctl.io.hdf5 import FormatError
-from symctl.pipeline.resources import ResourceError
-from symctl.spec.errors import ProblemError
 
 app = typer.Typer(
     name="symctl",
@@ -100,23 +98,6 @@ def _check_output(out: Path) -> None:
         raise typer.Exit(2)
 
 
-def _check_abstraction_file(source: Path) -> None:
-    """An .h5 source for `synthesize` must be an abstraction file (exit 2 otherwise)."""
-    import h5py
-
-    from symctl.cli import console
-
-    try:
-        with h5py.File(source, "r") as fh:
-            kind = fh.attrs.get(S.A_KIND)
-    except OSError:
-        return  # not readable: read_results reports it
-    if kind is not None and str(kind) != S.KIND_ABSTRACTION:
-        console.show_error(f"{source}: this is a {kind} file, not an abstraction file (write one "
-                           f"with `symctl abstract PROBLEM -o FILE`, or pass the problem file)")
-        raise typer.Exit(2)
-
-
 @app.command()
 @_guard
 def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None) -> None:
@@ -124,8 +105,8 @@ def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None)
 
     Example: symctl check problems/paper_case1.yaml --cells 20
     """
+    from symctl.app.jobs import check_job, load
     from symctl.cli import console
-    from symctl.pipeline.jobs import check_job, load
 
     console.show_check(check_job(load(problem, cells=cells, values=values)))
 
@@ -141,8 +122,8 @@ def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
 
     Example: symctl abstract problems/paper_case1.yaml -d overlapping -o case1.abs.h5
     """
+    from symctl.app.jobs import abstract_job, load
     from symctl.cli import console
-    from symctl.pipeline.jobs import abstract_job, load
 
     out = output or _default_out(problem, ".abstraction.h5")
     p = load(problem, cells=cells, values=values)
@@ -165,8 +146,8 @@ def synthesize(source: Annotated[Path, typer.Argument(
 
     Example: symctl synthesize problems/paper_case1.yaml -d overlapping -o case1.ctl.h5
     """
+    from symctl.app.jobs import synthesize_job
     from symctl.cli import console
-    from symctl.pipeline.jobs import synthesize_job
 
     stem = source.name.split(".")[0]
     out = output or Path(stem + ".controller.h5")
@@ -174,8 +155,6 @@ def synthesize(source: Annotated[Path, typer.Argument(
         console.show_error("--cells/--values apply to problem files; an abstraction file "
                            "already fixes its grid")
         raise typer.Exit(2)
-    if str(source).endswith((".h5", ".hdf5")):
-        _check_abstraction_file(source)
     _check_output(out)
     with console.progress_bars(quiet) as bar:
         _, results = synthesize_job(source, decomposition, out, cells=cells, values=values,
@@ -194,8 +173,8 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
 
     Example: symctl compare problems/paper_case1_matrix_order.yaml --cells 20 --values 4
     """
+    from symctl.app.jobs import compare_job, compare_json, load
     from symctl.cli import console
-    from symctl.pipeline.jobs import compare_job, compare_json, load
 
     p = load(problem, cells=cells, values=values)
     with console.progress_bars(quiet or as_json) as bar:
@@ -224,12 +203,12 @@ OneDecompOpt = Annotated[str | None, typer.Option(
 
 
 def _bad_input(fn: F) -> F:
-    """`symctl.controller.BadInput` (a wrong option or file) -> its message and exit 2."""
+    """`symctl.use.controller.BadInput` (a wrong option or file) -> its message and exit 2."""
 
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         from symctl.cli import console
-        from symctl.controller import BadInput
+        from symctl.errors import BadInput
 
         try:
             return fn(*args, **kwargs)
@@ -270,8 +249,9 @@ def simulate_cmd(
     import numpy as np
 
     from symctl.cli import console
-    from symctl.controller import POLICIES, BadInput, load_controller
-    from symctl.pipeline.simulate import (
+    from symctl.errors import BadInput
+    from symctl.use.controller import POLICIES, load_controller
+    from symctl.use.simulate import (
         initial_states,
         simulate,
         trajectory_meta,
@@ -337,9 +317,10 @@ def plot_cmd(
     Example: symctl plot case1.ctl.h5 -d overlapping --subsystem 3 -o dom.png
     """
     from symctl.cli import console
-    from symctl.controller import BadInput, load_controller
-    from symctl.pipeline.simulate import read_trajectories
-    from symctl.plot import parse_slices, plot_domain, plot_trajectories
+    from symctl.errors import BadInput
+    from symctl.use.controller import load_controller
+    from symctl.use.plot import parse_slices, plot_domain, plot_trajectories
+    from symctl.use.simulate import read_trajectories
 
     out = output or Path(source.name.split(".")[0] + ".png")
     if out.suffix.lower() not in (".png", ".svg", ".pdf"):
@@ -373,9 +354,9 @@ def batch_cmd(
 
     Example: symctl batch problems/*.yaml --junit batch.xml --jobs 2
     """
+    from symctl.app.batch import batch_json, junit_xml, run_batch
     from symctl.cli import console
-    from symctl.controller import BadInput
-    from symctl.pipeline.batch import batch_json, junit_xml, run_batch
+    from symctl.errors import BadInput
 
     if jobs < 1:
         raise BadInput(f"--jobs must be >= 1, got {jobs}")
@@ -419,8 +400,8 @@ def export_cmd(
     Example: symctl export case1.ctl.h5 -d overlapping --format c -o build/ctl
     """
     from symctl.cli import console
-    from symctl.controller import load_controller
-    from symctl.pipeline.export import export
+    from symctl.use.controller import load_controller
+    from symctl.use.export import export
 
     ctl = load_controller(controller, decomposition)
     console.show_export(export(ctl, fmt, output, name), fmt)

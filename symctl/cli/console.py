@@ -22,11 +22,11 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from symctl.app.jobs import CheckReport, CompareReport
 from symctl.bigint import short
-from symctl.pipeline.jobs import CheckReport, CompareReport
+from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
 from symctl.pipeline.run import DecompositionResult
-from symctl.spec.errors import ProblemError
 
 _WIDTH = None if sys.stdout.isatty() else 160
 out = Console(highlight=False, soft_wrap=True, width=_WIDTH)
@@ -73,7 +73,7 @@ def show_check(report: CheckReport) -> None:
     out.print(f"[bold]{p.name}[/]  {p.flat.description}".rstrip())
     out.print(f"{p.n_states} states, {len(p.input_names)} inputs; |P| = {_fmt(p.total_cells())} "
               f"cells, |V| = {_fmt(p.total_inputs())} inputs")
-    out.print(f"reach method {p.reach_method}: {p.reach_reason}; {p.reach_status}", markup=False)
+    out.print(f"reach method {p.plan.method}: {p.plan.reason}; {p.reach_status}", markup=False)
     states = Table(title="states", show_edge=False)
     for col in ("name", "range", "cells"):
         states.add_column(col)
@@ -139,7 +139,7 @@ def show_written(path: str, results: list[DecompositionResult], kind: str) -> No
 def show_simulation(result: object, controller: str, decomposition: str, policy: str,
                     seed: int, written: list[str], violations_file: str | None) -> None:
     """Per-run status (every run up to 20, else the violations) and the count that stayed in X."""
-    from symctl.pipeline.simulate import SimulationResult
+    from symctl.use.simulate import SimulationResult
 
     assert isinstance(result, SimulationResult)
     n, k = result.n_runs, result.steps
@@ -173,7 +173,7 @@ def show_simulation(result: object, controller: str, decomposition: str, policy:
 
 
 def show_plot(info: object) -> None:
-    from symctl.plot import PlotInfo
+    from symctl.use.plot import PlotInfo
 
     assert isinstance(info, PlotInfo)
     out.print(f"wrote {info.kind} picture {info.path} ({info.detail})", markup=False)
@@ -181,7 +181,7 @@ def show_plot(info: object) -> None:
 
 def show_batch(report: object) -> None:
     """One row per problem x decomposition, then a readable diff for each failure."""
-    from symctl.pipeline.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
+    from symctl.app.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
 
     assert isinstance(report, BatchReport)
     t = Table(title=f"symctl batch: {len(report.files)} problem files", show_edge=False)
@@ -210,7 +210,7 @@ def show_batch(report: object) -> None:
 
 
 def show_export(exported: object, fmt: str) -> None:
-    from symctl.pipeline.export import Exported
+    from symctl.use.export import Exported
 
     assert isinstance(exported, Exported)
     for path in exported.files:

@@ -6,8 +6,6 @@ renamed over it, so a failure never leaves a partial output.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -16,37 +14,28 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from symctl import __version__
 from symctl.bigint import from_text, to_text
+from symctl.errors import FormatError
+from symctl.files import atomic_path
 from symctl.io import schema as S
-from symctl.model.problem import Problem, compile_problem
+from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction
 from symctl.pipeline.run import DecompositionResult, SubsystemResult
-from symctl.pipeline.synthesize import Controller
+from symctl.pipeline.synthesize import SubsystemController
+from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem_text
+from symctl.version import __version__
 
 _GZIP = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
 
 
-class FormatError(ValueError):
-    """A file that is not a symctl file of a supported version."""
-
 
 @contextmanager
 def atomic_h5(path: str | Path) -> Iterator[h5py.File]:
-    """Open a temporary HDF5 file next to `path`; rename it over `path` on success only."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as fh:
-            yield fh
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """An HDF5 file opened for writing that replaces `path` on success only."""
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as fh:
+        yield fh
 
 
 def write_results(path: str | Path, problem: Problem, results: list[DecompositionResult],
@@ -116,6 +105,16 @@ class StoredFile:
     results: list[DecompositionResult]
 
 
+def file_kind(path: str | Path) -> str | None:
+    """The ``kind`` attribute of a symctl HDF5 file (None if unreadable or absent)."""
+    try:
+        with h5py.File(path, "r") as fh:
+            kind = fh.attrs.get(S.A_KIND)
+    except OSError:
+        return None
+    return None if kind is None else str(kind)
+
+
 def read_results(path: str | Path) -> StoredFile:
     """Read an abstraction or controller file written by `write_results`."""
     try:
@@ -157,6 +156,6 @@ def _read_subsystem(g: h5py.Group) -> SubsystemResult:
     if S.D_ALLOWED_BITS in g:
         n_inputs = int(np.prod(in_shape))
         allowed = np.unpackbits(g[S.D_ALLOWED_BITS][()], axis=1, count=n_inputs).astype(bool)
-        controller = Controller(abstraction, allowed, g[S.D_DOMAIN][()].astype(bool),
+        controller = SubsystemController(abstraction, allowed, g[S.D_DOMAIN][()].astype(bool),
                                 int(g.attrs.get(S.A_SWEEPS, 0)))
     return SubsystemResult(sub, abstraction, controller)

@@ -194,3 +194,30 @@ def to_source(expr: ast.expr, rename: Mapping[str, str] | None = None) -> str:
 _FUNC_SRC = {"sin": "math.sin", "cos": "math.cos", "tan": "math.tan", "exp": "math.exp",
              "log": "math.log", "sqrt": "math.sqrt", "abs": "abs", "min": "min", "max": "max",
              "tanh": "math.tanh", "atan": "math.atan"}
+
+
+class _FirstSeen(dict[str, str]):
+    """A renaming that names variables v0, v1, ... in the order `to_source` meets them."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.order: list[str] = []
+
+    def __bool__(self) -> bool:  # `to_source` treats an empty mapping as "no renaming"
+        return True
+
+    def get(self, key: str, default: str | None = None) -> str:  # type: ignore[override]
+        if key not in self:
+            self[key] = f"v{len(self.order)}"
+            self.order.append(key)
+        return self[key]
+
+
+def row_signature(expr: ast.expr, box: Mapping[str, tuple[float, float]]
+                  ) -> tuple[tuple[str, tuple[tuple[float, float], ...]], tuple[str, ...]]:
+    """The row up to renaming: (its source over v0, v1, ... in order of first appearance,
+    the box of those variables), and the variables in that order.  Rows of an index family
+    share one signature, so their proofs and abstractions can be shared."""
+    rename = _FirstSeen()
+    source = to_source(expr, rename)
+    return (source, tuple(box[v] for v in rename.order)), tuple(rename.order)

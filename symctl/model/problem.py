@@ -1,24 +1,20 @@
-"""The compiled model of a problem: grids, canonical dynamics, decompositions.
+"""The compiled model of a problem: grids, canonical dynamics, decompositions (immutable).
 
-`compile_problem` turns the spec layer's `FlatProblem` into arrays and index
-sets, parses every dynamics row (never executing it) and resolves the reach
-method (`symctl.model.reach`): for `monotone` it verifies soundly that each f_i
-is monotone on the safe box times the input box (times the disturbance box),
-recording the sign of each partial derivative; for `mixed_monotone` and the
-sampled methods it proves Jacobian bounds; for `interval` it proves that every
-operation stays in its domain; `auto` picks monotone when the signs verify,
-else mixed_monotone, and records why.
+`build_problem` turns the spec layer's `FlatProblem` into arrays and index sets
+and parses every dynamics row (never executing it).  The reach plan (which
+over-approximation of eq. (3) is used, and what was proved for it) is not
+computed here: `symctl.proofs.compile_problem` asks `symctl.proofs.reach` for it
+and returns a copy of the problem that carries it (`Problem.reach`).
 """
 
 from __future__ import annotations
 
 import ast
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
+from symctl.errors import Issue, ProblemError
 from symctl.model.expr import (
     ExpressionError,
     Symbols,
@@ -26,45 +22,50 @@ from symctl.model.expr import (
     input_var,
     parse_expression,
     state_var,
-    to_source,
-    variables,
 )
 from symctl.model.grid import cell_boundaries, input_values
-from symctl.model.monotone import NotMonotoneError, Partial, derivative_signs
+from symctl.model.plan import ReachPlan
 from symctl.model.subsystem import Subsystem, make_subsystem
-from symctl.spec.errors import Issue, ProblemError
 from symctl.spec.expand import FlatProblem
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Problem:
-    """Everything the pipeline needs, as plain arrays and canonical trees."""
+    """Everything the pipeline needs, as plain arrays and canonical trees.
+
+    Frozen: nothing below the CLI changes a compiled problem.  ``reach`` is None only
+    between `build_problem` and `symctl.proofs.compile_problem`; everything after
+    compilation reads it through `plan`."""
 
     flat: FlatProblem
-    state_names: list[str]
-    input_names: list[str]
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
     x_lo: np.ndarray
     x_hi: np.ndarray
     cells: np.ndarray          # int64, cells per state component
     u_lo: np.ndarray
     u_hi: np.ndarray
     values: np.ndarray         # int64, number of values per input component
-    boundaries: list[np.ndarray]
-    input_grid: list[np.ndarray]
-    dynamics: list[ast.expr]   # canonical tree of f_i, in state order
-    signs: list[dict[str, int]] = field(default_factory=list)  # monotone: sign of each partial
-    decompositions: dict[str, list[Subsystem]] = field(default_factory=dict)
-    disturbance_names: list[str] = field(default_factory=list)
+    boundaries: tuple[np.ndarray, ...]
+    input_grid: tuple[np.ndarray, ...]
+    dynamics: tuple[ast.expr, ...]   # canonical tree of f_i, in state order
+    decompositions: dict[str, tuple[Subsystem, ...]] = field(default_factory=dict)
+    disturbance_names: tuple[str, ...] = ()
     w_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
     w_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    reach_method: str = "monotone"   # the method in use (`auto` resolved)
-    reach_reason: str = ""           # why / what was proved, for `symctl check`
     rounding: str = "nearest"        # "nearest" | "outward"
     sampling: float | None = None    # tau of a sampled continuous-time system, else None
-    substeps: int = 0                # RK4 steps per sampling period (sampled systems)
-    partials: list[dict[str, Partial]] = field(default_factory=list)  # Jacobian facts per row
-    domain: dict[str, tuple[float, float]] = field(default_factory=dict)  # box of the partials
-    reads: list[frozenset[str]] = field(default_factory=list)  # see `row_variables`
+    uw_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Lower bounds of the reach functions' parameter slots: inputs, then disturbances."""
+    uw_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reach: ReachPlan | None = None
+
+    @property
+    def plan(self) -> ReachPlan:
+        """The reach plan (set by `symctl.proofs.compile_problem`)."""
+        if self.reach is None:  # pragma: no cover - a programming error, not a user's
+            raise AssertionError("problem used before its reach plan was computed")
+        return self.reach
 
     @property
     def name(self) -> str:
@@ -98,26 +99,13 @@ class Problem:
                     for k, (lo, hi) in enumerate(zip(self.w_lo, self.w_hi, strict=True))})
         return out
 
-    @cached_property
-    def uw_lo(self) -> np.ndarray:
-        """Lower bounds of the reach functions' parameter slots: inputs, then disturbances.
-
-        Cached (the bounds never change after compilation): asked once per subsystem."""
-        return np.concatenate([self.u_lo, self.w_lo]).astype(np.float64)
-
-    @cached_property
-    def uw_hi(self) -> np.ndarray:
-        return np.concatenate([self.u_hi, self.w_hi]).astype(np.float64)
-
     def row_variables(self, i: int) -> frozenset[str]:
         """Canonical variables the reach bound of row i depends on.
 
         Discrete time: the variables f_i reads.  Sampled continuous time: the transitive
         closure (x_i after one period depends on everything its derivative reads, and on
         what those states' derivatives read, ...)."""
-        if self.reads:
-            return self.reads[i]
-        return frozenset(variables(self.dynamics[i]))
+        return self.plan.reads[i]
 
     def user_names(self) -> dict[str, str]:
         """Canonical variable -> the name written in the problem file."""
@@ -138,8 +126,9 @@ class Problem:
                 "certified; `reach: {rounding: outward}` certifies)")
 
 
-def compile_problem(flat: FlatProblem) -> Problem:
-    """Grids, parsed dynamics and index sets of a flat problem; ProblemError on bad input."""
+def build_problem(flat: FlatProblem) -> Problem:
+    """Grids, parsed dynamics and index sets of a flat problem (no reach plan yet);
+    ProblemError on an expression outside the whitelist."""
     states, inputs = flat.states, flat.inputs
     s_index = {s.name: k for k, s in enumerate(states)}
     u_index = {u.name: k for k, u in enumerate(inputs)}
@@ -155,116 +144,36 @@ def compile_problem(flat: FlatProblem) -> Problem:
             issues.append(Issue(where, str(exc), "fix the expression"))
     if issues:
         raise ProblemError(flat.file, issues)
-    problem = Problem(
+    u_lo = np.array([u.lo for u in inputs], dtype=np.float64)
+    u_hi = np.array([u.hi for u in inputs], dtype=np.float64)
+    w_lo = np.array([w.lo for w in flat.disturbances], dtype=np.float64)
+    w_hi = np.array([w.hi for w in flat.disturbances], dtype=np.float64)
+    decompositions = {
+        name: tuple(make_subsystem([s_index[n] for n in sub.controlled],
+                                   [s_index[n] for n in sub.observed],
+                                   [u_index[n] for n in sub.inputs], sub.field) for sub in subs)
+        for name, subs in flat.decompositions.items()
+    }
+    return Problem(
         flat=flat,
-        state_names=[s.name for s in states],
-        input_names=[u.name for u in inputs],
+        state_names=tuple(s.name for s in states),
+        input_names=tuple(u.name for u in inputs),
         x_lo=np.array([s.lo for s in states], dtype=np.float64),
         x_hi=np.array([s.hi for s in states], dtype=np.float64),
         cells=np.array([s.count for s in states], dtype=np.int64),
-        u_lo=np.array([u.lo for u in inputs], dtype=np.float64),
-        u_hi=np.array([u.hi for u in inputs], dtype=np.float64),
+        u_lo=u_lo,
+        u_hi=u_hi,
         values=np.array([u.count for u in inputs], dtype=np.int64),
-        boundaries=[cell_boundaries(s.lo, s.hi, s.count) for s in states],
-        input_grid=[np.array(u.points, dtype=np.float64) if u.points is not None
-                    else input_values(u.lo, u.hi, u.count) for u in inputs],
-        dynamics=dynamics,
-        disturbance_names=[w.name for w in flat.disturbances],
-        w_lo=np.array([w.lo for w in flat.disturbances], dtype=np.float64),
-        w_hi=np.array([w.hi for w in flat.disturbances], dtype=np.float64),
+        boundaries=tuple(cell_boundaries(s.lo, s.hi, s.count) for s in states),
+        input_grid=tuple(np.array(u.points, dtype=np.float64) if u.points is not None
+                         else input_values(u.lo, u.hi, u.count) for u in inputs),
+        dynamics=tuple(dynamics),
+        decompositions=decompositions,
+        disturbance_names=tuple(w.name for w in flat.disturbances),
+        w_lo=w_lo,
+        w_hi=w_hi,
         rounding=flat.reach_rounding,
         sampling=flat.sampling,
+        uw_lo=np.concatenate([u_lo, w_lo]),
+        uw_hi=np.concatenate([u_hi, w_hi]),
     )
-    problem.decompositions = {
-        name: [make_subsystem([s_index[n] for n in sub.controlled],
-                              [s_index[n] for n in sub.observed],
-                              [u_index[n] for n in sub.inputs], sub.field) for sub in subs]
-        for name, subs in flat.decompositions.items()
-    }
-    from symctl.model.reach_methods import resolve_reach
-
-    resolve_reach(problem)
-    return problem
-
-
-class _FirstSeen(dict[str, str]):
-    """A renaming that names variables v0, v1, ... in the order `to_source` meets them."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.order: list[str] = []
-
-    def __bool__(self) -> bool:  # `to_source` treats an empty mapping as "no renaming"
-        return True
-
-    def get(self, key: str, default: str | None = None) -> str:  # type: ignore[override]
-        if key not in self:
-            self[key] = f"v{len(self.order)}"
-            self.order.append(key)
-        return self[key]
-
-
-def _row_signature(expr: ast.expr, box: Mapping[str, tuple[float, float]]
-                   ) -> tuple[tuple[str, tuple[tuple[float, float], ...]], list[str]]:
-    """The row up to renaming: its source over v0, v1, ... (order of first appearance) and the
-    box of those variables; rows of an index family share one signature."""
-    rename = _FirstSeen()
-    source = to_source(expr, rename)
-    return (source, tuple(box[v] for v in rename.order)), rename.order
-
-
-def row_signature(problem: Problem, i: int) -> tuple[tuple, list[str]]:
-    """`_row_signature` of row i, computed once per problem."""
-    cache = problem.__dict__.setdefault("_row_signatures", {})
-    if i not in cache:
-        if "box" not in cache:
-            cache["box"] = problem.box()
-        cache[i] = _row_signature(problem.dynamics[i], cache["box"])
-    return cache[i]
-
-
-def _verify_monotone(problem: Problem) -> list[dict[str, int]]:
-    """Sign of every partial derivative of every f_i, or a ProblemError naming f_i and v.
-
-    The check (symbolic derivatives in interval arithmetic) runs once per row
-    signature (`_row_signature`): a 100,000-room family is checked once."""
-    box = problem.box()
-    names = problem.user_names()
-    signs: list[dict[str, int]] = []
-    issues: list[Issue] = []
-    done: dict[tuple, dict[str, int] | NotMonotoneError] = {}
-    for i, (row, expr) in enumerate(zip(problem.flat.rows, problem.dynamics, strict=True)):
-        sig, order = row_signature(problem, i)
-        to_template = {v: f"v{k}" for k, v in enumerate(order)}
-        if sig not in done:
-            try:
-                found = derivative_signs(expr, {v: box[v] for v in order})
-                done[sig] = {to_template[v]: sgn for v, sgn in found.items() if v in to_template}
-            except NotMonotoneError as exc:
-                exc.variable = to_template.get(exc.variable, exc.variable)
-                exc.derivative = _pretty(exc.derivative, to_template)
-                done[sig] = exc
-        result = done[sig]
-        from_template = dict(enumerate(order))
-        if isinstance(result, NotMonotoneError):
-            local = {f"v{k}": names.get(v, v) for k, v in from_template.items()}
-            var = local.get(result.variable, result.variable)
-            issues.append(Issue(f"dynamics.{row.state}",
-                                f"not monotone in {var}: d/d{var} = "
-                                f"{_pretty(result.derivative, local)} takes both signs on the "
-                                f"safe box x input box (enclosure [{result.lo:.6g}, "
-                                f"{result.hi:.6g}])",
-                                "the monotone reach method needs sign-definite partial "
-                                "derivatives; shrink the ranges or change the model"))
-            signs.append({})
-        else:
-            signs.append({from_template[int(t[1:])]: sgn for t, sgn in result.items()})
-    if issues:
-        raise ProblemError(problem.flat.file, issues)
-    return signs
-
-
-def _pretty(text: str, names: dict[str, str]) -> str:
-    import re
-
-    return re.sub(r"\b([xuwv]\d+)\b", lambda m: names.get(m.group(1), m.group(1)), text)

@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from symctl.codegen.reach import ReachLayout, load_reach, reach_layout, reach_source, slot_maps
 from symctl.kernels.abstraction import materialize, row_table
-from symctl.model.codegen import ReachLayout, load_reach, reach_layout, reach_source, slot_maps
 from symctl.model.expr import input_var, state_var
 from symctl.model.grid import cell_index_dtype
-from symctl.model.problem import Problem, row_signature
+from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 
 
@@ -149,7 +149,7 @@ def abstract_subsystem(problem: Problem, sub: Subsystem,
 def _structural_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str | None:
     """A stand-in for the reach source that is cheap to compute: each modeled row's signature
     (its expression up to renaming and the ranges of its variables, see
-    `symctl.model.problem._row_signature`) with the local slot of each variable, plus the
+    `symctl.model.expr.row_signature`) with the local slot of each variable, plus the
     method.  Every discrete-time reach method generates a row's code from exactly these, so
     equal stand-ins mean equal sources.  None for sampled systems (their rows read the
     transitive closure), which then key on the generated source itself."""
@@ -158,10 +158,10 @@ def _structural_source(problem: Problem, sub: Subsystem, layout: ReachLayout) ->
     x_slot, u_slot = slot_maps(problem, layout)
     rows = []
     for i in sub.modeled:
-        sig, order = row_signature(problem, i)
+        sig, order = problem.plan.signatures[i]
         rows.append((sig, tuple(("x", x_slot[v]) if v in x_slot else ("u", u_slot[v])
                                 for v in order)))
-    return repr((problem.reach_method, problem.rounding, rows))
+    return repr((problem.plan.method, problem.rounding, rows))
 
 
 def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str,

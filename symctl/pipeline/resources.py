@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from symctl.errors import ResourceError
 from symctl.model.grid import cell_index_dtype
 
 if TYPE_CHECKING:
@@ -21,9 +22,6 @@ if TYPE_CHECKING:
 BASE_BYTES = 300 * 2**20
 """Interpreter, Numba and libraries."""
 
-
-class ResourceError(RuntimeError):
-    """A run whose memory estimate exceeds what the machine has available."""
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem
 from symctl.pipeline.count import count_domain
-from symctl.pipeline.synthesize import Controller, synthesize_subsystem
+from symctl.pipeline.synthesize import SubsystemController, synthesize_subsystem
 
 Progress = Callable[[str, int, int], None]
 """Called as progress(step, done, total); the console turns it into a bar."""
@@ -28,7 +28,7 @@ class SubsystemResult:
 
     subsystem: Subsystem
     abstraction: Abstraction | None
-    controller: Controller | None
+    controller: SubsystemController | None
 
 
 @dataclass
@@ -45,12 +45,12 @@ class DecompositionResult:
         return [r.controller.domain_size for r in self.subsystems if r.controller is not None]
 
 
-def _noop(step: str, done: int, total: int) -> None:
+def no_progress(step: str, done: int, total: int) -> None:
     return None
 
 
 def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
-                      count: bool = True, progress: Progress = _noop) -> DecompositionResult:
+                      count: bool = True, progress: Progress = no_progress) -> DecompositionResult:
     """Abstract every subsystem of decomposition `name`; optionally synthesize and count.
 
     Subsystems identical up to renaming share one abstraction and one controller
@@ -59,7 +59,7 @@ def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
     result = DecompositionResult(name, [])
     t_abs = t_syn = 0.0
     memo: dict[tuple, Abstraction] = {}
-    controllers: dict[int, Controller] = {}  # by id of the shared row tables
+    controllers: dict[int, SubsystemController] = {}  # by id of the shared row tables
     for k, sub in enumerate(subs):
         t0 = time.perf_counter()
         abstraction = abstract_subsystem(problem, sub, memo)
@@ -69,7 +69,7 @@ def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
             shared = controllers.get(id(abstraction.tables))
             if shared is None:
                 shared = controllers[id(abstraction.tables)] = synthesize_subsystem(abstraction)
-            controller = Controller(abstraction, shared.allowed, shared.domain, shared.sweeps)
+            controller = SubsystemController(abstraction, shared.allowed, shared.domain, shared.sweeps)
         t2 = time.perf_counter()
         t_abs += t1 - t0
         t_syn += t2 - t1

@@ -11,7 +11,7 @@ from symctl.pipeline.abstract import Abstraction
 
 
 @dataclass
-class Controller:
+class SubsystemController:
     """C*_sigma: ``allowed[c, v]`` is u_v in C*_sigma(s_c); ``domain`` is dom(C*_sigma)."""
 
     abstraction: Abstraction | None
@@ -24,7 +24,7 @@ class Controller:
         return int(self.domain.sum())
 
 
-def synthesize_subsystem(abstraction: Abstraction, parallel: bool | None = None) -> Controller:
+def synthesize_subsystem(abstraction: Abstraction, parallel: bool | None = None) -> SubsystemController:
     """Greatest fixed point of the safety operator on S_sigma with safe set X^0_sigma.
 
     `parallel=None` uses both cores when there are enough state-input pairs."""
@@ -32,4 +32,4 @@ def synthesize_subsystem(abstraction: Abstraction, parallel: bool | None = None)
     t = abstraction.tables
     allowed, domain, sweeps = safety_fixed_point(shape, t.x_stride, t.in_off, t.tab_off,
                                                   t.t_lo, t.t_hi, t.t_out, parallel)
-    return Controller(abstraction, allowed, domain, int(sweeps))
+    return SubsystemController(abstraction, allowed, domain, int(sweeps))

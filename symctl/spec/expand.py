@@ -16,7 +16,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from symctl.spec.errors import Issue, ProblemError
+from symctl.errors import Issue, ProblemError
 from symctl.spec.models import MAX_COUNT, ExpectSpec, ProblemSpec, SubsystemSpec
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
 from symctl.spec.validation import render_validation_error

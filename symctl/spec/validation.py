@@ -7,7 +7,7 @@ import re
 
 from pydantic import BaseModel, ValidationError
 
-from symctl.spec.errors import Issue
+from symctl.errors import Issue
 
 _FIXES = {
     "missing": "add this field",

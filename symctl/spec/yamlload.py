@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from symctl.spec.errors import problem_error
+from symctl.errors import problem_error
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):

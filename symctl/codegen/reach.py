@@ -1,0 +1,135 @@
+"""Generate, cache and load the compiled reach function of a subsystem.
+
+For subsystem sigma the reach function maps a box (local state bounds
+``xlo/xhi``, local input bounds ``ulo/uhi``) to bounds ``rlo/rhi`` of
+pi_{I_sigma}(F-bar(box)) (eq. 4).  Local slots: the modeled states I_sigma
+first (in order), then the other states the rows read (fixed by the caller to
+their whole safe interval), then the modeled inputs J_sigma, then the other
+inputs read (fixed to their whole range), then the disturbances read (fixed to
+their range: the box covers every disturbance).  For a sampled continuous-time
+system "read" is the transitive closure (`Problem.row_variables`).
+
+The body depends on the reach method (README, "Reach methods"):
+`symctl.codegen.monotone` (f at one corner), `symctl.codegen.interval`
+(natural interval extension), `symctl.codegen.mixed` (decomposition
+function from Jacobian bounds) and `symctl.codegen.sampled` (growth bound
+and mixed-monotone embedding integrated by RK4).  Row k's bounds only read the
+slots row k depends on, so the row tables of `symctl.pipeline.abstract` stay
+valid.  The code is generated from the canonical tree in the order written: no
+reordering, no fastmath.  Subsystems identical up to renaming produce the same
+source, so they share one module; modules are written once to a cache directory
+(``$SYMCTL_CACHE_DIR`` or ``~/.cache/symctl``) where Numba caches the machine
+code, so a second run compiles nothing.  Sources that call the helpers of
+`symctl.kernels.runtime` carry the hash of that file, so editing a helper
+changes the file names and never reuses a stale Numba cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from symctl.codegen.loader import load_generated
+from symctl.model.expr import disturbance_var, input_var, state_var
+from symctl.model.problem import Problem
+from symctl.model.subsystem import Subsystem
+
+GENERATOR_VERSION = "1"
+_HELPER_CALL = re.compile(r"\b_[a-z]+\(|\bNAN\b")
+"""A call of a `symctl.kernels.runtime` helper (generated names never start with _)."""
+
+
+@dataclass(frozen=True)
+class ReachLayout:
+    """Local slots of a subsystem's reach function (see module docstring)."""
+
+    states: tuple[int, ...]   # global state index of each local state slot
+    inputs: tuple[int, ...]   # per local input slot: global input index, or
+    #                           n_inputs + k for disturbance k (see Problem.uw_lo)
+    n_modeled: int            # the first n_modeled state slots are I_sigma
+    n_inputs: int             # the first n_inputs input slots are J_sigma
+
+
+def reach_layout(problem: Problem, sub: Subsystem) -> ReachLayout:
+    """Slots for `sub`: modeled first, then what its rows also read."""
+    used: set[str] = set()
+    for i in sub.modeled:
+        used |= problem.row_variables(i)
+    n_in = len(problem.input_names)
+    extra_x = sorted(int(v[1:]) for v in used if v[0] == "x" and int(v[1:]) not in sub.modeled)
+    extra_u = sorted(int(v[1:]) for v in used if v[0] == "u" and int(v[1:]) not in sub.inputs)
+    extra_w = sorted(n_in + int(v[1:]) for v in used if v[0] == "w")
+    return ReachLayout(tuple(sub.modeled) + tuple(extra_x),
+                       tuple(sub.inputs) + tuple(extra_u) + tuple(extra_w),
+                       len(sub.modeled), len(sub.inputs))
+
+
+def slot_maps(problem: Problem, layout: ReachLayout) -> tuple[dict[str, int], dict[str, int]]:
+    """Canonical variable -> local state slot, and -> local input/disturbance slot."""
+    n_in = len(problem.input_names)
+    x_slot = {state_var(g): k for k, g in enumerate(layout.states)}
+    u_slot = {(input_var(g) if g < n_in else disturbance_var(g - n_in)): k
+              for k, g in enumerate(layout.inputs)}
+    return x_slot, u_slot
+
+
+def reach_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
+    """Python/Numba source of the reach function of `sub` for the problem's method."""
+    from symctl.codegen import interval as reach_interval
+    from symctl.codegen import mixed as reach_mixed
+    from symctl.codegen import monotone as reach_monotone
+    from symctl.codegen import sampled as reach_sampled
+
+    x_slot, u_slot = slot_maps(problem, layout)
+    outward = problem.rounding == "outward"
+    rows = [(r, i) for r, i in enumerate(sub.modeled)]
+    method = problem.plan.method
+    if problem.sampling is not None:
+        lines = reach_sampled.body(problem, layout, x_slot, u_slot)
+    elif method == "monotone":
+        lines = reach_monotone.body(problem, rows, x_slot, u_slot, outward)
+    elif method == "mixed_monotone":
+        lines = reach_mixed.body(problem, rows, x_slot, u_slot, outward)
+    elif method == "interval":
+        box = problem.box()
+        lines = reach_interval.interval_rows([(r, problem.dynamics[i], box) for r, i in rows],
+                                             x_slot, u_slot, outward)
+    else:  # pragma: no cover - resolve_reach only sets the methods above
+        raise AssertionError(f"unknown reach method {method!r}")
+    return wrap_body(lines, any(_HELPER_CALL.search(line) for line in lines))
+
+
+@cache
+def runtime_hash() -> str:
+    """Hash of `symctl.kernels.runtime`'s source (see module docstring)."""
+    from symctl.kernels import runtime as reach_runtime
+
+    return hashlib.sha256(Path(reach_runtime.__file__).read_bytes()).hexdigest()[:16]
+
+
+def wrap_body(lines: list[str], helpers: bool) -> str:
+    """A complete generated module around the body lines of `reach`."""
+    body = "\n".join("    " + line for line in lines) if lines else "    pass"
+    runtime = (f"# runtime {runtime_hash()}\n" if helpers else "")
+    imports = ("from symctl.kernels.runtime import *  # noqa: F403\n" if helpers else "")
+    return (
+        "# generated by symctl.codegen.reach: do not edit\n"
+        f"# generator {GENERATOR_VERSION}\n"
+        f"{runtime}"
+        "import math\n"
+        "from numba import cfunc, types\n"
+        f"{imports}\n"
+        "_P = types.CPointer(types.float64)\n\n\n"
+        "@cfunc(types.void(_P, _P, _P, _P, _P, _P), cache=True, error_model='numpy')\n"
+        "def reach(xlo, xhi, ulo, uhi, rlo, rhi):\n"
+        f"{body}\n"
+    )
+
+
+def load_reach(source: str) -> Any:
+    """Compile (or load from cache) the `reach` cfunc of a generated source."""
+    return load_generated(source, "symctl_reach").reach

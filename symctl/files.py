@@ -1,0 +1,81 @@
+"""Atomic output files: one writer for every file symctl creates.
+
+An output appears whole or not at all: it is written to a temporary file with a
+unique name in the target's directory (``.<name>.<random>.symctl-tmp``), flushed,
+given the permissions a plain ``open()`` would give (0666 minus the umask; the
+temporary file alone is 0600), then renamed over the target.  On any failure the
+temporary file is removed and the old target is left as it was.  A target that
+exists but is not a regular file (a device, a FIFO, a directory) is refused:
+renaming over it would replace it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any
+
+from symctl.errors import BadInput
+
+TEMP_SUFFIX = ".symctl-tmp"
+"""Every temporary output file ends so (recognisable, e.g. after a SIGKILL)."""
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where /proc allows."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def check_target(path: str | Path) -> Path:
+    """`path` as a Path, or BadInput if it exists and is not a regular file."""
+    target = Path(path)
+    if target.exists() and not target.is_file():
+        raise BadInput(f"{target}: exists and is not a regular file (a directory, device or "
+                       "FIFO); choose another output path")
+    return target
+
+
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside `path`; on success it replaces `path` atomically."""
+    target = check_target(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=TEMP_SUFFIX)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def atomic_open(path: str | Path, mode: str = "w", **kwargs: Any) -> Iterator[IO[Any]]:
+    """`open(path, mode)` for writing, atomically (see `atomic_path`)."""
+    if "b" not in mode:
+        kwargs.setdefault("encoding", "utf-8")
+    with atomic_path(path) as tmp, open(tmp, mode, **kwargs) as fh:
+        yield fh
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write `text` to `path` atomically."""
+    with atomic_open(path, "w") as fh:
+        fh.write(text)

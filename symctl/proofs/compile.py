@@ -1,0 +1,22 @@
+"""The compiled problem: the model built from the file, with its reach plan proved.
+
+This is the one way to get a `Problem` the pipeline can use: build the grids and
+canonical dynamics (`symctl.model.problem.build_problem`), prove what the reach
+method needs (`symctl.proofs.reach.plan_reach`), and return a copy of the
+problem that carries the plan.  Nothing is mutated along the way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from symctl.model.problem import Problem, build_problem
+from symctl.proofs.reach import plan_reach
+from symctl.spec.expand import FlatProblem
+
+
+def compile_problem(flat: FlatProblem) -> Problem:
+    """Grids, parsed dynamics, index sets and reach plan of a flat problem (ProblemError on
+    bad input)."""
+    problem = build_problem(flat)
+    return dataclasses.replace(problem, reach=plan_reach(problem))

@@ -1,0 +1,661 @@
+"""The composed controller C_c of a controller file, as something you can run (public API).
+
+    >>> import symctl
+    >>> ctl = symctl.load_controller("case1.ctl.h5", "overlapping")   # doctest: +SKIP
+    >>> x = [20.1, 20.5, 21.2, 21.0]
+    >>> ctl.cell_of(x)     # 20.5, 21.2, 21.0 are on cell boundaries: lower index  # doctest: +SKIP
+    (6, 4, 3, 4)
+    >>> ctl.inputs(x)                                                 # doctest: +SKIP
+    InputSet(144 inputs = 4x4x3x3)
+    >>> ctl.inputs(x).first()                                         # doctest: +SKIP
+    array([0. , 0. , 0.2, 0.2])
+
+**The map H (concrete state -> cell).**  Cell k of state x_i is the closed interval
+``[b_k, b_{k+1}]`` with the boundaries of `symctl.model.grid.cell_boundaries`.  A point
+on a boundary shared by two cells belongs to both; H then picks the *lower* index:
+``H(x)_i`` is the smallest k with ``x_i <= b_{k+1}``, for ``b_0 <= x_i <= b_cells``,
+and H(x) is None when any component is outside X (or NaN).  The choice is sound:
+the abstraction treats cells as closed (a reach box that touches a cell reaches it),
+so the proof of Theorem 3 only needs ``x in H(x)``; any cell containing x would do,
+and the lower one is used everywhere (Python, `symctl simulate`, the exported C).
+
+**Composition (eq. 9).**  ``C_c(s) = {u : u_{J_sigma} in C*_sigma(s_{I_sigma}) for all
+sigma}``.  The J_sigma partition the inputs, so C_c(s) is exactly the Cartesian
+product of the subsystems' allowed sets; `inputs` returns it in that factored form
+(`InputSet`), with a lazy iterator over the product.  Nothing is ever tabulated over
+P or V: for the 20-room case, |C_c(s)| can be 5**20.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import random as _random
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from symctl.errors import BadInput
+from symctl.model.problem import Problem
+from symctl.pipeline.run import DecompositionResult
+
+__all__ = ["Controller", "InputFactor", "InputSet", "POLICIES", "SubsystemTable",
+           "load_controller"]
+
+POLICIES = ("first", "random", "center")
+"""How one input is picked from C_c(H(x)): per subsystem, independently (see `InputSet`)."""
+
+_REJECTION_MIN_ACCEPTANCE = 1e-3
+"""`Controller.sample` uses rejection from the box of supports down to this acceptance."""
+
+
+
+@dataclass
+class SubsystemTable:
+    """The table of one C*_sigma, read from a controller file.
+
+    ``allowed[c, v]`` says whether local input v (C order over `input_shape`) is in
+    C*_sigma(s_c), for local cell c (C order over `shape`, the modeled states I_sigma in
+    order); ``domain[c]`` is ``allowed[c].any()``.  ``values[v]`` is the concrete
+    u_{J_sigma} of local input v and ``digits[v]`` its value index per component.
+    """
+
+    index: int
+    label: str
+    modeled: tuple[int, ...]
+    controlled: tuple[bool, ...]
+    inputs: tuple[int, ...]
+    shape: tuple[int, ...]
+    input_shape: tuple[int, ...]
+    allowed: np.ndarray
+    domain: np.ndarray
+    values: np.ndarray = field(repr=False)
+    digits: np.ndarray = field(repr=False)
+    strides: np.ndarray = field(repr=False)
+
+    @property
+    def domain_size(self) -> int:
+        """|dom C*_sigma|."""
+        return int(self.domain.sum())
+
+    @property
+    def n_inputs(self) -> int:
+        """|U_sigma|."""
+        return int(self.allowed.shape[1])
+
+    def flat_cells(self, cells: np.ndarray) -> np.ndarray:
+        """Local flat cell indices of global cell multi-indices ``cells`` (N, n)."""
+        return cells[:, list(self.modeled)] @ self.strides
+
+
+@dataclass(frozen=True)
+class InputFactor:
+    """The allowed inputs of one subsystem sigma at one cell: a factor of C_c(s).
+
+    ``inputs`` is J_sigma (global input indices), ``local`` the allowed local input
+    indices (increasing), ``values[k]`` the concrete u_{J_sigma} of ``local[k]`` and
+    ``digits[k]`` its value index in V_j for each j in J_sigma.
+    """
+
+    subsystem: int
+    inputs: tuple[int, ...]
+    local: np.ndarray
+    values: np.ndarray
+    digits: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.local.size)
+
+
+class InputSet:
+    """C_c(H(x)) of eq. (9) as the product of per-subsystem factors (never enumerated eagerly).
+
+    Iterating yields the concrete input vectors (length p, numpy arrays) in product
+    order: subsystems in file order, each in increasing local index, the last
+    subsystem varying fastest.  Policies pick one input, per subsystem independently:
+
+    * ``first()``: the lowest allowed local index of every subsystem (the first vector
+      the iterator yields);
+    * ``random(rng)``: uniform over each factor, hence uniform over C_c(H(x));
+    * ``center()``: per subsystem, the allowed input closest (each component scaled by
+      its range) to the mean of that subsystem's allowed inputs: the middle of what is
+      allowed, away from its edges.  Measured on value indices (k/(|V_j|-1), the same as
+      the scaled values when V_j is evenly spaced) in exact integer arithmetic, so ties
+      are true ties; they go to the lower index.
+    """
+
+    def __init__(self, factors: list[InputFactor], n_inputs: int, n_values: np.ndarray) -> None:
+        self.factors = factors
+        self.n_inputs = n_inputs
+        self._n_values = np.asarray(n_values, dtype=np.int64)
+
+    @property
+    def count(self) -> int:
+        """|C_c(H(x))| as an exact integer (0 outside dom C_c)."""
+        return math.prod(len(f) for f in self.factors) if self.factors else 0
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __bool__(self) -> bool:
+        return self.count > 0
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        if not self:
+            return
+        for combo in itertools.product(*(range(len(f)) for f in self.factors)):
+            yield self._vector(combo)
+
+    def indices(self) -> Iterator[tuple[int, ...]]:
+        """Value indices (one per input component, into V_j) of each allowed input, lazily."""
+        if not self:
+            return
+        for combo in itertools.product(*(range(len(f)) for f in self.factors)):
+            out = [0] * self.n_inputs
+            for f, k in zip(self.factors, combo, strict=True):
+                for j, d in zip(f.inputs, f.digits[k], strict=True):
+                    out[j] = int(d)
+            yield tuple(out)
+
+    def __contains__(self, u: object) -> bool:
+        vec = np.asarray(u, dtype=np.float64).reshape(-1)
+        if vec.size != self.n_inputs or not self:
+            return False
+        return all(bool((f.values == vec[list(f.inputs)]).all(axis=1).any()) for f in self.factors)
+
+    def _vector(self, choice: Sequence[int]) -> np.ndarray:
+        u = np.empty(self.n_inputs, dtype=np.float64)
+        for f, k in zip(self.factors, choice, strict=True):
+            u[list(f.inputs)] = f.values[k]
+        return u
+
+    def _need(self) -> None:
+        if not self:
+            raise ValueError("no allowed input: the state is not in dom C_c")
+
+    def first(self) -> np.ndarray:
+        """The first allowed input vector. Raises ValueError if the set is empty."""
+        self._need()
+        return self._vector([0] * len(self.factors))
+
+    def random(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """A uniformly random allowed input vector. Raises ValueError if the set is empty."""
+        self._need()
+        rng = rng if rng is not None else np.random.default_rng()
+        return self._vector([int(rng.integers(len(f))) for f in self.factors])
+
+    def center(self) -> np.ndarray:
+        """The central allowed input vector (see the class docstring). ValueError if empty."""
+        self._need()
+        choice = []
+        for f in self.factors:
+            rows = np.ones((1, len(f)), dtype=bool)
+            choice.append(int(_center_index(rows, f.digits, self._n_values[list(f.inputs)])[0]))
+        return self._vector(choice)
+
+    def pick(self, policy: str, rng: np.random.Generator | None = None) -> np.ndarray:
+        """`first`, `random` or `center` by name."""
+        if policy == "first":
+            return self.first()
+        if policy == "random":
+            return self.random(rng)
+        if policy == "center":
+            return self.center()
+        raise BadInput(f"unknown policy {policy!r}: choose from {', '.join(POLICIES)}")
+
+    def __repr__(self) -> str:
+        sizes = "x".join(str(len(f)) for f in self.factors) or "0"
+        return f"InputSet({self.count} inputs = {sizes})"
+
+
+class Controller:
+    """The composed controller C_c (eq. 9) of one decomposition, refined by H (Theorem 3).
+
+    Build it with `load_controller` (from a file) or `Controller.from_result` (in memory).
+    Attributes: ``problem`` (the compiled problem), ``decomposition`` (its name),
+    ``subsystems`` (one `SubsystemTable` per sigma), ``state_names``, ``input_names``.
+    """
+
+    def __init__(self, problem: Problem, decomposition: str, subsystems: list[SubsystemTable],
+                 path: str | None = None) -> None:
+        self.problem = problem
+        self.decomposition = decomposition
+        self.subsystems = subsystems
+        self.path = path
+        self._domain_size: int | None = None
+
+    # --- construction ---------------------------------------------------------------------
+
+    @classmethod
+    def from_result(cls, problem: Problem, result: DecompositionResult,
+                    path: str | None = None) -> Controller:
+        """Wrap a synthesized decomposition.
+
+        Parameters
+        ----------
+        problem : the compiled problem the result belongs to.
+        result : a `DecompositionResult` whose subsystems all carry a controller.
+
+        Returns
+        -------
+        Controller
+        """
+        tables = []
+        for k, r in enumerate(result.subsystems):
+            if r.controller is None:
+                raise BadInput(f"decomposition {result.name!r}, subsystem {k}: no controller "
+                               "(this is an abstraction; run `symctl synthesize` first)")
+            sub = r.subsystem
+            shape = sub.shape(problem.cells)
+            in_shape = sub.input_shape(problem.values)
+            n_in = int(np.prod(in_shape, dtype=np.int64))
+            digits = (np.stack(np.unravel_index(np.arange(n_in), in_shape), axis=1)
+                      .astype(np.int64) if in_shape else np.zeros((n_in, 0), np.int64))
+            values = np.empty(digits.shape, dtype=np.float64)
+            for m, j in enumerate(sub.inputs):
+                values[:, m] = problem.input_grid[j][digits[:, m]]
+            strides = np.ones(len(shape), dtype=np.int64)
+            for m in range(len(shape) - 2, -1, -1):
+                strides[m] = strides[m + 1] * shape[m + 1]
+            allowed = np.ascontiguousarray(r.controller.allowed, dtype=bool)
+            tables.append(SubsystemTable(k, sub.label, sub.modeled, sub.controlled, sub.inputs,
+                                         shape, in_shape, allowed,
+                                         np.asarray(r.controller.domain, dtype=bool),
+                                         values, digits, strides))
+        return cls(problem, result.name, tables, path)
+
+    # --- the grid -------------------------------------------------------------------------
+
+    @property
+    def state_names(self) -> list[str]:
+        return list(self.problem.state_names)
+
+    @property
+    def input_names(self) -> list[str]:
+        return list(self.problem.input_names)
+
+    @property
+    def n_states(self) -> int:
+        return self.problem.n_states
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.problem.input_names)
+
+    def _vector(self, x: object) -> np.ndarray:
+        vec = np.asarray(x, dtype=np.float64).reshape(-1)
+        if vec.size != self.n_states:
+            raise BadInput(f"a state has {self.n_states} components "
+                           f"({', '.join(self.state_names)}), got {vec.size}")
+        return vec
+
+    def _matrix(self, xs: object) -> np.ndarray:
+        arr = np.asarray(xs, dtype=np.float64)
+        if arr.ndim != 2 or arr.shape[1] != self.n_states:
+            raise BadInput(f"expected an array of shape (N, {self.n_states}), got {arr.shape}")
+        return arr
+
+    def in_safe_set(self, xs: object) -> np.ndarray:
+        """For states ``xs`` (N, n): is each in X (closed box; NaN is outside)?"""
+        arr = self._matrix(xs)
+        return np.asarray(((arr >= self.problem.x_lo) & (arr <= self.problem.x_hi)).all(axis=1))
+
+    def cells_of(self, xs: object) -> np.ndarray:
+        """H for many states at once.
+
+        Parameters
+        ----------
+        xs : array (N, n) of concrete states.
+
+        Returns
+        -------
+        int64 array (N, n): the cell multi-index of each state (lower index on shared
+        boundaries), or a row of -1 for a state outside X.
+        """
+        arr = self._matrix(xs)
+        out = np.empty(arr.shape, dtype=np.int64)
+        for i, b in enumerate(self.problem.boundaries):
+            out[:, i] = np.searchsorted(b[1:], arr[:, i], side="left")
+        out[~self.in_safe_set(arr)] = -1
+        return out
+
+    def cell_of(self, x: object) -> tuple[int, ...] | None:
+        """H(x): the cell of P containing x.
+
+        Parameters
+        ----------
+        x : sequence of n floats (a concrete state, in the problem's state order).
+
+        Returns
+        -------
+        tuple of n ints (one cell index per state component; on a boundary shared by two
+        cells, the lower index), or None when x is outside X.
+        """
+        row = self.cells_of(self._vector(x)[None, :])[0]
+        return None if row[0] < 0 else tuple(int(c) for c in row)
+
+    def cell_box(self, cell: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper corners of a cell of P (closed box)."""
+        lo = np.array([self.problem.boundaries[i][c] for i, c in enumerate(cell)])
+        hi = np.array([self.problem.boundaries[i][c + 1] for i, c in enumerate(cell)])
+        return lo, hi
+
+    # --- the controller -------------------------------------------------------------------
+
+    def inputs(self, x: object) -> InputSet:
+        """C_c(H(x)) of eq. (9): the allowed concrete inputs at state x.
+
+        Parameters
+        ----------
+        x : sequence of n floats.
+
+        Returns
+        -------
+        InputSet: the product of the subsystems' allowed sets (empty if x is outside X or
+        not in dom C_c).  ``len``, ``in``, iteration and the policies ``first()``,
+        ``random(rng)``, ``center()`` work on it without enumerating the product.
+        """
+        cell = self.cell_of(x)
+        p = self.problem
+        if cell is None:
+            return InputSet([], self.n_inputs, p.values)
+        cells = np.array([cell], dtype=np.int64)
+        factors = []
+        for t in self.subsystems:
+            local = np.flatnonzero(t.allowed[int(t.flat_cells(cells)[0])])
+            if not local.size:
+                return InputSet([], self.n_inputs, p.values)
+            factors.append(InputFactor(t.index, t.inputs, local, t.values[local],
+                                       t.digits[local]))
+        return InputSet(factors, self.n_inputs, p.values)
+
+    def contains(self, x: object) -> bool:
+        """Is x in dom C_c, i.e. H(x) in X_c^0 with every H(x)_{I_sigma} in dom C*_sigma?
+
+        Parameters
+        ----------
+        x : sequence of n floats.
+
+        Returns
+        -------
+        bool
+        """
+        return bool(self.contains_many(self._vector(x)[None, :])[0])
+
+    def contains_many(self, xs: object) -> np.ndarray:
+        """`contains` for an array (N, n) of states; returns a bool array (N,)."""
+        cells = self.cells_of(xs)
+        ok = cells[:, 0] >= 0 if len(cells) else np.zeros(0, dtype=bool)
+        safe = np.where(ok[:, None], cells, 0)
+        for t in self.subsystems:
+            ok &= t.domain[t.flat_cells(safe)]
+        return ok
+
+    def domain_size(self) -> int:
+        """|dom C_c| (eq. 9), exactly.
+
+        Returns
+        -------
+        int: counted by variable elimination over the subsystems' domains
+        (`symctl.pipeline.count.count_domain`); P is never built.
+        """
+        if self._domain_size is None:
+            from symctl.pipeline.count import count_domain
+
+            factors = [(t.modeled, t.domain.reshape(t.shape)) for t in self.subsystems]
+            self._domain_size = count_domain(self.problem.cells.tolist(), factors)
+        return self._domain_size
+
+    def choose(self, xs: object, policy: str = "first",
+               rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One allowed input for each of many states (vectorised `InputSet.pick`).
+
+        Parameters
+        ----------
+        xs : array (N, n) of states.
+        policy : "first", "random" or "center" (see `InputSet`).
+        rng : numpy Generator for "random".
+
+        Returns
+        -------
+        (us, ok): us is (N, p) float64 (NaN rows where ok is False); ok[r] says whether
+        xs[r] is in dom C_c.
+        """
+        if policy not in POLICIES:
+            raise BadInput(f"unknown policy {policy!r}: choose from {', '.join(POLICIES)}")
+        rng = rng if rng is not None else np.random.default_rng()
+        cells = self.cells_of(xs)
+        n = len(cells)
+        ok = cells[:, 0] >= 0 if n else np.zeros(0, dtype=bool)
+        safe = np.where(ok[:, None], cells, 0)
+        us = np.full((n, self.n_inputs), np.nan)
+        picks = []
+        for t in self.subsystems:
+            rows = t.allowed[t.flat_cells(safe)]
+            counts = rows.sum(axis=1)
+            ok &= counts > 0
+            if policy == "first":
+                k = rows.argmax(axis=1)
+            elif policy == "random":
+                target = np.floor(rng.random(n) * counts).astype(np.int64)
+                k = (np.cumsum(rows, axis=1) > target[:, None]).argmax(axis=1)
+            else:
+                k = _center_index(rows, t.digits, self.problem.values[list(t.inputs)])
+            picks.append((t, k))
+        for t, k in picks:
+            us[np.ix_(np.flatnonzero(ok), np.array(t.inputs, dtype=np.int64))] = t.values[k[ok]]
+        return us, ok
+
+    # --- sampling the domain --------------------------------------------------------------
+
+    def supports(self) -> list[np.ndarray]:
+        """Per state component, the cells that can occur in dom C_c (a box containing it)."""
+        keep = [np.ones(int(c), dtype=bool) for c in self.problem.cells]
+        for t in self.subsystems:
+            dom = t.domain.reshape(t.shape)
+            for axis, i in enumerate(t.modeled):
+                other = tuple(a for a in range(len(t.shape)) if a != axis)
+                keep[i] &= dom.any(axis=other) if other else dom
+        return [np.flatnonzero(k) for k in keep]
+
+    def sample(self, n: int, rng: np.random.Generator | None = None) -> np.ndarray:
+        """n states drawn uniformly from dom C_c (a union of equal-volume cells).
+
+        Parameters
+        ----------
+        n : number of states.
+        rng : numpy Generator.
+
+        Returns
+        -------
+        float64 array (n, n_states); every row satisfies `contains`.
+
+        A cell of dom C_c is drawn uniformly, then a point uniformly inside it.  Cells are
+        drawn by rejection from the box of per-component supports when at least 1 in
+        1000 of its cells is in the domain (the exact acceptance is known from
+        `domain_size`); otherwise exactly, component by component, with conditional
+        counts from `count_domain` (slower, but exact).  Raises BadInput if the domain
+        is empty.
+        """
+        rng = rng if rng is not None else np.random.default_rng()
+        total = self.domain_size()
+        if total == 0:
+            raise BadInput(f"decomposition {self.decomposition!r}: dom C_c is empty, there "
+                           "is no initial state to draw")
+        sup = self.supports()
+        box = math.prod(len(s) for s in sup)
+        if total / box >= _REJECTION_MIN_ACCEPTANCE:
+            cells = self._sample_cells_rejection(n, sup, rng)
+        else:
+            cells = self._sample_cells_exact(n, sup, rng)
+        return self._points_in(cells, rng)
+
+    def _sample_cells_rejection(self, n: int, sup: list[np.ndarray],
+                                rng: np.random.Generator) -> np.ndarray:
+        found: list[np.ndarray] = []
+        have = 0
+        batch = max(64, 2 * n)
+        while have < n:
+            cand = np.stack([s[rng.integers(len(s), size=batch)] for s in sup], axis=1)
+            ok = np.ones(batch, dtype=bool)
+            for t in self.subsystems:
+                ok &= t.domain[t.flat_cells(cand)]
+            found.append(cand[ok])
+            have += int(ok.sum())
+        return np.concatenate(found)[:n]
+
+    def _sample_cells_exact(self, n: int, sup: list[np.ndarray],
+                            rng: np.random.Generator) -> np.ndarray:
+        from symctl.pipeline.count import count_domain
+
+        sizes = self.problem.cells.tolist()
+        base = [(t.modeled, t.domain.reshape(t.shape)) for t in self.subsystems]
+        py = _random.Random(int(rng.integers(2**63)))
+        out = np.empty((n, self.n_states), dtype=np.int64)
+        for r in range(n):
+            fixed: list[tuple[tuple[int, ...], np.ndarray]] = []
+            for i, cand in enumerate(sup):
+                weights = []
+                for a in cand:
+                    onehot = np.zeros(sizes[i], dtype=bool)
+                    onehot[a] = True
+                    weights.append(count_domain(sizes, base + fixed + [((i,), onehot)]))
+                pick = py.randrange(sum(weights))
+                chosen = int(cand[-1])
+                for a, w in zip(cand, weights, strict=True):
+                    if pick < w:
+                        chosen = int(a)
+                        break
+                    pick -= w
+                out[r, i] = chosen
+                onehot = np.zeros(sizes[i], dtype=bool)
+                onehot[chosen] = True
+                fixed.append(((i,), onehot))
+        return out
+
+    def _points_in(self, cells: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        lo = np.empty(cells.shape)
+        hi = np.empty(cells.shape)
+        for i, b in enumerate(self.problem.boundaries):
+            lo[:, i], hi[:, i] = b[cells[:, i]], b[cells[:, i] + 1]
+        xs = lo + rng.random(cells.shape) * (hi - lo)
+        # a draw exactly on a cell's lower boundary is H-mapped to the cell below: redraw
+        for _ in range(100):
+            bad = (self.cells_of(xs) != cells).any(axis=1)
+            if not bad.any():
+                break
+            xs[bad] = lo[bad] + rng.random((int(bad.sum()), cells.shape[1])) * (hi - lo)[bad]
+        return np.minimum(xs, hi)
+
+    # --- presentation ---------------------------------------------------------------------
+
+    def parse_state(self, text: str) -> np.ndarray:
+        """A state from ``"T1=20.1,T2=20.5,..."`` (every state named exactly once)."""
+        return parse_assignment(text, self.state_names, "--x0")
+
+    def __repr__(self) -> str:
+        return (f"Controller({self.problem.name!r}, decomposition={self.decomposition!r}, "
+                f"{len(self.subsystems)} subsystems)")
+
+
+def _center_index(rows: np.ndarray, digits: np.ndarray, n_values: np.ndarray) -> np.ndarray:
+    """Per row of ``rows`` (N, |U_sigma|) bool: the allowed local input nearest the mean of
+    the allowed ones, distance measured on value indices scaled by 1/(values_j - 1).
+
+    Exact integer arithmetic: with c allowed inputs summing to S (value indices), the
+    squared distance of d times c**2 * prod_m (n_m - 1)**2 is sum_m (c d_m - S_m)**2 W_m,
+    W_m = prod_{m' != m} (n_m' - 1)**2; so ties are true ties, broken by the lower index.
+    """
+    span = np.maximum(n_values.astype(np.int64) - 1, 0)
+    q = span.size
+    w = [math.prod(int(v) ** 2 for v in np.delete(span, m)) if span[m] else 0 for m in range(q)]
+    bound = (rows.shape[1] * int(span.max(initial=0))) ** 2 * max(w, default=0) * max(q, 1)
+    dtype = np.int64 if bound < 2**62 else object   # exact either way
+    weights = np.array(w, dtype=dtype)
+    rows_i = rows.astype(dtype)
+    digits = digits.astype(dtype)
+    counts = rows_i.sum(axis=1)
+    sums = rows_i @ digits                                      # (N, q)
+    diff = counts[:, None, None] * digits[None, :, :] - sums[:, None, :]
+    dist = (diff * diff * weights).sum(axis=2)
+    worst = bound + 1
+    dist = np.where(rows, dist, worst)
+    return np.asarray(dist.argmin(axis=1), dtype=np.int64)
+
+
+def parse_assignment(text: str, names: Sequence[str], what: str) -> np.ndarray:
+    """Values of ``"a=1.5,b=2"`` in the order of `names`; BadInput naming what is wrong."""
+    values: dict[str, float] = {}
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        name, eq, num = part.partition("=")
+        name = name.strip()
+        if not eq:
+            raise BadInput(f"{what}: {part!r} is not NAME=VALUE (write e.g. {names[0]}=1.5)")
+        if name not in names:
+            raise BadInput(f"{what}: unknown name {name!r} (the names are: {', '.join(names)})")
+        if name in values:
+            raise BadInput(f"{what}: {name} is given twice")
+        try:
+            values[name] = float(num)
+        except ValueError:
+            raise BadInput(f"{what}: {name}={num.strip()!r} is not a number") from None
+        if not math.isfinite(values[name]):
+            raise BadInput(f"{what}: {name} must be finite")
+    missing = [n for n in names if n not in values]
+    if missing:
+        raise BadInput(f"{what}: missing {', '.join(missing)} (give every component as "
+                       "NAME=VALUE, separated by commas)")
+    return np.array([values[n] for n in names], dtype=np.float64)
+
+
+def default_decomposition(results: Sequence[DecompositionResult], file: str) -> str:
+    """The only decomposition, else the first (file order) with a non-empty domain."""
+    if not results:
+        raise BadInput(f"{file}: the file holds no decomposition")
+    if len(results) == 1:
+        return results[0].name
+    for r in results:
+        if r.domain:
+            return r.name
+    return results[0].name
+
+
+def load_controller(path: str | Path, decomposition: str | None = None) -> Controller:
+    """Open a controller file written by `symctl synthesize`.
+
+    Parameters
+    ----------
+    path : the controller file (.h5).
+    decomposition : which decomposition to use; by default the only one, else the first
+        (in file order) with a non-empty domain.
+
+    Returns
+    -------
+    Controller: the composed controller C_c of that decomposition, with the problem
+    recompiled from the YAML embedded in the file (so `symctl simulate` uses the real
+    dynamics).
+
+    Raises
+    ------
+    symctl.io.hdf5.FormatError: not a readable symctl file.
+    BadInput: not a controller file, or no such decomposition.
+    """
+    from symctl.io import schema as S
+    from symctl.io.hdf5 import read_results
+
+    stored = read_results(path)
+    if stored.kind != S.KIND_CONTROLLER:
+        raise BadInput(f"{path}: this is an {stored.kind} file, not a controller file (write "
+                       "one with `symctl synthesize`)")
+    names = [r.name for r in stored.results]
+    name = decomposition or default_decomposition(stored.results, str(path))
+    if name not in names:
+        raise BadInput(f"{path}: no decomposition {name!r} in this file (it has: "
+                       f"{', '.join(names)})")
+    result = stored.results[names.index(name)]
+    return Controller.from_result(stored.problem, result, str(path))

@@ -1,0 +1,232 @@
+"""`symctl export`: the C99 export compiles with the system C compiler and agrees with the
+Python API state by state (H, eq. 9, the first policy); the JSON export holds the same tables.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from symctl.app.jobs import synthesize_job
+from symctl.cli.app import app
+from symctl.use.controller import load_controller
+
+from conftest import PROBLEMS, RING3
+
+runner = CliRunner()
+CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O1"]
+
+DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "NAME.h"
+
+/* stdin: lines "X v_0 ... v_{n-1}" (C99 hex floats) or "V s local"; stdout: what the API says */
+int main(void)
+{
+    char word[8];
+    static int64_t flat[4096];
+    while (scanf("%7s", word) == 1) {
+        if (strcmp(word, "V") == 0) {
+            int s, local, j;
+            double u[PFX_N_INPUTS];
+            if (scanf("%d %d", &s, &local) != 2) return 2;
+            for (j = 0; j < PFX_N_INPUTS; ++j) u[j] = -1.0;
+            NAME_input_value(s, local, u);
+            printf("V");
+            for (j = 0; j < PFX_N_INPUTS; ++j) printf(" %a", u[j]);
+            printf("\n");
+        } else {
+            double x[PFX_N_STATES], u[PFX_N_INPUTS];
+            int32_t cell[PFX_N_STATES], idx[PFX_INDEX_BUFFER], count[PFX_N_SUBSYSTEMS];
+            char buf[64];
+            int i, s, k, in, st, fst;
+            int64_t total, m;
+            for (i = 0; i < PFX_N_STATES; ++i) {
+                if (scanf("%63s", buf) != 1) return 2;
+                x[i] = strtod(buf, NULL);
+            }
+            in = NAME_cell_of(x, cell);
+            printf("C %d", in);
+            for (i = 0; in && i < PFX_N_STATES; ++i) printf(" %d", (int)cell[i]);
+            st = NAME_inputs(x, idx, count);
+            printf("\nS %d", st);
+            for (s = 0; s < PFX_N_SUBSYSTEMS; ++s) {
+                printf(" |");
+                for (k = 0; k < count[s]; ++k) printf(" %d", (int)idx[NAME_index_offset[s] + k]);
+            }
+            fst = NAME_first_input(x, u);
+            printf("\nF %d", fst);
+            for (i = 0; fst == 1 && i < PFX_N_INPUTS; ++i) printf(" %a", u[i]);
+            total = NAME_inputs_flat(x, flat, 4096);
+            printf("\nL %lld", (long long)total);
+            for (m = 0; m < total && m < 4096; ++m) printf(" %lld", (long long)flat[m]);
+            printf("\n");
+        }
+    }
+    return 0;
+}
+"""
+
+
+def run(*args):
+    result = runner.invoke(app, [str(a) for a in args])
+    assert "Traceback" not in result.output, result.output
+    return result
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("export")
+    case1 = root / "case1.ctl.h5"
+    synthesize_job(PROBLEMS / "paper_case1.yaml", None, case1)
+    (root / "ring3.yaml").write_text(RING3)
+    ring3 = root / "ring3.ctl.h5"
+    synthesize_job(root / "ring3.yaml", None, ring3)
+    return {"case1": case1, "ring3": ring3}
+
+
+def _states(ctl, rng, n=300):
+    p = ctl.problem
+    xs = [p.x_lo + rng.random((n, p.n_states)) * (p.x_hi - p.x_lo),          # inside X
+          p.x_lo - 0.5 + rng.random((n // 3, p.n_states)) * (p.x_hi - p.x_lo + 1)]  # some out
+    if ctl.domain_size():
+        xs.append(ctl.sample(n, rng))
+    edges = []                                     # points on cell boundaries: the H rule
+    for _ in range(n // 3):
+        x = p.x_lo + rng.random(p.n_states) * (p.x_hi - p.x_lo)
+        i = int(rng.integers(p.n_states))
+        x[i] = p.boundaries[i][int(rng.integers(len(p.boundaries[i])))]
+        edges.append(x)
+    xs.append(np.array(edges))
+    nan = np.full((1, p.n_states), 20.0)
+    nan[0, 0] = np.nan
+    xs.append(nan)
+    return np.concatenate(xs)
+
+
+def _build(tmp_path, ctl_file, decomposition, name="symctl"):
+    out = tmp_path / "c"
+    r = run("export", ctl_file, "-d", decomposition, "--format", "c", "-o", out, "--name", name)
+    assert r.exit_code == 0, r.output
+    assert f"wrote {out / (name + '.c')}" in r.stdout
+    driver = out / "driver.c"
+    driver.write_text(DRIVER.replace("NAME", name).replace("PFX", name.upper()))
+    exe = tmp_path / "driver"
+    proc = subprocess.run([CC, *CFLAGS, "-I", str(out), str(out / f"{name}.c"), str(driver),
+                           "-o", str(exe)], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+@pytest.mark.skipif(CC is None, reason="no C compiler")
+@pytest.mark.parametrize("which, decomposition", [("case1", "overlapping"),
+                                                  ("case1", "centralized"),
+                                                  ("case1", "local"),
+                                                  ("ring3", "pairs"),
+                                                  ("ring3", "centralized")])
+def test_c_export_agrees_with_python(files, tmp_path, which, decomposition):
+    ctl = load_controller(files[which], decomposition)
+    exe = _build(tmp_path, files[which], decomposition, name="ctl_" + which)
+    rng = np.random.default_rng(8)
+    xs = _states(ctl, rng)
+    text = "".join("X " + " ".join(float(v).hex() for v in x) + "\n" for x in xs)
+    proc = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
+    lines = proc.stdout.splitlines()
+    assert len(lines) == 4 * len(xs)
+    p = ctl.problem
+    strides = [int(np.prod(p.values[j + 1:])) for j in range(len(p.values))]
+    n_in_domain = 0
+    for k, x in enumerate(xs):
+        c_line, s_line, f_line, l_line = lines[4 * k: 4 * k + 4]
+        cell = ctl.cell_of(x)
+        assert c_line.split() == ["C", "0"] if cell is None else \
+            c_line.split() == ["C", "1", *map(str, cell)], (x, c_line)
+        s = ctl.inputs(x)
+        status, *groups = s_line[2:].split(" |")
+        want_status = -1 if cell is None else (1 if s else 0)
+        assert int(status) == want_status, (x, s_line)
+        if cell is not None:   # per subsystem: the allowed local indices at H(x)
+            for t, g in zip(ctl.subsystems, groups, strict=True):
+                local = int(t.flat_cells(np.array([cell]))[0])
+                assert [int(v) for v in g.split()] == np.flatnonzero(t.allowed[local]).tolist()
+        f = f_line.split()
+        assert int(f[1]) == want_status
+        if s:
+            n_in_domain += 1
+            assert [float.fromhex(v) for v in f[2:]] == s.first().tolist()
+            flat = [sum(d * st for d, st in zip(idx, strides, strict=True)) for idx in s.indices()]
+            got = [int(v) for v in l_line.split()[1:]]
+            assert int(l_line.split()[1]) == s.count
+            assert got[1:] == flat[:4096]           # same order as InputSet.indices()
+        else:
+            assert l_line.split() == ["L", "0"]
+    if ctl.domain_size():
+        assert n_in_domain > 100
+    # input_value: every local input of every subsystem decodes to the Python values
+    queries = [(s, v) for s, t in enumerate(ctl.subsystems) for v in range(t.n_inputs)]
+    proc = subprocess.run([str(exe)], input="".join(f"V {s} {v}\n" for s, v in queries),
+                          capture_output=True, text=True, check=True)
+    for (s, v), line in zip(queries, proc.stdout.splitlines(), strict=True):
+        t = ctl.subsystems[s]
+        u = [float.fromhex(w) for w in line.split()[1:]]
+        for m, j in enumerate(t.inputs):
+            assert u[j] == t.values[v, m]
+        assert all(u[j] == -1.0 for j in range(ctl.n_inputs) if j not in t.inputs)
+
+
+@pytest.mark.skipif(CC is None, reason="no C compiler")
+def test_c_export_is_documented_and_self_contained(files, tmp_path):
+    _build(tmp_path, files["case1"], "overlapping")
+    header = (tmp_path / "c" / "symctl.h").read_text()
+    for needle in ("int symctl_inputs(const double *x, int32_t *idx, int32_t *count);",
+                   "int symctl_cell_of(const double *x, int32_t *cell);",
+                   "int symctl_first_input(const double *x, double *u);",
+                   "#define SYMCTL_N_STATES 4", "#define SYMCTL_INDEX_BUFFER 16",
+                   "lower index", "states: T1, T2, T3, T4"):
+        assert needle in header, needle
+    source = (tmp_path / "c" / "symctl.c").read_text()
+    assert "#include <math.h>" not in source and "malloc" not in source
+
+
+def test_json_export_holds_the_same_tables(files, tmp_path):
+    r = run("export", files["case1"], "-d", "overlapping", "--format", "json", "-o", tmp_path)
+    assert r.exit_code == 0, r.output
+    data = json.loads((tmp_path / "symctl.json").read_text())
+    ctl = load_controller(files["case1"], "overlapping")
+    assert data["format"] == "symctl-controller-tables" and data["domain"] == "8710"
+    assert [s["name"] for s in data["states"]] == ctl.state_names
+    for s, b in zip(data["states"], ctl.problem.boundaries, strict=True):
+        assert s["boundaries"] == b.tolist()
+    for u, v in zip(data["inputs"], ctl.problem.input_grid, strict=True):
+        assert u["values"] == v.tolist()
+    for js, t in zip(data["subsystems"], ctl.subsystems, strict=True):
+        assert js["modeled"] == list(t.modeled) and js["inputs"] == list(t.inputs)
+        assert js["shape"] == list(t.shape) and js["domain_size"] == t.domain_size
+        raw = np.frombuffer(bytes.fromhex(js["allowed_bits_hex"]), dtype=np.uint8)
+        bits = np.unpackbits(raw.reshape(-1, js["row_bytes"]), axis=1, count=t.n_inputs)
+        assert np.array_equal(bits.astype(bool), t.allowed)
+
+
+def test_export_errors(files, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for args, msg in ((["--format", "rust"], "--format 'rust'"),
+                      (["--name", "9lives"], "must be a C identifier"),
+                      (["-o", blocker], "is not a directory"),
+                      (["-d", "nosuch"], "no decomposition 'nosuch'")):
+        r = run("export", files["case1"], *args)
+        assert r.exit_code == 2, (args, r.output)
+        assert msg in r.output, (args, r.output)
+
+
+def test_help_has_an_example():
+    r = run("export", "--help")
+    assert r.exit_code == 0 and "Example:" in r.stdout

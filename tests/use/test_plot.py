@@ -1,0 +1,138 @@
+"""`symctl plot`: every kind of picture renders headless to a PNG that decodes and is not blank."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from symctl.app.jobs import synthesize_job
+from symctl.cli.app import app
+
+from conftest import DECREASING2, PROBLEMS
+
+pytest.importorskip("matplotlib")
+from matplotlib.image import imread  # noqa: E402
+
+runner = CliRunner()
+
+
+def run(*args):
+    result = runner.invoke(app, [str(a) for a in args])
+    assert "Traceback" not in result.output, result.output
+    return result
+
+
+def assert_picture(path):
+    """The PNG decodes, has a real size, and shows more than a background."""
+    img = imread(path)
+    assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
+    rgb = img[..., :3].reshape(-1, 3)
+    assert float(rgb.std()) > 0.05
+    colours = np.unique((rgb * 255).astype(np.uint8), axis=0)
+    assert len(colours) > 20
+    non_white = (rgb < 0.95).any(axis=1).mean()
+    assert non_white > 0.03
+    return img
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("plot")
+    case1 = root / "case1.ctl.h5"
+    synthesize_job(PROBLEMS / "paper_case1.yaml", None, case1)
+    (root / "dec2.yaml").write_text(DECREASING2)
+    dec2 = root / "dec2.ctl.h5"
+    synthesize_job(root / "dec2.yaml", None, dec2)
+    traj = root / "traj.csv"
+    r = run("simulate", case1, "-d", "overlapping", "--x0-random", "30", "--steps", "20",
+            "--policy", "random", "-o", traj)
+    assert r.exit_code == 0, r.output
+    traj_json = root / "traj.json"
+    assert run("simulate", case1, "-d", "centralized", "--x0-random", "5", "--steps", "10",
+               "-o", traj_json).exit_code == 0
+    return {"case1": case1, "dec2": dec2, "traj": traj, "traj_json": traj_json}
+
+
+@pytest.mark.parametrize("args, kind", [
+    (["-d", "overlapping", "--subsystem", "3"], "3-D voxels"),          # the paper's Fig. 3
+    (["-d", "overlapping", "--subsystem", "3", "--style", "scatter"], "3-D scatter"),
+    (["-d", "overlapping", "--subsystem", "3", "--slice", "T1=20.1"], "2-D heat map"),
+    (["-d", "overlapping", "-k", "0", "--slice", "T4=21,T2=20.5"], "1-D intervals"),
+    (["-d", "centralized", "--slice", "T2=20.5"], "3-D voxels"),          # 4-D sliced to 3-D
+    (["-d", "local", "--subsystem", "1"], "1-D intervals"),             # an empty domain
+])
+def test_domain_pictures(files, tmp_path, args, kind):
+    out = tmp_path / "dom.png"
+    r = run("plot", files["case1"], *args, "-o", out)
+    assert r.exit_code == 0, r.output
+    assert f"wrote {kind} picture {out}" in r.stdout
+    assert_picture(out)
+
+
+def test_two_states_give_a_heat_map(files, tmp_path):
+    out = tmp_path / "dec2.png"
+    r = run("plot", files["dec2"], "-d", "centralized", "-o", out)
+    assert r.exit_code == 0, r.output
+    assert "2-D heat map" in r.stdout and "20 of 20 cells" in r.stdout
+    assert_picture(out)
+
+
+@pytest.mark.parametrize("which", ["traj", "traj_json"])
+def test_trajectory_pictures(files, tmp_path, which):
+    out = tmp_path / "traj.png"
+    r = run("plot", files[which], "-o", out)
+    assert r.exit_code == 0, r.output
+    assert "wrote trajectories picture" in r.stdout
+    assert "0 violating" in r.stdout
+    assert_picture(out)
+
+
+def test_svg_and_default_name(files, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = run("plot", files["case1"], "-d", "overlapping", "-k", "3", "--slice", "T3=21")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "case1.png").exists()
+    r = run("plot", files["traj"], "-o", "t.svg")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "t.svg").read_text().lstrip().startswith("<?xml")
+
+
+def test_plot_errors(files, tmp_path):
+    out = tmp_path / "x.png"
+    cases = [
+        (["-d", "centralized"], "fix 1 of them with --slice"),
+        (["-d", "overlapping", "-k", "9"], "has subsystems 0..3"),
+        (["-d", "overlapping", "-k", "3", "--slice", "T2=20"], "not a modeled state"),
+        (["-d", "overlapping", "-k", "3", "--slice", "T1=99"], "outside X_T1"),
+        (["-d", "overlapping", "-k", "3", "--slice", "T1"], "not NAME=VALUE"),
+        (["-d", "overlapping", "-k", "3", "--style", "cubes"], "--style 'cubes'"),
+        (["-d", "overlapping", "-k", "0", "--slice", "T1=20,T2=20,T4=21"], "nothing left to draw"),
+    ]
+    for args, msg in cases:
+        r = run("plot", files["case1"], *args, "-o", out)
+        assert r.exit_code == 2, (args, r.output)
+        assert msg in r.output, (args, r.output)
+    r = run("plot", files["case1"], "-o", tmp_path / "x.gif")
+    assert r.exit_code == 2 and "must end in .png, .svg or .pdf" in r.output
+    r = run("plot", files["traj"], "--slice", "T1=20", "-o", out)
+    assert r.exit_code == 2 and "apply to controller files" in r.output
+    junk = tmp_path / "junk.csv"
+    junk.write_text("1,2,3\n")
+    r = run("plot", junk, "-o", out)
+    assert r.exit_code == 2 and "not a trajectory file" in r.output
+    assert not out.exists()
+
+
+def test_missing_matplotlib_is_a_clear_error(files, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)   # import matplotlib -> ImportError
+    r = run("plot", files["case1"], "-d", "overlapping", "-k", "3", "-o", tmp_path / "x.png")
+    assert r.exit_code == 2, r.output
+    assert "pip install 'symctl[plot]'" in r.output
+
+
+def test_help_has_an_example():
+    r = run("plot", "--help")
+    assert r.exit_code == 0 and "Example:" in r.stdout
