@@ -31,7 +31,7 @@ def evaluator(expr: ast.expr):
         env = dict(_ENV)
         env.update({f"x{k}": float(v) for k, v in enumerate(x)})
         env.update({f"u{k}": float(v) for k, v in enumerate(u)})
-        return eval(code, env)  # noqa: S307 - test-only, on validated canonical trees
+        return eval(code, env)
 
     return f
 

@@ -71,12 +71,12 @@ def run_file(path: str) -> list[Case]:
         problem = load(path)
     except ProblemError as exc:
         return [Case(path, Path(path).stem, "(load)", ERROR, diffs=str(exc).splitlines())]
-    except Exception as exc:  # noqa: BLE001 - reported as an error case, never raised
+    except Exception as exc:
         return [Case(path, Path(path).stem, "(load)", ERROR,
                      diffs=[f"{type(exc).__name__}: {exc}"])]
     try:
         report = compare_job(problem, None)
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         return [Case(path, problem.name, name, ERROR,
                      diffs=[f"{type(exc).__name__}: {exc}", *traceback.format_exc().splitlines()[-3:]])
                 for name in problem.decompositions]

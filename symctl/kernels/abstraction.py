@@ -37,8 +37,7 @@ def _first_cell_reaching(bnd, off, n, inv_w, a):
     The guess from the uniform width is only a starting point: the answer is
     settled by comparisons against the stored boundaries, so it is exact."""
     g = int((a - bnd[off]) * inv_w)
-    if g > n - 1:
-        g = n - 1
+    g = min(g, n - 1)
     while g > 0 and bnd[off + g] >= a:
         g -= 1
     while g < n - 1 and bnd[off + g + 1] < a:
@@ -50,8 +49,7 @@ def _first_cell_reaching(bnd, off, n, inv_w, a):
 def _last_cell_reaching(bnd, off, n, inv_w, b):
     """Largest j in 0..n-1 with b_j <= b (for lower <= b < upper), settled exactly as above."""
     g = int((b - bnd[off]) * inv_w)
-    if g > n - 1:
-        g = n - 1
+    g = min(g, n - 1)
     while g < n - 1 and bnd[off + g + 1] <= b:
         g += 1
     while g > 0 and bnd[off + g] > b:

@@ -42,10 +42,8 @@ def _compose(cell_dig, in_dig, dims, nd, ins, nq, cstr, ustr, tab_off, xstr, in_
             g = dims[s, k]
             a = np.int64(t_lo[t])
             b = np.int64(t_hi[t])
-            if a > lo[g]:
-                lo[g] = a
-            if b < hi[g]:
-                hi[g] = b
+            lo[g] = max(lo[g], a)
+            hi[g] = min(hi[g], b)
     return out, ok
 
 

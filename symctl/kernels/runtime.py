@@ -34,9 +34,32 @@ from numba import njit
 
 from symctl.kernels.ulps import TRANSCENDENTAL_ULPS
 
-__all__ = ["_abs", "_atan", "_cos", "_div", "_dn", "_dnk", "_exp", "_fin", "_heaviside", "_log",
-           "_maxv", "_minv", "_mul", "_powi", "_powr", "_powv", "_sign", "_sin", "_sqrt", "_tan",
-           "_tanh", "_up", "_upk", "NAN"]
+__all__ = [
+    "NAN",
+    "_abs",
+    "_atan",
+    "_cos",
+    "_div",
+    "_dn",
+    "_dnk",
+    "_exp",
+    "_fin",
+    "_heaviside",
+    "_log",
+    "_maxv",
+    "_minv",
+    "_mul",
+    "_powi",
+    "_powr",
+    "_powv",
+    "_sign",
+    "_sin",
+    "_sqrt",
+    "_tan",
+    "_tanh",
+    "_up",
+    "_upk",
+]
 
 NAN = math.nan
 _PI = math.pi

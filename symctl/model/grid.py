@@ -8,6 +8,8 @@ bounds against these very numbers.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 
@@ -30,3 +32,12 @@ def cell_index_dtype(max_cells: int) -> np.dtype:
         if max_cells - 1 <= np.iinfo(dt).max:
             return np.dtype(dt)
     return np.dtype(np.uint64)
+
+
+def count_of(sizes: Iterable[int | np.integer]) -> int:
+    """The exact product of `sizes` as a Python int (|P|, |V|, cells or inputs of a subsystem):
+    numpy's products overflow int64 silently on large grids."""
+    total = 1
+    for n in sizes:
+        total *= int(n)
+    return total

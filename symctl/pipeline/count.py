@@ -60,7 +60,7 @@ class _Factor:
     sum_l table[l] * 2**(_K*l); every digit is <= ``lb``; ``bound`` >= values.
     """
 
-    __slots__ = ("vars", "kind", "table", "bound", "lb")
+    __slots__ = ("bound", "kind", "lb", "table", "vars")
 
     def __init__(self, vars_: tuple[int, ...], kind: str, table: np.ndarray, bound: int, lb: int = 0) -> None:
         self.vars = vars_

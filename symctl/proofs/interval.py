@@ -33,9 +33,31 @@ from fractions import Fraction
 from symctl.kernels.ulps import TRANSCENDENTAL_ULPS
 
 __all__ = [
-    "TRANSCENDENTAL_ULPS", "Interval", "IntervalDomainError", "PI", "E",
-    "add", "sub", "mul", "div", "neg", "pow_int", "power", "sqrt", "exp", "log",
-    "sin", "cos", "tan", "tanh", "atan", "abs_", "min_", "max_", "sign", "heaviside",
+    "PI",
+    "TRANSCENDENTAL_ULPS",
+    "E",
+    "Interval",
+    "IntervalDomainError",
+    "abs_",
+    "add",
+    "atan",
+    "cos",
+    "div",
+    "exp",
+    "heaviside",
+    "log",
+    "max_",
+    "min_",
+    "mul",
+    "neg",
+    "pow_int",
+    "power",
+    "sign",
+    "sin",
+    "sqrt",
+    "sub",
+    "tan",
+    "tanh",
 ]
 
 

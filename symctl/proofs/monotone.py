@@ -28,9 +28,17 @@ from symctl.proofs import interval as iv
 from symctl.proofs.interval import Interval, IntervalDomainError
 
 __all__ = [
-    "NotMonotoneError", "UndefinedOnBoxError", "UnknownVariableError", "IntervalDomainError",
-    "to_sympy", "eval_interval", "eval_ast_interval", "derivative_signs", "JacobianError",
-    "Partial", "partial_bounds",
+    "IntervalDomainError",
+    "JacobianError",
+    "NotMonotoneError",
+    "Partial",
+    "UndefinedOnBoxError",
+    "UnknownVariableError",
+    "derivative_signs",
+    "eval_ast_interval",
+    "eval_interval",
+    "partial_bounds",
+    "to_sympy",
 ]
 
 Box = Mapping[str, tuple[float, float]]

@@ -43,9 +43,9 @@ def _loc(loc: tuple[int | str, ...]) -> str:
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("function-after", "function-before") or "[" in str(part) and "]" in str(
+        elif part in ("function-after", "function-before") or ("[" in str(part) and "]" in str(
             part
-        ) and str(part).startswith(("IndexSpec", "int", "constrained")):
+        ) and str(part).startswith(("IndexSpec", "int", "constrained"))):
             continue
         else:
             out += ("." if out else "") + str(part)

@@ -42,7 +42,7 @@ _UniqueKeyLoader.add_constructor(
 def load_yaml_text(text: str, file: str) -> dict[str, Any]:
     """Parse YAML text into a mapping, with a clear error naming the file and line."""
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - SafeLoader subclass
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""

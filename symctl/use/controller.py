@@ -41,8 +41,14 @@ from symctl.errors import BadInput
 from symctl.model.problem import Problem
 from symctl.pipeline.run import DecompositionResult
 
-__all__ = ["Controller", "InputFactor", "InputSet", "POLICIES", "SubsystemTable",
-           "load_controller"]
+__all__ = [
+    "POLICIES",
+    "Controller",
+    "InputFactor",
+    "InputSet",
+    "SubsystemTable",
+    "load_controller",
+]
 
 POLICIES = ("first", "random", "center")
 """How one input is picked from C_c(H(x)): per subsystem, independently (see `InputSet`)."""

@@ -48,7 +48,7 @@ def test_family_references_wrap():
 def test_constants_inlined_and_negative_constants_parenthesised():
     tree = parse_expression("neg**2 + a", SYMBOLS, {})
     assert to_source(tree) == "(((-1.0) ** 2) + 0.45)"
-    assert eval(to_source(tree)) == (-1.0) ** 2 + 0.45  # noqa: S307 - a literal expression
+    assert eval(to_source(tree)) == (-1.0) ** 2 + 0.45
 
 
 _numbers = st.floats(-3, 3, allow_nan=False).filter(lambda v: abs(v) > 1e-3)
@@ -61,9 +61,9 @@ def test_generated_source_evaluates_as_python_would(x, y, u):
     text = "x + a*(y + u - 2*x) + 0.045*(neg - x) + 0.09*(50 - x)*u / y - x*y*u + y**3"
     tree = parse_expression(text, SYMBOLS, {})
     env = {"x": x, "y": y, "u": u, "a": 0.45, "neg": -1.0}
-    expected = eval(text, {"__builtins__": {}}, env)  # noqa: S307 - test oracle on a literal
+    expected = eval(text, {"__builtins__": {}}, env)
     got = evaluator(tree)([x, y, 0, 0, 0], [u])
     assert got == expected or (math.isnan(got) and math.isnan(expected))
     src = to_source(tree, {"x0": "x", "x1": "y", "u0": "u"})
-    assert eval(src, {"__builtins__": {}}, env) == got  # noqa: S307
+    assert eval(src, {"__builtins__": {}}, env) == got
     assert isinstance(ast.parse(src, mode="eval"), ast.Expression)

@@ -14,7 +14,7 @@ from symctl.cli.app import app
 from conftest import DECREASING2, PROBLEMS
 
 pytest.importorskip("matplotlib")
-from matplotlib.image import imread  # noqa: E402
+from matplotlib.image import imread
 
 runner = CliRunner()
 
