@@ -30,7 +30,7 @@ TABLE3 = {(5, 3): (1.80, 0.17, 0.07), (5, 4): (5.49, 0.20, 0.07), (10, 3): (64, 
           (10, 4): (210, 0.56, 0.06), (20, 3): (6044, 2.87, 0.09), (20, 4): (18339, 3.84, 0.44)}
 CASE2 = {"overlapping": 3.04, "local": 0.12}
 DECOMPS = ("centralized", "overlapping", "local")
-# issue targets (seconds, peak MB)
+# performance targets (seconds, peak MB)
 TARGETS = {"case1 λT=20 λu=4 centralized": (2.0, 600), "case1 λT=20 λu=4 overlapping": (0.3, None),
            "case2 20 rooms overlapping": (0.5, None), "ring 100 rooms": (10.0, None),
            "ring 1000 rooms": (10.0, None), "centralized λT=40": (60.0, 8192),
@@ -162,7 +162,7 @@ def main() -> None:
             results.append(run_command(spec))
             continue
         proc = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)],
-                              capture_output=True, text=True)
+                              capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             results.append({**spec, "error": proc.stderr.strip().splitlines()[-1:]})
             continue
@@ -191,7 +191,7 @@ def main() -> None:
                       f"{s.get('load', 0):.3f}", f"{s.get('abstract', 0):.3f}",
                       f"{s.get('synthesize', 0):.3f}", f"{s.get('count', 0):.4f}",
                       f"{r['total_seconds']:.3f}", f"{r['peak_rss_mb']:.0f}",
-                      f"{paper:g}" if paper else "", f"{ratio:,.0f}×" if ratio else "",
+                      f"{paper:g}" if paper else "", f"{ratio:,.0f}x" if ratio else "",
                       verdict)
     Console(width=200).print(table)
     out = Path(args.out)

@@ -10,6 +10,8 @@ Public API (imported lazily, so ``import symctl`` stays light):
 * `load_controller(path, decomposition=None)` -> `Controller`: the composed
   controller of a controller file, with ``cell_of``, ``inputs``, ``contains``,
   ``domain_size`` (see `symctl.use.controller`).
+* `InputSet`: what ``Controller.inputs`` returns, C_c(H(x)) as a lazy product
+  (see `symctl.use.inputs`).
 """
 
 from __future__ import annotations
@@ -21,11 +23,12 @@ from symctl.version import __version__
 
 __all__ = ["Controller", "InputSet", "__version__", "load_controller"]
 
-_LAZY = {"Controller": "symctl.use.controller", "InputSet": "symctl.use.controller",
+_LAZY = {"Controller": "symctl.use.controller", "InputSet": "symctl.use.inputs",
          "load_controller": "symctl.use.controller"}
 
 if TYPE_CHECKING:
-    from symctl.use.controller import Controller, InputSet, load_controller
+    from symctl.use.controller import Controller, load_controller
+    from symctl.use.inputs import InputSet
 
 
 def __getattr__(name: str) -> Any:

@@ -47,6 +47,30 @@ def check_target(path: str | Path) -> Path:
     return target
 
 
+def check_output(path: str | Path, option: str = "--output") -> Path:
+    """`path` as a Path, or BadInput (naming `option`) if it cannot be written.
+
+    Refused: a directory, a path under something that is not a directory, a directory
+    without write permission, and whatever `check_target` refuses.  Call it before any
+    expensive work, so that a run is not lost to an unwritable output.
+    """
+    target = Path(path)
+    problem = ""
+    if target.is_dir():
+        problem = "is a directory; give a file name such as out.h5"
+    else:
+        parent = target.absolute().parent
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            problem = f"cannot be created: {parent} is not a directory"
+        elif not os.access(parent, os.W_OK | os.X_OK):
+            problem = f"cannot be written: no permission to write in {parent}"
+    if problem:
+        raise BadInput(f"{option} {target}: {problem}")
+    return check_target(target)
+
+
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path` atomically."""

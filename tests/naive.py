@@ -1,9 +1,16 @@
 """Naive pure-Python twins of the kernels: written from the paper's definitions,
-sharing no code with `symctl.kernels` (only the parsed problem's data).
+sharing no code with `symctl.kernels` (only the parsed problem's data and, for
+the comparison, the subsystems' tables as data).
 
-f is evaluated with Python itself on the canonical tree (`ast.unparse` +
-Python's evaluator over a namespace of numbers), and the reach box of a
-monotone f is the min/max over *all* corners of the box: no sign analysis.
+* `naive_abstraction`: S_sigma of eqs. (4)-(6), for `symctl.kernels.abstraction`.
+  f is evaluated with Python itself on the canonical tree (Python's evaluator
+  over a namespace of numbers), and the reach box of a monotone f is the
+  min/max over *all* corners of the box: no sign analysis.
+* `naive_safety`: C*_sigma by the textbook fixed point (Section 4), for
+  `symctl.kernels.synthesis`.
+* `naive_violations`: Theorem 5 and Corollary 6 pair by pair over P x V, with
+  the composed transitions of eqs. (7)-(9) as explicit sets of cells of P, for
+  `symctl.kernels.compare`.
 """
 
 from __future__ import annotations
@@ -11,19 +18,26 @@ from __future__ import annotations
 import ast
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 
+Cell = tuple[int, ...]
+Box = tuple[tuple[int, int], ...]
+NaiveAbstraction = dict[tuple[Cell, Cell], tuple[Box | None, bool]]
+"""(cell multi-index, input multi-index) -> (successor box per modeled dim, or None if some
+dimension has no successor, and Out)."""
+
 _ENV = {"sin": math.sin, "cos": math.cos, "tan": math.tan, "exp": math.exp, "log": math.log,
         "sqrt": math.sqrt, "abs": abs, "min": min, "max": max, "tanh": math.tanh,
         "atan": math.atan, "__builtins__": {}}
 
 
-def evaluator(expr: ast.expr):
+def evaluator(expr: ast.expr) -> Callable[[Sequence[float], Sequence[float]], float]:
     """A Python function of (x, u) evaluating the canonical tree in its own order."""
     code = compile(ast.fix_missing_locations(ast.Expression(body=expr)), "<naive>", "eval")
 
@@ -31,12 +45,14 @@ def evaluator(expr: ast.expr):
         env = dict(_ENV)
         env.update({f"x{k}": float(v) for k, v in enumerate(x)})
         env.update({f"u{k}": float(v) for k, v in enumerate(u)})
-        return eval(code, env)
+        return float(eval(code, env))
 
     return f
 
 
-def corner_box(f, x_lo, x_hi, u_lo, u_hi) -> tuple[float, float]:
+def corner_box(f: Callable[[Sequence[float], Sequence[float]], float], x_lo: Sequence[float],
+               x_hi: Sequence[float], u_lo: Sequence[float],
+               u_hi: Sequence[float]) -> tuple[float, float]:
     """min and max of f over all corners of the box (exact bound for monotone f)."""
     vals = []
     for xc in itertools.product(*zip(x_lo, x_hi, strict=True)):
@@ -45,10 +61,10 @@ def corner_box(f, x_lo, x_hi, u_lo, u_hi) -> tuple[float, float]:
     return min(vals), max(vals)
 
 
-def naive_abstraction(problem: Problem, sub: Subsystem):
-    """Dict (cell multi-index, input multi-index) -> (box per modeled dim or None, out)."""
+def naive_abstraction(problem: Problem, sub: Subsystem) -> NaiveAbstraction:
+    """S_sigma of eqs. (4)-(6) pair by pair (see `NaiveAbstraction`)."""
     fs = [evaluator(problem.dynamics[i]) for i in sub.modeled]
-    result = {}
+    result: NaiveAbstraction = {}
     cells = [range(int(problem.cells[i])) for i in sub.modeled]
     inputs = [range(int(problem.values[j])) for j in sub.inputs]
     for cell in itertools.product(*cells):
@@ -62,7 +78,8 @@ def naive_abstraction(problem: Problem, sub: Subsystem):
             u_hi = problem.u_hi.tolist()
             for j, k in zip(sub.inputs, inp, strict=True):
                 u_lo[j] = u_hi[j] = problem.input_grid[j][k]
-            box, out = [], False
+            box: list[tuple[int, int] | None] = []
+            out = False
             for f, i, ctrl in zip(fs, sub.modeled, sub.controlled, strict=True):
                 a, b = corner_box(f, x_lo, x_hi, u_lo, u_hi)
                 bnd = problem.boundaries[i]
@@ -74,12 +91,14 @@ def naive_abstraction(problem: Problem, sub: Subsystem):
                 box.append((min(meets), max(meets)))
                 if ctrl and (a < bnd[0] or b > bnd[-1]):
                     out = True
-            result[(cell, inp)] = (None if None in box else tuple(box), out)
+            result[(cell, inp)] = (None if None in box else tuple(b for b in box if b), out)
     return result
 
 
-def naive_safety(problem: Problem, sub: Subsystem, abstraction: dict):
-    """Maximal safety controller by the textbook fixed point over explicit successor sets."""
+def naive_safety(problem: Problem, sub: Subsystem,
+                 abstraction: NaiveAbstraction) -> tuple[set[tuple[Cell, Cell]], set[Cell]]:
+    """Maximal safety controller by the textbook fixed point over explicit successor sets:
+    (allowed (cell, input) pairs, domain)."""
     allowed = {key for key, (box, out) in abstraction.items() if not out}
     safe = {cell for cell, _ in allowed}
     while True:
@@ -88,6 +107,7 @@ def naive_safety(problem: Problem, sub: Subsystem, abstraction: dict):
             if cell not in safe:
                 continue
             box, _ = abstraction[(cell, inp)]
+            assert box is not None  # a pair with an empty range has Out
             succ = itertools.product(*[range(lo, hi + 1) for lo, hi in box])
             if all(s in safe for s in succ):
                 new_allowed.add((cell, inp))
@@ -98,4 +118,187 @@ def naive_safety(problem: Problem, sub: Subsystem, abstraction: dict):
 
 
 def flat_index(multi: Sequence[int], shape: Sequence[int]) -> int:
+    """C-order index of a multi-index (numpy's, not the kernels')."""
     return int(np.ravel_multi_index(tuple(multi), tuple(shape)))
+
+
+def _table_entry(tables: Any, k: int, cell: Cell, v: int) -> tuple[int, int, bool]:
+    """Successor range and Out along modeled state k of local pair (cell, v), read from
+    factored row tables at tab_off[k] + sum_p cell[p] * x_stride[k, p] + in_off[v, k]."""
+    t = int(tables.tab_off[k]) + int(tables.in_off[v, k])
+    t += sum(j * int(tables.x_stride[k, p]) for p, j in enumerate(cell))
+    return int(tables.t_lo[t]), int(tables.t_hi[t]), bool(tables.t_out[t])
+
+
+def naive_composed(problem: Problem, result: Any,
+                   cell: Cell, inp: Cell) -> tuple[frozenset[Cell], bool, bool]:
+    """(successor cells of P, Out, u in C_c(s)) of the composed abstraction at (s, u):
+    the intersection of the subsystems' cylinders {s' in P : pi_{I_sigma}(s') in
+    delta_sigma(pi s, pi u)} (eqs. 7-8), the OR of their Out, the AND of C*_sigma (eq. 9).
+
+    `result` is a synthesized decomposition (`symctl.pipeline.run.DecompositionResult`)."""
+    succ = set(itertools.product(*[range(int(n)) for n in problem.cells]))
+    out, allowed = False, True
+    for r in result.subsystems:
+        sub, a = r.subsystem, r.abstraction
+        local = tuple(cell[i] for i in sub.modeled)
+        v = flat_index([inp[j] for j in sub.inputs], a.input_shape)
+        allowed = allowed and bool(r.controller.allowed[flat_index(local, a.shape), v])
+        for k, i in enumerate(sub.modeled):
+            lo, hi, o = _table_entry(a.tables, k, local, v)
+            out = out or o
+            succ = {s for s in succ if lo <= s[i] <= hi}
+    return frozenset(succ), out, allowed
+
+
+def naive_violations(problem: Problem, coarse: Any, fine: Any) -> tuple[int, int, int]:
+    """(box, out, controller): the pairs (s, u) of P x V where `coarse`'s successor set is
+    nonempty and not a subset of `fine`'s, where Out is a successor for `coarse` but not for
+    `fine` (Theorem 5), and where u is in C_c(s) for `fine` but not for `coarse`
+    (Corollary 6)."""
+    bad = [0, 0, 0]
+    for cell in itertools.product(*[range(int(n)) for n in problem.cells]):
+        for inp in itertools.product(*[range(int(n)) for n in problem.values]):
+            succ_c, out_c, ok_c = naive_composed(problem, coarse, cell, inp)
+            succ_f, out_f, ok_f = naive_composed(problem, fine, cell, inp)
+            bad[0] += bool(succ_c) and not succ_c <= succ_f
+            bad[1] += out_c and not out_f
+            bad[2] += ok_f and not ok_c
+    return bad[0], bad[1], bad[2]
+
+
+# Row-table twins, for `symctl.kernels.worklist` and `symctl.kernels.attractor`: they read the
+# factored tables entry by entry (`RowTables`' indexing) and materialise every successor box.
+
+TablePairs = dict[tuple[int, int], tuple[Box | None, bool]]
+"""(flat cell c, flat input v) -> (successor box, or None if some range is empty, Out)."""
+
+
+def naive_table_pairs(shape: np.ndarray, x_stride: np.ndarray, in_off: np.ndarray,
+                      tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                      t_out: np.ndarray) -> TablePairs:
+    """Every pair's box and Out, read from the row tables (see `TablePairs`)."""
+    pairs: TablePairs = {}
+    for c, digits in enumerate(itertools.product(*[range(int(n)) for n in shape])):
+        for v in range(in_off.shape[0]):
+            ts = [int(tab_off[k]) + sum(j * int(x_stride[k, p]) for p, j in enumerate(digits))
+                  + int(in_off[v, k]) for k in range(len(shape))]
+            box = tuple((int(t_lo[t]), int(t_hi[t])) for t in ts)
+            empty = any(lo > hi for lo, hi in box)
+            pairs[(c, v)] = (None if empty else box, any(bool(t_out[t]) for t in ts))
+    return pairs
+
+
+def _box_cells(box: Box, shape: np.ndarray) -> list[int]:
+    """The flat (C-order) cells of a box."""
+    return [flat_index(s, [int(n) for n in shape])
+            for s in itertools.product(*[range(lo, hi + 1) for lo, hi in box])]
+
+
+def naive_safety_tables(shape: np.ndarray, x_stride: np.ndarray, in_off: np.ndarray,
+                        tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                        t_out: np.ndarray,
+                        start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """(allowed, domain, 0) by the textbook greatest fixed point of the safety operator over
+    explicit successor sets, starting from the cells of `start` (default every cell)
+    (Section 4).  The third value is not compared."""
+    pairs = naive_table_pairs(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    n_cells, n_inputs = int(np.prod(shape)), in_off.shape[0]
+
+    def good(c: int, v: int, safe: set[int]) -> bool:
+        box, out = pairs[(c, v)]
+        return not out and box is not None and all(r in safe for r in _box_cells(box, shape))
+
+    safe = set(range(n_cells)) if start is None else {c for c in range(n_cells) if start[c]}
+    while True:
+        new = {c for c in safe if any(good(c, v, safe) for v in range(n_inputs))}
+        if new == safe:
+            break
+        safe = new
+    allowed = np.zeros((n_cells, n_inputs), dtype=bool)
+    for c, v in pairs:
+        allowed[c, v] = c in safe and good(c, v, safe)
+    domain = np.zeros(n_cells, dtype=bool)
+    domain[list(safe)] = True
+    return allowed, domain, 0
+
+
+def naive_attractor(shape: np.ndarray, x_stride: np.ndarray, in_off: np.ndarray,
+                    tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
+                    safe: np.ndarray, target: np.ndarray,
+                    horizon: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(allowed, value) of the minimal reach attractor by its definition: W_0 = target and
+    safe; W_{k+1} = W_k plus the safe cells with an input without Out, with a nonempty box
+    and every cell of it in W_k (up to W_horizon).  value[s] = the k at which s entered, -1
+    outside; allowed[s, v] for s entered at k > 0: v has such a box inside W_{k-1}."""
+    pairs = naive_table_pairs(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    n_cells, n_inputs = int(np.prod(shape)), in_off.shape[0]
+
+    def inside(c: int, v: int, cells: set[int]) -> bool:
+        box, out = pairs[(c, v)]
+        return not out and box is not None and all(r in cells for r in _box_cells(box, shape))
+
+    value = np.full(n_cells, -1, dtype=np.int32)
+    w = {c for c in range(n_cells) if safe[c] and target[c]}
+    value[list(w)] = 0
+    allowed = np.zeros((n_cells, n_inputs), dtype=bool)
+    k = 0
+    while horizon is None or k < horizon:
+        new = {c for c in range(n_cells) if safe[c] and c not in w
+               and any(inside(c, v, w) for v in range(n_inputs))}
+        if not new:
+            break
+        for c in new:
+            for v in range(n_inputs):
+                allowed[c, v] = inside(c, v, w)
+        k += 1
+        value[list(new)] = k
+        w |= new
+    return allowed, value
+
+
+def random_row_tables(draw: Any) -> tuple[np.ndarray, ...]:
+    """Random factored row tables (for ``hypothesis.strategies.composite``): 1-3 state digits
+    of 1-4 cells, 1-2 input digits; each table reads every digit (as a materialised
+    abstraction) or a random subset of them (factored).  Ranges have 1-3 cells, mostly near
+    the cell's own digit as a dynamics would, or are empty; Out flags are random, at rates
+    drawn per example.  Returns (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)."""
+    from hypothesis import strategies as st
+
+    d = draw(st.integers(1, 3))
+    shape = draw(st.lists(st.integers(1, 4 if d < 3 else 3), min_size=d, max_size=d))
+    in_shape = draw(st.lists(st.integers(1, 4), min_size=1, max_size=2))
+    full = draw(st.booleans())
+    dtype = draw(st.sampled_from([np.uint8, np.uint16, np.int64]))
+    p_out, p_empty = draw(st.sampled_from([0.1, 0.25, 0.0])), draw(st.sampled_from([0.05, 0.0]))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))  # the entries
+    x_stride = np.zeros((d, d), dtype=np.int64)
+    u_stride = np.zeros((d, len(in_shape)), dtype=np.int64)
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    tab_off, offset = [], 0
+    for k in range(d):
+        dep_x = [p for p in range(d) if full or draw(st.booleans())]
+        dep_u = [r for r in range(len(in_shape)) if full or draw(st.booleans())]
+        grid = [shape[p] for p in dep_x] + [in_shape[r] for r in dep_u]
+        size = int(np.prod(grid, dtype=np.int64))
+        strides = [int(np.prod(grid[m + 1:], dtype=np.int64)) for m in range(len(grid))]
+        for m, p in enumerate(dep_x):
+            x_stride[k, p] = strides[m]
+        for m, r in enumerate(dep_u):
+            u_stride[k, r] = strides[len(dep_x) + m]
+        lo = rng.integers(0, shape[k], size)
+        if k in dep_x:
+            own = np.arange(size) // strides[dep_x.index(k)] % shape[k]
+            lo = np.where(rng.random(size) < 0.9, np.clip(own + rng.integers(-1, 2, size), 0,
+                                                          shape[k] - 1), lo)
+        length = rng.choice(4, size, p=[p_empty] + [(1 - p_empty) / 3] * 3)
+        hi = np.where(length == 0, lo, np.minimum(lo + length - 1, shape[k] - 1))
+        lo = np.where(length == 0, lo + 1, lo)  # empty: lo > hi, possibly lo == shape[k]
+        out = rng.random(size) < p_out
+        parts.append((lo.astype(dtype), hi.astype(dtype), out))
+        tab_off.append(offset)
+        offset += size
+    digits = np.array(list(itertools.product(*[range(n) for n in in_shape])), dtype=np.int64)
+    return (np.array(shape, dtype=np.int64), x_stride, np.ascontiguousarray(digits @ u_stride.T),
+            np.array(tab_off, dtype=np.int64), np.concatenate([p[0] for p in parts]),
+            np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]))

@@ -10,7 +10,9 @@ from __future__ import annotations
 import ast
 import ctypes
 import math
+import operator
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import mpmath
 import numpy as np
@@ -29,7 +31,13 @@ _M = {"sin": mpmath.sin, "cos": mpmath.cos, "tan": mpmath.tan, "exp": mpmath.exp
       "tanh": mpmath.tanh, "atan": mpmath.atan}
 
 
-def _walk(node: ast.expr, env: Mapping[str, object], fns: Mapping[str, Callable], num):
+_OPS: dict[type[ast.operator], Callable[[Any, Any], Any]] = {
+    ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+    ast.Div: operator.truediv, ast.Pow: operator.pow}
+
+
+def _walk(node: ast.expr, env: Mapping[str, Any], fns: Mapping[str, Callable[..., Any]],
+          num: Callable[[Any], Any]) -> Any:
     if isinstance(node, ast.Constant):
         return num(node.value)
     if isinstance(node, ast.Name):
@@ -37,19 +45,9 @@ def _walk(node: ast.expr, env: Mapping[str, object], fns: Mapping[str, Callable]
     if isinstance(node, ast.UnaryOp):
         v = _walk(node.operand, env, fns, num)
         return -v if isinstance(node.op, ast.USub) else v
-    if isinstance(node, ast.BinOp):
-        a, b = _walk(node.left, env, fns, num), _walk(node.right, env, fns, num)
-        op = type(node.op)
-        if op is ast.Add:
-            return a + b
-        if op is ast.Sub:
-            return a - b
-        if op is ast.Mult:
-            return a * b
-        if op is ast.Div:
-            return a / b
-        if op is ast.Pow:
-            return a ** b
+    if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+        return _OPS[type(node.op)](_walk(node.left, env, fns, num),
+                                   _walk(node.right, env, fns, num))
     if isinstance(node, ast.Call):
         assert isinstance(node.func, ast.Name)
         return fns[node.func.id](*(_walk(a, env, fns, num) for a in node.args))

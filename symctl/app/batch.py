@@ -25,7 +25,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from symctl.errors import ProblemError
+from symctl.errors import BadInput, ProblemError
 
 PASS, FAIL, ERROR, UNCHECKED = "pass", "fail", "error", "unchecked"
 
@@ -128,7 +128,11 @@ def _diffs(domain: int, subs: list[int] | None, max_seconds: float | None, got: 
 
 
 def run_batch(paths: list[str], jobs: int = 1) -> BatchReport:
-    """Run `run_file` on every path (in order; in `jobs` processes when jobs > 1)."""
+    """Run `run_file` on every path (in order; in `jobs` processes when jobs > 1).
+
+    BadInput if `jobs` < 1."""
+    if jobs < 1:
+        raise BadInput(f"--jobs must be >= 1, got {jobs}")
     t0 = time.perf_counter()
     if jobs > 1 and len(paths) > 1:
         with ProcessPoolExecutor(max_workers=min(jobs, len(paths)),

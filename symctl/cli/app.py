@@ -1,23 +1,24 @@
-"""The `symctl` command line: thin Typer commands, one core call each.
+"""The `symctl` command line: thin Typer commands, one `symctl.app.jobs` call each.
 
-Exit codes: 0 success, 2 bad input (problem file, options, unreadable file),
-1 internal error.
+A command passes its options to its job and renders what the job returns; every
+option value is checked by the layer that owns the concept (a policy by the
+controller, a suffix by the file's writer, an output path by `symctl.files`), which
+raises one of `symctl.errors`, turned here into a message.  Exit codes: 0 success,
+2 bad input (problem file, options, unreadable file), 1 internal error (and a
+`simulate` run leaving X, a `batch` expectation not met), 130 interrupted.
 """
 
 from __future__ import annotations
 
-import json
 import os
-import sys
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, TypeVar, cast
 
 import typer
 
-from symctl.errors import FormatError, ProblemError, ResourceError
-from symctl.io import schema as S
+from symctl.errors import BadInput, FormatError, ProblemError, ResourceError
 
 app = typer.Typer(
     name="symctl",
@@ -55,7 +56,7 @@ def _guard(fn: F) -> F:
         except ProblemError as exc:
             console.show_problem_error(exc)
             raise typer.Exit(2) from None
-        except (FormatError, ResourceError) as exc:
+        except (BadInput, FormatError, ResourceError) as exc:
             console.show_error(str(exc))
             raise typer.Exit(2) from None
         except typer.Exit:
@@ -71,31 +72,7 @@ def _guard(fn: F) -> F:
                                "(set SYMCTL_DEBUG=1 for a traceback; please report it)")
             raise typer.Exit(1) from None
 
-    return wrapper  # type: ignore[return-value]
-
-
-def _default_out(problem: Path, suffix: str) -> Path:
-    return Path(problem.stem + suffix)
-
-
-def _check_output(out: Path) -> None:
-    """Refuse an output path that cannot be written, before any work is done (exit 2)."""
-    from symctl.cli import console
-
-    problem = ""
-    if out.is_dir():
-        problem = "is a directory; give a file name such as out.h5"
-    else:
-        parent = out.absolute().parent
-        while not parent.exists() and parent != parent.parent:
-            parent = parent.parent
-        if not parent.is_dir():
-            problem = f"cannot be created: {parent} is not a directory"
-        elif not os.access(parent, os.W_OK | os.X_OK):
-            problem = f"cannot be written: no permission to write in {parent}"
-    if problem:
-        console.show_error(f"--output {out}: {problem}")
-        raise typer.Exit(2)
+    return cast(F, wrapper)
 
 
 @app.command()
@@ -105,10 +82,10 @@ def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None)
 
     Example: symctl check problems/paper_case1.yaml --cells 20
     """
-    from symctl.app.jobs import check_job, load
+    from symctl.app.jobs import check_job
     from symctl.cli import console
 
-    console.show_check(check_job(load(problem, cells=cells, values=values)))
+    console.show_check(check_job(problem, cells=cells, values=values))
 
 
 @app.command()
@@ -122,15 +99,13 @@ def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
 
     Example: symctl abstract problems/paper_case1.yaml -d overlapping -o case1.abs.h5
     """
-    from symctl.app.jobs import abstract_job, load
+    from symctl.app.jobs import abstract_job
     from symctl.cli import console
 
-    out = output or _default_out(problem, ".abstraction.h5")
-    p = load(problem, cells=cells, values=values)
-    _check_output(out)
     with console.progress_bars(quiet) as bar:
-        results = abstract_job(p, decomposition, out, progress=bar, force=force)
-    console.show_written(str(out), results, S.KIND_ABSTRACTION)
+        written = abstract_job(problem, decomposition, output, cells=cells, values=values,
+                               progress=bar, force=force)
+    console.show_written(written)
 
 
 @app.command()
@@ -149,18 +124,10 @@ def synthesize(source: Annotated[Path, typer.Argument(
     from symctl.app.jobs import synthesize_job
     from symctl.cli import console
 
-    stem = source.name.split(".")[0]
-    out = output or Path(stem + ".controller.h5")
-    if str(source).endswith((".h5", ".hdf5")) and (cells or values):
-        console.show_error("--cells/--values apply to problem files; an abstraction file "
-                           "already fixes its grid")
-        raise typer.Exit(2)
-    _check_output(out)
     with console.progress_bars(quiet) as bar:
-        _, results = synthesize_job(source, decomposition, out, cells=cells, values=values,
-                                    force=force,
-                                    progress=bar)
-    console.show_written(str(out), results, S.KIND_CONTROLLER)
+        written = synthesize_job(source, decomposition, output, cells=cells, values=values,
+                                 progress=bar, force=force)
+    console.show_written(written)
 
 
 @app.command()
@@ -173,27 +140,19 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
 
     Example: symctl compare problems/paper_case1_matrix_order.yaml --cells 20 --values 4
     """
-    from symctl.app.jobs import compare_job, compare_json, load
+    from symctl.app.jobs import compare_job, compare_json
     from symctl.cli import console
 
-    p = load(problem, cells=cells, values=values)
     with console.progress_bars(quiet or as_json) as bar:
-        report = compare_job(p, decomposition, progress=bar, force=force)
+        report = compare_job(problem, decomposition, cells=cells, values=values, progress=bar,
+                             force=force)
     if as_json:
-        from symctl.bigint import unlimited_digits
-
-        with unlimited_digits():
-            sys.stdout.write(json.dumps(compare_json(report)) + "\n")
+        console.show_json(compare_json(report))
     else:
         console.show_compare(report)
 
 
-def main() -> None:
-    """Console entry point."""
-    app()
-
-
-# --- using the controllers: simulate, plot, batch, export (issue 5) ---------------------------
+# --- using the controllers: simulate, plot, batch, export ------------------------------------
 
 ControllerArg = Annotated[Path, typer.Argument(help="Controller file (.h5, from `symctl "
                                                "synthesize`).", show_default=False)]
@@ -202,26 +161,8 @@ OneDecompOpt = Annotated[str | None, typer.Option(
     "with a non-empty domain).")]
 
 
-def _bad_input(fn: F) -> F:
-    """`symctl.use.controller.BadInput` (a wrong option or file) -> its message and exit 2."""
-
-    @wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        from symctl.cli import console
-        from symctl.errors import BadInput
-
-        try:
-            return fn(*args, **kwargs)
-        except BadInput as exc:
-            console.show_error(str(exc))
-            raise typer.Exit(2) from None
-
-    return wrapper  # type: ignore[return-value]
-
-
 @app.command("simulate")
 @_guard
-@_bad_input
 def simulate_cmd(
     controller: ControllerArg,
     decomposition: OneDecompOpt = None,
@@ -246,55 +187,19 @@ def simulate_cmd(
 
     Example: symctl simulate case1.ctl.h5 -d overlapping --x0-random 1000 --steps 50 --policy random
     """
-    import numpy as np
-
+    from symctl.app.jobs import simulate_job
     from symctl.cli import console
-    from symctl.errors import BadInput
-    from symctl.use.controller import POLICIES, load_controller
-    from symctl.use.simulate import (
-        initial_states,
-        simulate,
-        trajectory_meta,
-        violations_path,
-        write_trajectories,
-    )
 
-    if policy not in POLICIES:
-        raise BadInput(f"--policy {policy!r}: choose from {', '.join(POLICIES)}")
-    if steps < 0:
-        raise BadInput(f"--steps must be >= 0, got {steps}")
-    if output is not None:
-        if output.suffix.lower() not in (".csv", ".json"):
-            raise BadInput(f"--output {output}: the trajectory file must end in .csv or .json")
-        _check_output(output)
-    ctl = load_controller(controller, decomposition)
-    if ctl.domain_size() == 0:
-        raise BadInput(f"{controller}: dom C_c of {ctl.decomposition!r} is empty, there is no "
-                       "state to start from (choose another decomposition with -d)")
-    rng = np.random.default_rng(seed)
-    xs = initial_states(ctl, x0, x0_random, rng)
-    result = simulate(ctl, xs, steps, policy, rng, disturbance)
-    meta = trajectory_meta(ctl, policy=policy, seed=seed,
-                           disturbance=result.meta.get("disturbance"))
-    written = []
-    if output is not None:
-        write_trajectories(output, result, meta)
-        written.append(str(output))
-    bad = [r for r in range(result.n_runs) if result.fail_step[r] >= 0]
-    vfile = None
-    if bad:
-        vpath = violations_path(controller, output)
-        write_trajectories(vpath, result, meta, runs=bad)
-        vfile = str(vpath)
-    console.show_simulation(result, str(controller), ctl.decomposition, policy, seed, written,
-                            vfile)
-    if bad:
+    run = simulate_job(controller, decomposition=decomposition, x0=x0, x0_random=x0_random,
+                       steps=steps, policy=policy, seed=seed, disturbance=disturbance,
+                       output=output)
+    console.show_simulation(run)
+    if not run.ok:
         raise typer.Exit(1)
 
 
 @app.command("plot")
 @_guard
-@_bad_input
 def plot_cmd(
     source: Annotated[Path, typer.Argument(
         help="Controller file (.h5) or trajectory file (.csv/.json from `symctl simulate`).",
@@ -316,29 +221,15 @@ def plot_cmd(
 
     Example: symctl plot case1.ctl.h5 -d overlapping --subsystem 3 -o dom.png
     """
+    from symctl.app.jobs import plot_job
     from symctl.cli import console
-    from symctl.errors import BadInput
-    from symctl.use.controller import load_controller
-    from symctl.use.plot import parse_slices, plot_domain, plot_trajectories
-    from symctl.use.simulate import read_trajectories
 
-    out = output or Path(source.name.split(".")[0] + ".png")
-    if out.suffix.lower() not in (".png", ".svg", ".pdf"):
-        raise BadInput(f"--output {out}: the picture must end in .png, .svg or .pdf")
-    _check_output(out)
-    if source.suffix.lower() in (".csv", ".json"):
-        if slice_ or decomposition:
-            raise BadInput("--slice and -d apply to controller files, not to trajectories")
-        info = plot_trajectories(read_trajectories(source), out, max_runs)
-    else:
-        ctl = load_controller(source, decomposition)
-        info = plot_domain(ctl, subsystem, out, parse_slices(slice_), style)
-    console.show_plot(info)
+    console.show_plot(plot_job(source, output, decomposition=decomposition, subsystem=subsystem,
+                               slices=slice_, style=style, max_runs=max_runs))
 
 
 @app.command("batch")
 @_guard
-@_bad_input
 def batch_cmd(
     problems: Annotated[list[Path], typer.Argument(help="Problem files (YAML).",
                                                    show_default=False)],
@@ -354,25 +245,14 @@ def batch_cmd(
 
     Example: symctl batch problems/*.yaml --junit batch.xml --jobs 2
     """
-    from symctl.app.batch import batch_json, junit_xml, run_batch
+    from symctl.app.batch import batch_json
+    from symctl.app.jobs import STDOUT, batch_job
     from symctl.cli import console
-    from symctl.errors import BadInput
 
-    if jobs < 1:
-        raise BadInput(f"--jobs must be >= 1, got {jobs}")
-    for path in (json_out, junit):
-        if path is not None and str(path) != "-":
-            _check_output(path)
-    report = run_batch([str(p) for p in problems], jobs)
-    if json_out is not None:
-        text = json.dumps(batch_json(report)) + "\n"
-        if str(json_out) == "-":
-            sys.stdout.write(text)
-        else:
-            json_out.write_text(text, encoding="utf-8")
-    if junit is not None:
-        junit.write_text(junit_xml(report), encoding="utf-8")
-    if str(json_out) != "-":
+    report = batch_job(list(problems), json_out=json_out, junit=junit, jobs=jobs)
+    if json_out is not None and str(json_out) == STDOUT:
+        console.show_json(batch_json(report))
+    else:
         console.show_batch(report)
     if not report.ok:
         raise typer.Exit(1)
@@ -380,7 +260,6 @@ def batch_cmd(
 
 @app.command("export")
 @_guard
-@_bad_input
 def export_cmd(
     controller: ControllerArg,
     fmt: Annotated[str, typer.Option("--format", "-f", help="c (C99 source + header) or json.")
@@ -399,9 +278,13 @@ def export_cmd(
 
     Example: symctl export case1.ctl.h5 -d overlapping --format c -o build/ctl
     """
+    from symctl.app.jobs import export_job
     from symctl.cli import console
-    from symctl.use.controller import load_controller
-    from symctl.use.export import export
 
-    ctl = load_controller(controller, decomposition)
-    console.show_export(export(ctl, fmt, output, name), fmt)
+    console.show_export(export_job(controller, fmt, output, decomposition=decomposition,
+                                   name=name), fmt)
+
+
+def main() -> None:
+    """Console entry point."""
+    app()

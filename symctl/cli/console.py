@@ -1,7 +1,8 @@
-"""Rendering with rich: tables for check/compare, errors, progress bars.
+"""Rendering with rich: tables for every command's result, errors, JSON, progress bars.
 
-Only this module and `symctl.cli.app` print.  Progress goes to stderr and only
-when stdout is a terminal (and not --quiet), so piped output stays clean.
+This is the one module that prints (`symctl.cli.app` renders through it).  Progress
+goes to stderr and only when stdout is a terminal (and not --quiet), so piped output
+stays clean.
 """
 
 from __future__ import annotations
@@ -22,11 +23,14 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from symctl.app.jobs import CheckReport, CompareReport
+from symctl.app.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
+from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written, json_text
 from symctl.bigint import short
 from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
 from symctl.pipeline.run import DecompositionResult
+from symctl.use.export import Exported
+from symctl.use.plot import PlotInfo
 
 _WIDTH = None if sys.stdout.isatty() else 160
 out = Console(highlight=False, soft_wrap=True, width=_WIDTH)
@@ -43,6 +47,11 @@ def show_problem_error(exc: ProblemError) -> None:
 def show_error(message: str) -> None:
     err.print("[bold red]error:[/] ", end="", markup=True)
     err.print(message, markup=False)
+
+
+def show_json(data: object) -> None:
+    """One line of JSON on stdout, nothing else (for pipes)."""
+    sys.stdout.write(json_text(data))
 
 
 @contextmanager
@@ -95,7 +104,7 @@ def show_check(report: CheckReport) -> None:
         out.print(t)
         est = report.estimates.get(name)
         if est is not None:
-            out.print(f"  total state–input pairs: {_fmt(est.pairs)}; memory estimate "
+            out.print(f"  total state-input pairs: {_fmt(est.pairs)}; memory estimate "
                       f"{human(est.total(False))} (synthesize, compare), "
                       f"{human(est.total(True))} (abstract, with successor boxes)")
 
@@ -127,24 +136,21 @@ def show_compare(report: CompareReport) -> None:
         out.print(c.detail, markup=False)
 
 
-def show_written(path: str, results: list[DecompositionResult], kind: str) -> None:
-    for r in results:
+def show_written(written: Written) -> None:
+    for r in written.results:
         extra = f", |dom C_c| = {_fmt(r.domain)}" if r.domain is not None else ""
         out.print(f"{r.name}: {len(r.subsystems)} subsystems{extra}", markup=False)
-    out.print(f"wrote {kind} file {path}", markup=False)
+    out.print(f"wrote {written.kind} file {written.path}", markup=False)
 
 
-# --- using the controllers: simulate, plot, batch, export (issue 5) ---------------------------
+# --- using the controllers: simulate, plot, batch, export ------------------------------------
 
-def show_simulation(result: object, controller: str, decomposition: str, policy: str,
-                    seed: int, written: list[str], violations_file: str | None) -> None:
+def show_simulation(run: SimulationRun) -> None:
     """Per-run status (every run up to 20, else the violations) and the count that stayed in X."""
-    from symctl.use.simulate import SimulationResult
-
-    assert isinstance(result, SimulationResult)
+    result = run.result
     n, k = result.n_runs, result.steps
-    out.print(f"{controller}: decomposition {decomposition}, {n} run{'s' * (n != 1)} of {k} "
-              f"steps, policy {policy}, seed {seed}", markup=False)
+    out.print(f"{run.controller}: decomposition {run.decomposition}, {n} run{'s' * (n != 1)} of "
+              f"{k} steps, policy {run.policy}, seed {run.seed}", markup=False)
     bad = [r for r in range(n) if result.fail_step[r] >= 0]
     shown = list(range(n)) if n <= 20 else bad[:20]
     if shown:
@@ -164,26 +170,20 @@ def show_simulation(result: object, controller: str, decomposition: str, policy:
         out.print(f"… and {len(bad) - len(shown)} more violating runs", markup=False)
     mark = "[green]safe[/]" if not bad else "[bold red]VIOLATION[/]"
     out.print(f"{mark}  {n - len(bad)}/{n} runs stayed in X (and in dom C_c) for {k} steps")
-    for path in written:
+    for path in run.written:
         out.print(f"wrote trajectories {path}", markup=False)
-    if violations_file:
-        out.print(f"wrote the {len(bad)} offending trajectories to {violations_file} "
+    if run.violations_file:
+        out.print(f"wrote the {len(bad)} offending trajectories to {run.violations_file} "
                   "(this contradicts Theorem 4: the controller file is wrong, please report it)",
                   markup=False)
 
 
-def show_plot(info: object) -> None:
-    from symctl.use.plot import PlotInfo
-
-    assert isinstance(info, PlotInfo)
+def show_plot(info: PlotInfo) -> None:
     out.print(f"wrote {info.kind} picture {info.path} ({info.detail})", markup=False)
 
 
-def show_batch(report: object) -> None:
+def show_batch(report: BatchReport) -> None:
     """One row per problem x decomposition, then a readable diff for each failure."""
-    from symctl.app.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
-
-    assert isinstance(report, BatchReport)
     t = Table(title=f"symctl batch: {len(report.files)} problem files", show_edge=False)
     for col in ("problem", "decomposition", "|dom C_c|", "expected", "seconds", "result"):
         t.add_column(col, justify="right" if col in ("|dom C_c|", "expected", "seconds")
@@ -209,10 +209,7 @@ def show_batch(report: object) -> None:
     out.print(("[green]ok[/]  " if not n_bad else "[bold red]FAILED[/]  ") + summary)
 
 
-def show_export(exported: object, fmt: str) -> None:
-    from symctl.use.export import Exported
-
-    assert isinstance(exported, Exported)
+def show_export(exported: Exported, fmt: str) -> None:
     for path in exported.files:
         out.print(f"wrote {path}", markup=False)
     out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables", markup=False)

@@ -4,15 +4,15 @@ Every node of the canonical tree becomes a (lo, hi) pair of local variables, com
 the order written (no reassociation, no fastmath): sums and differences endpoint-wise,
 products and quotients from the four endpoint combinations (two when one side is a
 constant), integer powers with the even/odd case split, and the whitelisted functions by
-the helpers of `symctl.kernels.runtime` (sin/cos see every critical point, tan refuses
-its poles, sqrt/log their domain edges).  With ``rounding: outward`` every bound is moved
-outward (see `symctl.kernels.runtime`).
+the helpers of `symctl.kernels.runtime` named in `symctl.model.functions` (sin/cos see
+every critical point, tan refuses its poles, sqrt/log their domain edges).  With
+``rounding: outward`` every bound is moved outward (see `symctl.kernels.runtime`).
 
 Check time: `symctl.proofs.enclose.enclose` proves every operation inside its domain on the
 whole box.  The enclosure of every domain-restricted argument is also written into the
-generated code as a clamp: intersecting the run-time enclosure of the argument with the whole-box one is
-sound (both contain every real value) and keeps one-ulp outward widening from creating a
-spurious domain failure (e.g. ``sqrt(x - x)``).
+generated code as a clamp: intersecting the run-time enclosure of the argument with the
+whole-box one is sound (both contain every real value) and keeps one-ulp outward widening
+from creating a spurious domain failure (e.g. ``sqrt(x - x)``).
 
 The natural interval extension is exact for expressions in which every variable occurs at
 most once (e.g. affine rows written that way); otherwise it over-approximates (the
@@ -27,8 +27,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
+from symctl.model.functions import FUNCTIONS
 from symctl.proofs.enclose import (
-    RESTRICTED,
     Box,
     const,
     const_value,
@@ -148,35 +148,42 @@ class Emitter:
         if isinstance(node.op, ast.Pow):
             return self._pow(node, env)
         a, b = self.emit(node.left, env), self.emit(node.right, env)
-        op = node.op
-        if isinstance(op, ast.Add | ast.Sub):
-            sym = "+" if isinstance(op, ast.Add) else "-"
-            if a.point and b.point:
-                return self._point_op(f"({a.lo} {sym} {b.lo})")
-            if sym == "+":
-                return self._rounded(f"({a.lo} + {b.lo})", f"({a.hi} + {b.hi})")
-            return self._rounded(f"({a.lo} - {b.hi})", f"({a.hi} - {b.lo})")
-        if isinstance(op, ast.Mult):
-            if a.point and b.point:
-                return self._point_op(f"({a.lo} * {b.lo})")
-            if same_name(node):
-                return self._tuple(f"_powi({a.lo}, {a.hi}, 2, {self._out})")
-            for c, x, first in ((a, b, True), (b, a, False)):
-                if c.const is not None:
-                    lo, hi = (x.lo, x.hi) if c.const >= 0 else (x.hi, x.lo)
-                    if first:
-                        return self._rounded(f"({c.lo} * {lo})", f"({c.lo} * {hi})")
-                    return self._rounded(f"({lo} * {c.lo})", f"({hi} * {c.lo})")
-            return self._widen(self._tuple(f"_mul({a.lo}, {a.hi}, {b.lo}, {b.hi})"))
-        if isinstance(op, ast.Div):
-            if b.const is not None and b.const != 0.0:
-                if a.point:
-                    return self._point_op(f"({a.lo} / {b.lo})")
-                lo, hi = (a.lo, a.hi) if b.const > 0 else (a.hi, a.lo)
-                return self._rounded(f"({lo} / {b.lo})", f"({hi} / {b.lo})")
-            b = self._clamp(node.right, b)
-            return self._widen(self._tuple(f"_div({a.lo}, {a.hi}, {b.lo}, {b.hi})"))
-        raise AssertionError(f"operator {op!r}")
+        if isinstance(node.op, ast.Add | ast.Sub):
+            return self._add_sub(isinstance(node.op, ast.Add), a, b)
+        if isinstance(node.op, ast.Mult):
+            return self._mult(node, a, b)
+        if isinstance(node.op, ast.Div):
+            return self._div(node, a, b)
+        raise AssertionError(f"operator {node.op!r}")
+
+    def _add_sub(self, add: bool, a: Val, b: Val) -> Val:
+        if a.point and b.point:
+            return self._point_op(f"({a.lo} {'+' if add else '-'} {b.lo})")
+        if add:
+            return self._rounded(f"({a.lo} + {b.lo})", f"({a.hi} + {b.hi})")
+        return self._rounded(f"({a.lo} - {b.hi})", f"({a.hi} - {b.lo})")
+
+    def _mult(self, node: ast.BinOp, a: Val, b: Val) -> Val:
+        if a.point and b.point:
+            return self._point_op(f"({a.lo} * {b.lo})")
+        if same_name(node):
+            return self._tuple(f"_powi({a.lo}, {a.hi}, 2, {self._out})")
+        for c, x, first in ((a, b, True), (b, a, False)):
+            if c.const is not None:  # a constant factor: two products, not four
+                lo, hi = (x.lo, x.hi) if c.const >= 0 else (x.hi, x.lo)
+                if first:
+                    return self._rounded(f"({c.lo} * {lo})", f"({c.lo} * {hi})")
+                return self._rounded(f"({lo} * {c.lo})", f"({hi} * {c.lo})")
+        return self._widen(self._tuple(f"_mul({a.lo}, {a.hi}, {b.lo}, {b.hi})"))
+
+    def _div(self, node: ast.BinOp, a: Val, b: Val) -> Val:
+        if b.const is not None and b.const != 0.0:
+            if a.point:
+                return self._point_op(f"({a.lo} / {b.lo})")
+            lo, hi = (a.lo, a.hi) if b.const > 0 else (a.hi, a.lo)
+            return self._rounded(f"({lo} / {b.lo})", f"({hi} / {b.lo})")
+        b = self._clamp(node.right, b)
+        return self._widen(self._tuple(f"_div({a.lo}, {a.hi}, {b.lo}, {b.hi})"))
 
     def _pow(self, node: ast.BinOp, env: Mapping[str, Val]) -> Val:
         a = self.emit(node.left, env)
@@ -200,24 +207,23 @@ class Emitter:
 
     def _call(self, node: ast.Call, env: Mapping[str, Val]) -> Val:
         assert isinstance(node.func, ast.Name)
-        name = node.func.id
+        fn = FUNCTIONS[node.func.id]
         args = [self.emit(a, env) for a in node.args]
-        if name in ("min", "max"):
+        if fn.arity is None:  # min, max: folded pairwise, left to right
             acc = args[0]
             for b in args[1:]:
                 if acc.point and b.point:
                     t = self._name()
-                    self.lines.append(f"{t} = {name}({acc.lo}, {b.lo})")
+                    self.lines.append(f"{t} = {fn.source}({acc.lo}, {b.lo})")
                     acc = Val(t, t, True)
                 else:
-                    acc = self._tuple(f"_{name}v({acc.lo}, {acc.hi}, {b.lo}, {b.hi})")
+                    acc = self._tuple(f"{fn.runtime}({acc.lo}, {acc.hi}, {b.lo}, {b.hi})")
             return acc
         x = args[0]
-        if name == "abs":
-            return self._tuple(f"_abs({x.lo}, {x.hi})")
-        if name in RESTRICTED:
+        if fn.restricted:
             x = self._clamp(node.args[0], x)
-        return self._tuple(f"_{name}({x.lo}, {x.hi}, {self._out})")
+        flag = f", {self._out}" if fn.rounding_flag else ""
+        return self._tuple(f"{fn.runtime}({x.lo}, {x.hi}{flag})")
 
 
 def slot_env(x_slot: Mapping[str, int], u_slot: Mapping[str, int]) -> dict[str, Val]:

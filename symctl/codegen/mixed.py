@@ -50,8 +50,8 @@ from symctl.codegen.monotone import (
 from symctl.model.expr import to_source
 from symctl.model.problem import Problem
 from symctl.proofs import interval as iv
-from symctl.proofs.enclose import DomainProblem, enclose
-from symctl.proofs.monotone import Partial, to_sympy
+from symctl.proofs.enclose import Box, DomainProblem, enclose
+from symctl.proofs.monotone import Partial, sympy_call, to_sympy
 
 
 def choices(partials: Mapping[str, Partial], *, upper: bool
@@ -87,7 +87,8 @@ def body(problem: Problem, rows: list[tuple[int, int]], x_slot: Mapping[str, int
         if mixed:
             lines += _refined_row(problem, r, expr, partials, mixed, x_slot, u_slot, outward)
             continue
-        (low, lo_terms), (high, hi_terms) = (choices(partials, upper=u) for u in (False, True))
+        low, _ = choices(partials, upper=False)  # every sign is proved: no correction terms
+        high, _ = choices(partials, upper=True)
         lines += corner_rows(problem, r, expr, low, high, x_slot, u_slot, outward)
     return lines
 
@@ -177,9 +178,8 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
     return lines
 
 
-def _derivative_enclosure(f: sympy.Expr, v: str, box: Mapping[str, tuple[float, float]],
-                          env: Mapping[str, Val], outward: bool, prefix: str
-                          ) -> tuple[list[str], Val] | None:
+def _derivative_enclosure(f: sympy.Expr, v: str, box: Box, env: Mapping[str, Val],
+                          outward: bool, prefix: str) -> tuple[list[str], Val] | None:
     """Lines computing the interval extension of df/dv over the local box, or None when
     the derivative has no interval extension usable on the whole domain."""
     d = sympy.diff(f, sympy.Symbol(v, real=True))
@@ -201,17 +201,9 @@ def sympy_to_ast(e: sympy.Basic) -> ast.expr:
     Heaviside map to the piecewise helpers.  Raises NotImplementedError otherwise."""
     if isinstance(e, sympy.Symbol):
         return ast.Name(e.name, ast.Load())
-    if isinstance(e, sympy.Integer):
-        return ast.Constant(int(e))
-    if isinstance(e, sympy.Rational):
-        return _constant(Fraction(int(e.p), int(e.q)))
-    if isinstance(e, sympy.Float):
-        q = sympy.Rational(e)
-        return _constant(Fraction(int(q.p), int(q.q)))
-    if e is sympy.pi:
-        return _constant(iv.PI)
-    if e is sympy.E:
-        return _constant(iv.E)
+    number = _sympy_number(e)
+    if number is not None:
+        return number
     if isinstance(e, sympy.Add | sympy.Mul):
         op: ast.operator = ast.Add() if isinstance(e, sympy.Add) else ast.Mult()
         args = [sympy_to_ast(a) for a in e.args]
@@ -228,11 +220,27 @@ def sympy_to_ast(e: sympy.Basic) -> ast.expr:
             root = ast.Call(ast.Name("sqrt", ast.Load()), [b], [])
             return ast.BinOp(root, ast.Pow(), ast.Constant(int(ex.p)))
         return ast.BinOp(b, ast.Pow(), sympy_to_ast(ex))
-    for cls, name in _SYMPY_CALLS:
-        if isinstance(e, cls):
-            args = e.args[:1] if name == "heaviside" else e.args  # type: ignore[attr-defined]
-            return ast.Call(ast.Name(name, ast.Load()), [sympy_to_ast(a) for a in args], [])
-    raise NotImplementedError(f"no interval extension for {type(e).__name__}")
+    call = sympy_call(e)
+    if call is None:
+        raise NotImplementedError(f"no interval extension for {type(e).__name__}")
+    fn, fn_args = call
+    return ast.Call(ast.Name(fn.name, ast.Load()), [sympy_to_ast(a) for a in fn_args], [])
+
+
+def _sympy_number(e: sympy.Basic) -> ast.expr | None:
+    """The constant node of a sympy number (exact), or None if `e` is not a number."""
+    if isinstance(e, sympy.Integer):
+        return ast.Constant(int(e))
+    if isinstance(e, sympy.Rational):
+        return _constant(Fraction(int(e.p), int(e.q)))
+    if isinstance(e, sympy.Float):
+        q = sympy.Rational(e)
+        return _constant(Fraction(int(q.p), int(q.q)))
+    if e is sympy.pi:
+        return _constant(iv.PI)
+    if e is sympy.E:
+        return _constant(iv.E)
+    return None
 
 
 def _constant(value: Fraction | iv.Interval) -> ast.expr:
@@ -241,15 +249,3 @@ def _constant(value: Fraction | iv.Interval) -> ast.expr:
     node = ast.Constant(0)
     node.value = value  # type: ignore[assignment]
     return node
-
-
-_SYMPY_CALLS: list[tuple[type, str]] = [
-    (sympy.sin, "sin"), (sympy.cos, "cos"), (sympy.tan, "tan"), (sympy.exp, "exp"),
-    (sympy.log, "log"), (sympy.tanh, "tanh"), (sympy.atan, "atan"), (sympy.Abs, "abs"),
-    (sympy.Min, "min"), (sympy.Max, "max"), (sympy.sign, "sign"),
-    (sympy.Heaviside, "heaviside"),
-]
-
-
-def _width(v: str, x_slot: Mapping[str, int], u_slot: Mapping[str, int]) -> str:
-    return f"({slot_bound(v, x_slot, u_slot, True)} - {slot_bound(v, x_slot, u_slot, False)})"

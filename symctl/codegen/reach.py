@@ -98,7 +98,7 @@ def reach_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
         box = problem.box()
         lines = reach_interval.interval_rows([(r, problem.dynamics[i], box) for r, i in rows],
                                              x_slot, u_slot, outward)
-    else:  # pragma: no cover - resolve_reach only sets the methods above
+    else:  # pragma: no cover - plan_reach only chooses the methods above
         raise AssertionError(f"unknown reach method {method!r}")
     return wrap_body(lines, any(_HELPER_CALL.search(line) for line in lines))
 

@@ -31,32 +31,37 @@ discrete-time methods (``interval``, ``mixed_monotone``, ``monotone``, with
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 from symctl.codegen.interval import float_literal
 from symctl.codegen.mixed import choices
 from symctl.model.expr import state_var, to_source, variables
 from symctl.model.problem import Problem
 
+if TYPE_CHECKING:  # symctl.codegen.reach imports this module when it generates a body
+    from symctl.codegen.reach import ReachLayout
+
 STAGES: tuple[tuple[str, str | None, float], ...] = (
     ("1", None, 0.0), ("2", "1", 0.5), ("3", "2", 0.5), ("4", "3", 1.0))
 """RK4 stages: (name, stage whose slope moves the state, fraction of the step)."""
 
 
-def body(problem: Problem, layout, x_slot: Mapping[str, int],
+def body(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int],
          u_slot: Mapping[str, int]) -> list[str]:
+    """Body lines of the reach function of a sampled system, for the plan's method."""
     if problem.plan.method == "growth_bound":
         return _growth_bound(problem, layout, x_slot, u_slot)
     return _embedding(problem, layout, x_slot, u_slot)
 
 
-def _domain_lines(problem: Problem, layout, lo: str, hi: str, k: int) -> str:
+def _domain_lines(problem: Problem, layout: ReachLayout, lo: str, hi: str, k: int) -> str:
     g = layout.states[k]
     dlo, dhi = problem.plan.domain[state_var(g)]
     return f"bad{k} = bad{k} or not ({lo} >= {float_literal(dlo)} and {hi} <= {float_literal(dhi)})"
 
 
-def _finish(problem: Problem, layout, x_slot: Mapping[str, int], lo: str, hi: str
-            ) -> list[str]:
+def _finish(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int], lo: str,
+            hi: str) -> list[str]:
     lines = []
     for r in range(layout.n_modeled):
         g = layout.states[r]
@@ -67,7 +72,7 @@ def _finish(problem: Problem, layout, x_slot: Mapping[str, int], lo: str, hi: st
     return lines
 
 
-def _embedding(problem: Problem, layout, x_slot: Mapping[str, int],
+def _embedding(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int],
                u_slot: Mapping[str, int]) -> list[str]:
     n = len(layout.states)
     assert problem.sampling is not None
@@ -129,7 +134,7 @@ def _decomposition(problem: Problem, g: int, k: int, x_slot: Mapping[str, int],
     return out[0], out[1]
 
 
-def _growth_bound(problem: Problem, layout, x_slot: Mapping[str, int],
+def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int],
                   u_slot: Mapping[str, int]) -> list[str]:
     n = len(layout.states)
     assert problem.sampling is not None
@@ -143,24 +148,7 @@ def _growth_bound(problem: Problem, layout, x_slot: Mapping[str, int],
     for _, m in params:
         lines.append(f"pc{m} = 0.5 * (ulo[{m}] + uhi[{m}])")
         lines.append(f"pr{m} = max(uhi[{m}] - pc{m}, pc{m} - ulo[{m}])")
-    # radius right-hand side: (L r + M rho)_k, constant coefficients
-    rhs: dict[int, list[tuple[str, float]]] = {}
-    for k in range(n):
-        g = layout.states[k]
-        own = state_var(g)
-        terms = []
-        for v, p in problem.plan.partials[g].items():
-            if v == own:
-                coef = p.hi
-            else:
-                coef = max(abs(p.lo), abs(p.hi))
-            if coef == 0.0:
-                continue
-            if v in x_slot:
-                terms.append((f"{{r}}{x_slot[v]}", coef))
-            else:
-                terms.append((f"pr{u_slot[v]}", coef))
-        rhs[k] = terms
+    rhs = {k: _radius_terms(problem, layout.states[k], x_slot, u_slot) for k in range(n)}
     lines.append(f"for _s in range({problem.plan.substeps}):")
     inner: list[str] = []
     for stage, prev, frac in STAGES:
@@ -189,6 +177,20 @@ def _growth_bound(problem: Problem, layout, x_slot: Mapping[str, int],
     lines += ["    " + line for line in inner]
     lines += _finish(problem, layout, x_slot, "c{k} - r{k}", "c{k} + r{k}")
     return lines
+
+
+def _radius_terms(problem: Problem, g: int, x_slot: Mapping[str, int],
+                  u_slot: Mapping[str, int]) -> list[tuple[str, float]]:
+    """The radius right-hand side (L r + M rho) of state g, as (slot template, constant
+    coefficient): L_gg = sup df_g/dx_g, and sup |df_g/dv| for every other variable v."""
+    own = state_var(g)
+    terms = []
+    for v, p in problem.plan.partials[g].items():
+        coef = p.hi if v == own else max(abs(p.lo), abs(p.hi))
+        if coef == 0.0:
+            continue
+        terms.append((f"{{r}}{x_slot[v]}" if v in x_slot else f"pr{u_slot[v]}", coef))
+    return terms
 
 
 def _rk4_update(var: str, slope: str, k: int, sixth: str) -> str:

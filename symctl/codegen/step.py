@@ -47,14 +47,11 @@ def step_source(problem: Problem) -> str:
     )
 
 
-def load_step(problem: Problem) -> Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]:
+def load_step(problem: Problem) -> StepFunction:
     """Compile (or load from the cache directory) the `step` function of a problem."""
-    if problem.sampling is not None:  # dynamics are dx/dt: integrate one sampling period
-        source = flow_step_source(problem)
-    else:
-        source = step_source(problem)
-    fn: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], None] = \
-        load_generated(source, "symctl_step").step
+    # dynamics dx/dt: one step integrates a whole sampling period
+    source = flow_step_source(problem) if problem.sampling is not None else step_source(problem)
+    fn: StepFunction = load_generated(source, "symctl_step").step
     return fn
 
 

@@ -18,6 +18,7 @@ from symctl.bigint import from_text, to_text
 from symctl.errors import FormatError
 from symctl.files import atomic_path
 from symctl.io import schema as S
+from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction
@@ -28,7 +29,6 @@ from symctl.spec.expand import load_problem_text
 from symctl.version import __version__
 
 _GZIP = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
-
 
 
 @contextmanager
@@ -154,8 +154,8 @@ def _read_subsystem(g: h5py.Group) -> SubsystemResult:
                                              g[S.D_SUCC_HI][()], g[S.D_OUT][()])
     controller = None
     if S.D_ALLOWED_BITS in g:
-        n_inputs = int(np.prod(in_shape))
+        n_inputs = count_of(in_shape)
         allowed = np.unpackbits(g[S.D_ALLOWED_BITS][()], axis=1, count=n_inputs).astype(bool)
         controller = SubsystemController(abstraction, allowed, g[S.D_DOMAIN][()].astype(bool),
-                                int(g.attrs.get(S.A_SWEEPS, 0)))
+                                         int(g.attrs.get(S.A_SWEEPS, 0)))
     return SubsystemResult(sub, abstraction, controller)

@@ -18,16 +18,93 @@ states and inputs that f_k reads, so it is computed once per point of that
 smaller grid (a "row table") instead of once per (cell, input) pair.  The
 value of pair (c, v) along k is ``table_k[cell_offset_k(c) + input_offset[v, k]]``
 where the offsets are mixed-radix sums of the digits of c and v that f_k
-reads.  A materialised abstraction is the special case where every table reads
-every digit.
+reads (`symctl.kernels.digits`).  A materialised abstraction is the special
+case where every table reads every digit.
+
+Public wrappers: `flat_grid` lays a subsystem's grid out as a `Grid`,
+`row_tables` computes the factored S_sigma (`RowTables`), `materialize` its
+per-pair boxes (`Boxes`), and `check_tables` validates row tables for any kernel
+that reads them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
 import numpy as np
+import numpy.typing as npt
 from numba import njit, prange
 
+from symctl.kernels.checks import (
+    Shape,
+    bool_array,
+    expect_shape,
+    float_array,
+    grid_shape,
+    index_array,
+    integer_array,
+    offsets,
+)
+from symctl.kernels.digits import c_strides, cell_offsets
 from symctl.kernels.threads import threads_for
+
+
+class Grid(NamedTuple):
+    """A subsystem's grid and reach frame, flat, as the row-table kernel reads it (eq. 4).
+
+    The d modeled states of I_sigma are the first d state slots of the reach
+    function and the q modeled inputs of J_sigma its first q input slots; the
+    other slots (states and inputs its rows also read, disturbances) keep the
+    whole range given in `x_lo`, `x_hi`, `u_lo`, `u_hi`.  Build one with `flat_grid`.
+    """
+
+    shape: npt.NDArray[np.int64]          # (d,) cells per modeled state
+    bounds: npt.NDArray[np.float64]       # every modeled state's boundaries b_0..b_n, concatenated
+    bound_off: npt.NDArray[np.int64]      # (d + 1,) start of each state's boundaries in `bounds`
+    inv_width: npt.NDArray[np.float64]    # (d,) cells per unit length (a first guess only)
+    controlled: npt.NDArray[np.bool_]     # (d,) the state is in I^c_sigma (eq. 6)
+    in_shape: npt.NDArray[np.int64]       # (q,) values per modeled input
+    values: npt.NDArray[np.float64]       # every modeled input's values, concatenated
+    value_off: npt.NDArray[np.int64]      # (q + 1,) start of each input's values in `values`
+    x_lo: npt.NDArray[np.float64]         # (n_x >= d,) state slots' ranges; the first d are
+    x_hi: npt.NDArray[np.float64]         #   overwritten by the cell
+    u_lo: npt.NDArray[np.float64]         # (n_u >= q,) input slots' ranges; the first q are
+    u_hi: npt.NDArray[np.float64]         #   overwritten by the value
+
+
+class Reads(NamedTuple):
+    """The digits row k's f_k reads: local modeled states and local modeled inputs.
+
+    Its row table is a C-order grid over these digits, states first, in this order."""
+
+    states: tuple[int, ...]
+    inputs: tuple[int, ...]
+
+
+class RowTables(NamedTuple):
+    """Factored S_sigma (eqs. 5-6): the successor range along modeled state k of pair
+    (c, v) is ``t_lo[t] .. t_hi[t]`` (empty if lo > hi) and its Out condition ``t_out[t]``,
+    at ``t = tab_off[k] + sum_p digit_p(c) * x_stride[k, p] + in_off[v, k]``.
+
+    Table k occupies ``tab_off[k]`` up to the largest index it is read at; `t_lo`,
+    `t_hi` share one unsigned or signed integer dtype.  Pair (c, v) has Out_sigma as a
+    successor iff some k has ``t_out[t]``."""
+
+    t_lo: np.ndarray                      # (size,) integer cell index
+    t_hi: np.ndarray                      # (size,) same dtype as t_lo
+    t_out: npt.NDArray[np.bool_]          # (size,)
+    tab_off: npt.NDArray[np.int64]        # (d,)
+    x_stride: npt.NDArray[np.int64]       # (d, d)
+    in_off: npt.NDArray[np.int64]         # (n_inputs, d)
+
+
+class Boxes(NamedTuple):
+    """S_sigma materialised: ``succ_lo[c, v, k] .. succ_hi[c, v, k]`` and ``out[c, v]``."""
+
+    succ_lo: np.ndarray                   # (n_cells, n_inputs, d), the dtype of the tables
+    succ_hi: np.ndarray
+    out: npt.NDArray[np.bool_]            # (n_cells, n_inputs)
 
 
 @njit(cache=True, inline="always")
@@ -108,31 +185,172 @@ def _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled
 
 
 @njit(cache=True, parallel=True)
-def _row_table_parallel(reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
-                        x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
+def _row_table_parallel(reach, k, dep_x, dep_u, grid, t_lo, t_hi, t_out):
+    # The record is unpacked once here: the per-entry call takes plain arrays (passing it
+    # the record was measured 10-15% slower).
+    shape, bnd, bnd_off, inv_w = grid.shape, grid.bounds, grid.bound_off, grid.inv_width
+    controlled, in_shape, vals, val_off = grid.controlled, grid.in_shape, grid.values, grid.value_off
+    x_lo0, x_hi0, u_lo0, u_hi0 = grid.x_lo, grid.x_hi, grid.u_lo, grid.u_hi
     for t in prange(t_lo.size):
         _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
                    x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
 
 
-def row_table(parallel: bool | None, *args) -> None:
-    """Fill a row table (threads: see `symctl.kernels.threads`)."""
-    with threads_for(args[-3].size, parallel):
-        _row_table_parallel(*args)
+def flat_grid(boundaries: Sequence[np.ndarray], controlled: Sequence[bool],
+              values: Sequence[np.ndarray], *, x_lo: np.ndarray, x_hi: np.ndarray,
+              u_lo: np.ndarray, u_hi: np.ndarray) -> Grid:
+    """The `Grid` of a subsystem: per modeled state its cell boundaries (increasing) and
+    whether it is controlled, per modeled input its values, and every reach slot's range
+    (the modeled ones first; see `Grid`).  ValueError if these do not fit together."""
+    if len(boundaries) != len(controlled):
+        raise ValueError(f"{len(boundaries)} boundary arrays but {len(controlled)} controlled "
+                         "flags: one per modeled state")
+    bnds = [float_array(f"boundaries[{p}]", b, 1) for p, b in enumerate(boundaries)]
+    vals = [float_array(f"values[{r}]", v, 1) for r, v in enumerate(values)]
+    for p, b in enumerate(bnds):
+        if b.size < 2 or not (np.diff(b) > 0).all():
+            raise ValueError(f"boundaries[{p}] must be increasing with at least 2 entries")
+    for r, v in enumerate(vals):
+        if v.size < 1:
+            raise ValueError(f"values[{r}] must hold at least one value")
+    empty = np.zeros(0, dtype=np.float64)
+    grid = Grid(
+        shape=np.array([b.size - 1 for b in bnds], dtype=np.int64),
+        bounds=np.concatenate([empty, *bnds]),
+        bound_off=np.cumsum([0, *(b.size for b in bnds)]).astype(np.int64),
+        inv_width=np.array([(b.size - 1) / (b[-1] - b[0]) for b in bnds], dtype=np.float64),
+        controlled=np.array(controlled, dtype=np.bool_),
+        in_shape=np.array([v.size for v in vals], dtype=np.int64),
+        values=np.concatenate([empty, *vals]),
+        value_off=np.cumsum([0, *(v.size for v in vals)]).astype(np.int64),
+        x_lo=x_lo, x_hi=x_hi, u_lo=u_lo, u_hi=u_hi,
+    )
+    return _checked_grid(grid)
 
 
-@njit(cache=True, inline="always")
-def _cell_offsets(c, shape, x_stride, tab_off, coff):
-    """coff[k] = tab_off[k] + sum over the digits of c that table k reads."""
+def _checked_grid(grid: Grid) -> Grid:
+    """`grid` with contiguous arrays of the kernel's dtypes, or ValueError."""
+    if not isinstance(grid, Grid):
+        raise ValueError(f"grid must be a Grid (see flat_grid), got {type(grid).__name__}")
+    shape = grid_shape("grid.shape", grid.shape)
+    in_shape = grid_shape("grid.in_shape", grid.in_shape)
+    d, q = shape.size, in_shape.size
+    bounds = float_array("grid.bounds", grid.bounds, 1)
+    values = float_array("grid.values", grid.values, 1)
+    inv_width = float_array("grid.inv_width", grid.inv_width, 1)
+    controlled = bool_array("grid.controlled", grid.controlled, 1)
+    expect_shape("grid.inv_width", inv_width, (d,))
+    expect_shape("grid.controlled", controlled, (d,))
+    frame = {name: float_array(f"grid.{name}", getattr(grid, name), 1)
+             for name in ("x_lo", "x_hi", "u_lo", "u_hi")}
+    for name, least in (("x_lo", d), ("x_hi", d), ("u_lo", q), ("u_hi", q)):
+        if frame[name].size < least or frame[name].size != frame[name[0] + "_lo"].size:
+            raise ValueError(f"grid.{name} must have as many slots as grid.{name[0]}_lo, at "
+                             f"least {least} (the modeled ones), got {frame[name].size}")
+    return Grid(shape=shape, bounds=bounds,
+                bound_off=offsets("grid.bound_off", grid.bound_off, shape + 1, bounds.size,
+                                  "grid.bounds"),
+                inv_width=inv_width, controlled=controlled, in_shape=in_shape, values=values,
+                value_off=offsets("grid.value_off", grid.value_off, in_shape, values.size,
+                                  "grid.values"),
+                **frame)
+
+
+def _checked_reads(reads: Sequence[Reads], d: int, q: int) -> list[Reads]:
+    if len(reads) != d:
+        raise ValueError(f"reads must hold one Reads per modeled state ({d}), got {len(reads)}")
+    out = []
+    for k, r in enumerate(reads):
+        states, inputs = tuple(int(p) for p in r.states), tuple(int(j) for j in r.inputs)
+        for name, digits, n in (("states", states, d), ("inputs", inputs, q)):
+            if len(set(digits)) != len(digits) or any(not 0 <= g < n for g in digits):
+                raise ValueError(f"reads[{k}].{name} must be distinct indices in 0..{n - 1}, "
+                                 f"got {digits}")
+        out.append(Reads(states, inputs))
+    return out
+
+
+def row_tables(reach: Any, grid: Grid, reads: Sequence[Reads], *, dtype: npt.DTypeLike,
+               parallel: bool | None = None) -> RowTables:
+    """S_sigma of eqs. (4)-(6) in factored form: one row table per modeled state.
+
+    `reach` is the subsystem's compiled reach function (`symctl.codegen.reach`):
+    ``reach(xlo, xhi, ulo, uhi, rlo, rhi)`` over pointers to float64 slots, writing the box
+    of eq. (4).  `reads[k]` lists the digits f_k reads; entry t of table k evaluates `reach`
+    on the cell and values of t's digits (the others at cell 0 / value 0) and keeps the
+    successor range (eq. 5) and Out condition (eq. 6) along k.  Ranges are stored in
+    `dtype`, an integer dtype holding every cell index.  `parallel` chooses all threads or
+    one (None: by the table's size, `symctl.kernels.threads`)."""
+    grid = _checked_grid(grid)
+    d, q = grid.shape.size, grid.in_shape.size
+    reads = _checked_reads(reads, d, q)
+    dt = np.dtype(dtype)
+    if dt.kind not in "iu" or np.iinfo(dt).max < max(1, int(grid.shape.max(initial=0))):
+        raise ValueError(f"dtype must be an integer dtype holding cell indices up to "
+                         f"{int(grid.shape.max(initial=0))}, got {dt}")
+    x_stride = np.zeros((d, d), dtype=np.int64)
+    u_stride = np.zeros((d, q), dtype=np.int64)
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    for k, r in enumerate(reads):
+        radix = np.array([grid.shape[p] for p in r.states] + [grid.in_shape[j] for j in r.inputs],
+                         dtype=np.int64)
+        strides = c_strides(radix)
+        x_stride[k, list(r.states)] = strides[:len(r.states)]
+        u_stride[k, list(r.inputs)] = strides[len(r.states):]
+        size = int(np.prod(radix, dtype=np.int64))
+        t_lo, t_hi = np.empty(size, dtype=dt), np.empty(size, dtype=dt)
+        t_out = np.empty(size, dtype=np.bool_)
+        with threads_for(size, parallel):
+            _row_table_parallel(reach, k, np.array(r.states, dtype=np.int64),
+                                np.array(r.inputs, dtype=np.int64), grid, t_lo, t_hi, t_out)
+        parts.append((t_lo, t_hi, t_out))
+    n_inputs = int(np.prod(grid.in_shape, dtype=np.int64))
+    digits = np.stack(np.unravel_index(np.arange(n_inputs), tuple(grid.in_shape)), axis=1) \
+        if q else np.zeros((n_inputs, 0), dtype=np.int64)
+    sizes = [p[0].size for p in parts]
+    return RowTables(
+        t_lo=np.concatenate([p[0] for p in parts]),
+        t_hi=np.concatenate([p[1] for p in parts]),
+        t_out=np.concatenate([p[2] for p in parts]),
+        tab_off=np.cumsum([0, *sizes[:-1]]).astype(np.int64),
+        x_stride=x_stride,
+        in_off=np.ascontiguousarray(digits.astype(np.int64) @ u_stride.T, dtype=np.int64),
+    )
+
+
+def check_tables(shape: Shape, tables: RowTables) -> tuple[npt.NDArray[np.int64], RowTables]:
+    """(shape, tables) as the kernels read them (int64 contiguous index arrays), or
+    ValueError: `shape` (d,) the grid, `tables` sized for it (see `RowTables`), read only
+    inside `t_lo`, and every nonempty range along k inside 0 .. shape[k] - 1."""
+    if not isinstance(tables, RowTables):
+        raise ValueError(f"tables must be a RowTables, got {type(tables).__name__}")
+    shape = grid_shape("shape", shape)
     d = shape.size
+    x_stride = index_array("tables.x_stride", tables.x_stride, 2)
+    tab_off = index_array("tables.tab_off", tables.tab_off, 1)
+    in_off = index_array("tables.in_off", tables.in_off, 2)
+    expect_shape("tables.x_stride", x_stride, (d, d))
+    expect_shape("tables.tab_off", tab_off, (d,))
+    expect_shape("tables.in_off", in_off, (in_off.shape[0], d))
+    if in_off.shape[0] < 1:
+        raise ValueError("tables.in_off must have a row per input, got none")
+    if (x_stride < 0).any() or (tab_off < 0).any() or (in_off < 0).any():
+        raise ValueError("tables.x_stride, tab_off and in_off must be nonnegative")
+    t_lo = integer_array("tables.t_lo", tables.t_lo, 1)
+    t_hi = integer_array("tables.t_hi", tables.t_hi, 1)
+    t_out = bool_array("tables.t_out", tables.t_out, 1)
+    if t_hi.dtype != t_lo.dtype or t_hi.shape != t_lo.shape or t_out.shape != t_lo.shape:
+        raise ValueError("tables.t_lo, t_hi (one integer dtype) and t_out must have one size; "
+                         f"got {t_lo.dtype}{t_lo.shape}, {t_hi.dtype}{t_hi.shape}, "
+                         f"{t_out.dtype}{t_out.shape}")
+    top = tab_off + x_stride @ (shape - 1) + in_off.max(axis=0)
+    if d and top.max() >= t_lo.size:
+        raise ValueError(f"row tables of {t_lo.size} entries are read up to index {top.max()}")
     for k in range(d):
-        coff[k] = tab_off[k]
-    rem = np.int64(c)
-    for p in range(d - 1, -1, -1):
-        j = rem % shape[p]
-        rem //= shape[p]
-        for k in range(d):
-            coff[k] += j * x_stride[k, p]
+        lo, hi = t_lo[tab_off[k]:top[k] + 1], t_hi[tab_off[k]:top[k] + 1]
+        if not ((lo > hi) | ((lo >= 0) & (hi < shape[k]))).all():
+            raise ValueError(f"row table {k} has a successor range outside 0..{shape[k] - 1}")
+    return shape, RowTables(t_lo, t_hi, t_out, tab_off, x_stride, in_off)
 
 
 @njit(cache=True)
@@ -140,7 +358,7 @@ def _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, su
                       out):
     d = shape.size
     coff = np.empty(d, dtype=np.int64)
-    _cell_offsets(c, shape, x_stride, tab_off, coff)
+    cell_offsets(c, shape, x_stride, tab_off, coff)
     for v in range(succ_lo.shape[1]):
         o = False
         for k in range(d):
@@ -152,16 +370,24 @@ def _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, su
 
 
 @njit(cache=True, parallel=True)
-def _materialize_parallel(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
-                          out):
+def _materialize_parallel(shape, tables, succ_lo, succ_hi, out):
     """Successor boxes and Out flags of every pair, from the row tables."""
+    x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
+    t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     for c in prange(succ_lo.shape[0]):
         _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo,
                           succ_hi, out)
 
 
-def materialize(parallel: bool | None, *args) -> None:
-    """Materialise boxes (threads: see `symctl.kernels.threads`)."""
-    succ_lo = args[-3]
-    with threads_for(succ_lo.shape[0] * succ_lo.shape[1], parallel):
-        _materialize_parallel(*args)
+def materialize(shape: Shape, tables: RowTables, *, parallel: bool | None = None) -> Boxes:
+    """The boxes of eqs. (5)-(6) of every pair (c, v) of the grid `shape`, read from the
+    factored `tables` (see `RowTables`; ValueError if they do not fit `shape`).
+    `parallel` chooses all threads or one (None: by the number of pairs)."""
+    shape, tables = check_tables(shape, tables)
+    n_cells, n_inputs, d = int(np.prod(shape, dtype=np.int64)), tables.in_off.shape[0], shape.size
+    succ_lo = np.empty((n_cells, n_inputs, d), dtype=tables.t_lo.dtype)
+    succ_hi = np.empty_like(succ_lo)
+    out = np.empty((n_cells, n_inputs), dtype=np.bool_)
+    with threads_for(n_cells * n_inputs, parallel):
+        _materialize_parallel(shape, tables, succ_lo, succ_hi, out)
+    return Boxes(succ_lo, succ_hi, out)

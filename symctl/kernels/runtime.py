@@ -20,7 +20,7 @@ With ``out`` false (``rounding: nearest``) the same code runs without the wideni
 
 A helper returns NaN bounds where it cannot bound its result (a divisor or a tan argument
 that may contain a pole, the log of a non-positive number, ...).  The check at compile time
-(`symctl.codegen.interval.enclose`) proves this never happens on the safe box, so NaN
+(`symctl.proofs.enclose.enclose`) proves this never happens on the safe box, so NaN
 is a belt-and-braces fallback: the abstraction kernel treats a NaN bound as Out, which is
 sound (the pair is never used by a controller).
 """

@@ -11,17 +11,33 @@ C*_sigma(s) is every input of s with that property w.r.t. the final domain.
 * While iterating, a cell needs only *one* good input, so the scan of its
   inputs stops at the first; the full allowed table is computed once, at the
   end (it dominates the cost: one box test per pair).
-* Successor boxes are read from the factored row tables (see
+* Successor boxes are read from the factored row tables (`RowTables` of
   `symctl.kernels.abstraction`), never materialised here.
+
+Public wrapper: `safety_controller`, returning a `FixedPoint` (`safety_fixed_point`
+is the same over the seven arrays of the row tables).
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+import numpy.typing as npt
 from numba import njit, prange
 
-from symctl.kernels.abstraction import _cell_offsets
+from symctl.kernels.abstraction import RowTables, check_tables
+from symctl.kernels.checks import Shape
+from symctl.kernels.digits import c_strides, cell_offsets
 from symctl.kernels.threads import threads_for
+
+
+class FixedPoint(NamedTuple):
+    """C*_sigma and dom(C*_sigma): ``allowed[c, v]`` iff input v is in C*_sigma(cell c)."""
+
+    allowed: npt.NDArray[np.bool_]        # (n_cells, n_inputs)
+    domain: npt.NDArray[np.bool_]         # (n_cells,)
+    sweeps: int                           # applications of the safety operator
 
 
 @njit(cache=True)
@@ -29,9 +45,7 @@ def _summed_area(safe, shape):
     """Prefix sums of the safe indicator over a grid padded by one zero layer per axis."""
     d = shape.size
     pshape = shape + 1
-    strides = np.ones(d, dtype=np.int64)
-    for k in range(d - 2, -1, -1):
-        strides[k] = strides[k + 1] * pshape[k + 1]
+    strides = c_strides(pshape)
     total = strides[0] * pshape[0]
     sat = np.zeros(total, dtype=np.int64)
     idx = np.zeros(d, dtype=np.int64)
@@ -52,41 +66,47 @@ def _summed_area(safe, shape):
 
 
 @njit(cache=True, inline="always")
-def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi, pos):
-    """Pair has no Out and its whole successor box is safe.
-
-    Small boxes (at most 2^d cells, the common case) are scanned directly in the
-    byte mask `safe` with an early exit; larger ones use 2^d summed-area lookups.
-    `lo`, `hi`, `pos` are scratch arrays of length d."""
+def _pair_box(coff, in_off_v, t_lo, t_hi, t_out, d, lo, hi):
+    """Box of the pair into lo, hi; its volume, or 0 if it has Out or an empty range."""
     volume = 1
     for k in range(d):
         t = coff[k] + in_off_v[k]
         if t_out[t]:
-            return False
+            return 0
         lo[k] = np.int64(t_lo[t])
         hi[k] = np.int64(t_hi[t])
         if lo[k] > hi[k]:
-            return False
+            return 0
         volume *= hi[k] - lo[k] + 1
-    if volume <= (1 << d):
-        flat = 0
-        for k in range(d):
+    return volume
+
+
+@njit(cache=True, inline="always")
+def _box_scanned_safe(safe, cstr, d, lo, hi, pos):
+    """Every cell of the box lo..hi is safe, by a scan of the mask with an early exit."""
+    flat = 0
+    for k in range(d):
+        pos[k] = lo[k]
+        flat += lo[k] * cstr[k]
+    while True:
+        if not safe[flat]:
+            return False
+        k = d - 1
+        while k >= 0:
+            if pos[k] < hi[k]:
+                pos[k] += 1
+                flat += cstr[k]
+                break
+            flat -= (pos[k] - lo[k]) * cstr[k]
             pos[k] = lo[k]
-            flat += lo[k] * cstr[k]
-        while True:
-            if not safe[flat]:
-                return False
-            k = d - 1
-            while k >= 0:
-                if pos[k] < hi[k]:
-                    pos[k] += 1
-                    flat += cstr[k]
-                    break
-                flat -= (pos[k] - lo[k]) * cstr[k]
-                pos[k] = lo[k]
-                k -= 1
-            if k < 0:
-                return True
+            k -= 1
+        if k < 0:
+            return True
+
+
+@njit(cache=True, inline="always")
+def _box_safe_count(sat, strides, d, lo, hi):
+    """Safe cells in the box lo..hi: 2^d lookups in the summed-area table."""
     count = 0
     for corner in range(1 << d):
         flat = 0
@@ -101,16 +121,22 @@ def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo,
             count += sat[flat]
         else:
             count -= sat[flat]
-    return count == volume
+    return count
 
 
-@njit(cache=True)
-def _c_strides(shape):
-    d = shape.size
-    out = np.ones(d, dtype=np.int64)
-    for k in range(d - 2, -1, -1):
-        out[k] = out[k + 1] * shape[k + 1]
-    return out
+@njit(cache=True, inline="always")
+def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi, pos):
+    """Pair has no Out and its whole successor box is safe.
+
+    Small boxes (at most 2^d cells, the common case) are scanned directly in the
+    byte mask `safe` with an early exit; larger ones use 2^d summed-area lookups.
+    `lo`, `hi`, `pos` are scratch arrays of length d."""
+    volume = _pair_box(coff, in_off_v, t_lo, t_hi, t_out, d, lo, hi)
+    if volume == 0:
+        return False
+    if volume <= (1 << d):
+        return _box_scanned_safe(safe, cstr, d, lo, hi, pos)
+    return _box_safe_count(sat, strides, d, lo, hi) == volume
 
 
 @njit(cache=True, inline="always")
@@ -120,7 +146,7 @@ def _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, s
     d = shape.size
     coff = np.empty(d, dtype=np.int64)
     lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-    _cell_offsets(c, shape, x_stride, tab_off, coff)
+    cell_offsets(c, shape, x_stride, tab_off, coff)
     for v in range(in_off.shape[0]):
         if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi, pos):
             return True
@@ -138,63 +164,67 @@ def _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, 
         return
     coff = np.empty(d, dtype=np.int64)
     lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-    _cell_offsets(c, shape, x_stride, tab_off, coff)
+    cell_offsets(c, shape, x_stride, tab_off, coff)
     for v in range(in_off.shape[0]):
         allowed[c, v] = _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides,
                                  d, lo, hi, pos)
 
 
 @njit(cache=True, parallel=True)
-def _sweep_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                    strides, keep):
+def _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep):
+    """keep[c]: cell c is safe and keeps a good input (one application of the operator)."""
+    x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
+    t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     for c in prange(safe.size):
         keep[c] = safe[c] and _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo,
                                            t_hi, t_out, safe, sat, strides)
 
 
 @njit(cache=True, parallel=True)
-def _allowed_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                      strides, allowed):
+def _allowed_parallel(shape, cstr, tables, safe, sat, strides, allowed):
+    x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
+    t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     for c in prange(safe.size):
         _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
                       strides, allowed)
 
 
-@njit(cache=True)
-def _changed(a, b):
-    for c in range(a.size):
-        if a[c] != b[c]:
-            return True
-    return False
-
-
-def safety_fixed_point(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, parallel):
-    """(allowed[c, v], domain[c], sweeps): C*_sigma and dom(C*_sigma).
+def safety_controller(shape: Shape, tables: RowTables, *,
+                      parallel: bool | None = None) -> FixedPoint:
+    """C*_sigma and dom(C*_sigma) of the subsystem whose factored S_sigma (eqs. 5-6) on the
+    grid `shape` is `tables`: the greatest fixed point of the safety operator from
+    X^0_sigma (Section 4).  ValueError if the tables do not fit `shape`.
 
     The driver loop is plain Python (a handful of sweeps); each sweep is one kernel
     call, parallel over cells; `parallel` chooses all threads or one
     (`symctl.kernels.threads`; None decides by the number of pairs)."""
-    n_cells = int(np.prod(shape))
-    cstr = _c_strides(shape)
-    with threads_for(n_cells * in_off.shape[0], parallel):
-        return _fixed_point(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, n_cells)
-
-
-def _fixed_point(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, n_cells):
-    safe = np.ones(n_cells, dtype=np.bool_)
-    keep = np.empty(n_cells, dtype=np.bool_)
-    sweeps = 0
-    while True:
-        sweeps += 1
+    shape, tables = check_tables(shape, tables)
+    n_cells = int(np.prod(shape, dtype=np.int64))
+    cstr = c_strides(shape)
+    with threads_for(n_cells * tables.in_off.shape[0], parallel):
+        safe = np.ones(n_cells, dtype=np.bool_)
+        keep = np.empty(n_cells, dtype=np.bool_)
+        sweeps = 0
+        while True:
+            sweeps += 1
+            sat, strides = _summed_area(safe, shape)
+            _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep)
+            changed = bool((keep != safe).any())
+            safe, keep = keep, safe
+            if not changed:
+                break
         sat, strides = _summed_area(safe, shape)
-        _sweep_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                        strides, keep)
-        changed = _changed(keep, safe)
-        safe, keep = keep, safe
-        if not changed:
-            break
-    sat, strides = _summed_area(safe, shape)
-    allowed = np.empty((n_cells, in_off.shape[0]), dtype=np.bool_)
-    _allowed_parallel(shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                      strides, allowed)
-    return allowed, safe, sweeps
+        allowed = np.empty((n_cells, tables.in_off.shape[0]), dtype=np.bool_)
+        _allowed_parallel(shape, cstr, tables, safe, sat, strides, allowed)
+    return FixedPoint(allowed, safe, sweeps)
+
+
+def safety_fixed_point(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
+                       tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                       t_out: np.ndarray, parallel: bool | None = None) -> FixedPoint:
+    """`safety_controller` over the seven arrays of the row tables (see `RowTables`).
+
+    The form `symctl.kernels.worklist` and its tests call; new code passes the record."""
+    return safety_controller(shape, RowTables(t_lo=t_lo, t_hi=t_hi, t_out=t_out, tab_off=tab_off,
+                                              x_stride=x_stride, in_off=in_off),
+                             parallel=parallel)

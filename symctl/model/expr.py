@@ -2,7 +2,7 @@
 
 Problem files are never executed.  An expression may only contain numbers,
 names, + - * / **, unary minus/plus, parentheses and calls of the functions in
-`FUNCTIONS`.  The canonical tree keeps the user's evaluation order exactly
+`symctl.model.functions.CALLABLE`.  The canonical tree keeps the user's evaluation order exactly
 (the paper's Table 1 depends on it, see README "Floating-point order"):
 states become ``x<k>``, inputs ``u<k>``, disturbances ``w<k>`` (k = global
 index), constants are inlined as float literals.
@@ -12,14 +12,16 @@ from __future__ import annotations
 
 import ast
 import functools
+import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from symctl.spec.expand import FUNCTIONS
+from symctl.model.functions import CALLABLE, FUNCTIONS
 from symctl.spec.names import Family, NameError_, resolve_subscript
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
-_ARITY = {"min": None, "max": None}
+_FUNCTION_LIST = ", ".join(sorted(CALLABLE))
 
 MAX_DEPTH = 100
 """Deepest nesting of operators and calls in one expression (the generated, fully
@@ -100,6 +102,9 @@ class _Canon:
         if isinstance(node, ast.Constant):
             if type(node.value) not in (int, float):
                 raise ExpressionError(f"{node.value!r} is not a number")
+            if isinstance(node.value, float) and not math.isfinite(node.value):
+                raise ExpressionError("a number is too large: it overflows to infinity (a "
+                                      "64-bit float is at most 1.8e308)")
             return ast.Constant(node.value)
         if isinstance(node, ast.Name):
             return self._name(node.id)
@@ -116,7 +121,7 @@ class _Canon:
         if isinstance(node, ast.Call):
             return self._call(node)
         raise ExpressionError(f"{_describe(node)} is not allowed: use numbers, names, "
-                              f"+ - * / **, parentheses and {', '.join(sorted(FUNCTIONS))}")
+                              f"+ - * / **, parentheses and {_FUNCTION_LIST}")
 
     def _name(self, name: str) -> ast.expr:
         s = self.symbols
@@ -130,25 +135,24 @@ class _Canon:
             return ast.Constant(float(s.constants[name]))
         if name in self.binding:
             return ast.Constant(self.binding[name])
-        if name in FUNCTIONS:
+        if name in CALLABLE:
             raise ExpressionError(f"{name} is a function: call it as {name}(...)")
         what = "state, input, disturbance" if s.disturbances else "state, input"
         raise ExpressionError(f"unknown name {name!r}: not a {what} or constant")
 
     def _call(self, node: ast.Call) -> ast.expr:
-        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+        if not isinstance(node.func, ast.Name) or node.func.id not in CALLABLE:
             raise ExpressionError(f"{_describe(node.func)} cannot be called: the functions are "
-                                  f"{', '.join(sorted(FUNCTIONS))}")
+                                  f"{_FUNCTION_LIST}")
         name = node.func.id
         if node.keywords:
             raise ExpressionError(f"{name}() takes no keyword arguments")
         if any(isinstance(a, ast.Starred) for a in node.args):
             raise ExpressionError(f"{name}() takes no *arguments")
-        n = len(node.args)
-        if name in _ARITY and n < 2:
-            raise ExpressionError(f"{name}() needs at least 2 arguments, got {n}")
-        if name not in _ARITY and n != 1:
-            raise ExpressionError(f"{name}() takes exactly 1 argument, got {n}")
+        n, fn = len(node.args), FUNCTIONS[name]
+        if not fn.accepts(n):
+            raise ExpressionError(f"{name}() needs at least 2 arguments, got {n}" if fn.arity is None
+                                  else f"{name}() takes exactly {fn.arity} argument, got {n}")
         return ast.Call(ast.Name(name, ast.Load()), [self.visit_node(a) for a in node.args], [])
 
 
@@ -185,15 +189,22 @@ def to_source(expr: ast.expr, rename: Mapping[str, str] | None = None) -> str:
             return f"({'-' if isinstance(node.op, ast.USub) else '+'}{emit(node.operand)})"
         if isinstance(node, ast.Call):
             assert isinstance(node.func, ast.Name)
-            return f"{_FUNC_SRC[node.func.id]}({', '.join(emit(a) for a in node.args)})"
+            spelling = FUNCTIONS[node.func.id].source
+            assert spelling is not None, f"{node.func.id} has no plain-float spelling"
+            return f"{spelling}({', '.join(emit(a) for a in node.args)})"
         raise AssertionError(f"non-canonical node {node!r}")
 
     return emit(expr)
 
 
-_FUNC_SRC = {"sin": "math.sin", "cos": "math.cos", "tan": "math.tan", "exp": "math.exp",
-             "log": "math.log", "sqrt": "math.sqrt", "abs": "abs", "min": "min", "max": "max",
-             "tanh": "math.tanh", "atan": "math.atan"}
+_CANONICAL_NAME = re.compile(r"\b([xuwv]\d+)\b")
+
+
+def rename_variables(text: str, names: Mapping[str, str]) -> str:
+    """`text` (the source of a canonical tree, a derivative, a message) with its canonical
+    variables (``x0``, ``u1``, ``w2``, and the ``v3`` of `row_signature`) written as `names`
+    says, e.g. the user's names (``x0`` -> ``T1``); others are kept."""
+    return _CANONICAL_NAME.sub(lambda m: names.get(m.group(1), m.group(1)), text)
 
 
 class _FirstSeen(dict[str, str]):

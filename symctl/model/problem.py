@@ -1,10 +1,11 @@
 """The compiled model of a problem: grids, canonical dynamics, decompositions (immutable).
 
 `build_problem` turns the spec layer's `FlatProblem` into arrays and index sets
-and parses every dynamics row (never executing it).  The reach plan (which
+and parses every dynamics row (never executing it), after checking that no name of
+the file is taken by a function (`symctl.model.functions`).  The reach plan (which
 over-approximation of eq. (3) is used, and what was proved for it) is not
-computed here: `symctl.proofs.compile_problem` asks `symctl.proofs.reach` for it
-and returns a copy of the problem that carries it (`Problem.reach`).
+computed here: `symctl.proofs.compile.compile_problem` asks `symctl.proofs.reach` for
+it and returns a copy of the problem that carries it (`Problem.reach`).
 """
 
 from __future__ import annotations
@@ -23,10 +24,12 @@ from symctl.model.expr import (
     parse_expression,
     state_var,
 )
+from symctl.model.functions import CALLABLE
 from symctl.model.grid import cell_boundaries, input_values
 from symctl.model.plan import ReachPlan
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.expand import FlatProblem
+from symctl.spec.names import split_family
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,7 +37,7 @@ class Problem:
     """Everything the pipeline needs, as plain arrays and canonical trees.
 
     Frozen: nothing below the CLI changes a compiled problem.  ``reach`` is None only
-    between `build_problem` and `symctl.proofs.compile_problem`; everything after
+    between `build_problem` and `symctl.proofs.compile.compile_problem`; everything after
     compilation reads it through `plan`."""
 
     flat: FlatProblem
@@ -62,7 +65,7 @@ class Problem:
 
     @property
     def plan(self) -> ReachPlan:
-        """The reach plan (set by `symctl.proofs.compile_problem`)."""
+        """The reach plan (set by `symctl.proofs.compile.compile_problem`)."""
         if self.reach is None:  # pragma: no cover - a programming error, not a user's
             raise AssertionError("problem used before its reach plan was computed")
         return self.reach
@@ -126,9 +129,30 @@ class Problem:
                 "certified; `reach: {rounding: outward}` certifies)")
 
 
+def function_name_issues(flat: FlatProblem) -> list[Issue]:
+    """A state, input, disturbance, constant, index or family named like a function (a
+    family member ``exp[1]`` counts as its family's name)."""
+    groups = {"states": [s.name for s in flat.states], "inputs": [u.name for u in flat.inputs],
+              "disturbances": [w.name for w in flat.disturbances],
+              "constants": list(flat.constants), "index": list(flat.indices),
+              "families": list(flat.families)}
+    issues = []
+    for group, names in groups.items():
+        for name in sorted(set(names)):
+            parts = split_family(name)
+            base = parts[0] if parts else name
+            if base in CALLABLE:
+                issues.append(Issue(f"{group}.{name}", f"{base!r} is the name of a function",
+                                    "rename it"))
+    return issues
+
+
 def build_problem(flat: FlatProblem) -> Problem:
     """Grids, parsed dynamics and index sets of a flat problem (no reach plan yet);
-    ProblemError on an expression outside the whitelist."""
+    ProblemError on a name taken by a function or an expression outside the whitelist."""
+    clashes = function_name_issues(flat)
+    if clashes:
+        raise ProblemError(flat.file, clashes)
     states, inputs = flat.states, flat.inputs
     s_index = {s.name: k for k, s in enumerate(states)}
     u_index = {u.name: k for k, u in enumerate(inputs)}

@@ -1,12 +1,12 @@
 """Build the symbolic subsystem S_sigma of every subsystem (Section 3.2).
 
-`abstract_subsystem` is the public wrapper of the abstraction kernels: it lays
-out the grids as flat arrays, fixes unmodeled states to their whole safe
-interval and unmodeled inputs to their whole range (eq. 4), and computes the
-successor ranges and Out flags (eqs. 5-6) in factored form: one row table per
-modeled dimension over the digits that row reads (see
-`symctl.kernels.abstraction`).  The per-pair boxes are materialised only
-when asked for (`succ_lo`, `succ_hi`, `out`), e.g. to write an abstraction file.
+`abstract_subsystem` turns a problem's subsystem into the arguments of the
+abstraction kernels (`symctl.kernels.abstraction.row_tables`): its grid laid out
+flat, with unmodeled states fixed to their whole safe interval and unmodeled
+inputs to their whole range (eq. 4), and the digits each modeled row reads.  The
+successor ranges and Out flags (eqs. 5-6) come back in factored form, one row
+table per modeled dimension (`RowTables`).  The per-pair boxes are materialised
+only when asked for (`succ_lo`, `succ_hi`, `out`), e.g. to write an abstraction file.
 """
 
 from __future__ import annotations
@@ -16,24 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from symctl.codegen.reach import ReachLayout, load_reach, reach_layout, reach_source, slot_maps
-from symctl.kernels.abstraction import materialize, row_table
+from symctl.kernels.abstraction import Reads, RowTables, flat_grid, materialize, row_tables
+from symctl.kernels.digits import c_strides
 from symctl.model.expr import input_var, state_var
 from symctl.model.grid import cell_index_dtype
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
-
-
-@dataclass
-class RowTables:
-    """Factored successor ranges: value of pair (c, v) along k is at
-    ``tab_off[k] + sum_p digit_p(c) * x_stride[k, p] + in_off[v, k]``."""
-
-    t_lo: np.ndarray
-    t_hi: np.ndarray
-    t_out: np.ndarray
-    tab_off: np.ndarray   # (d,)
-    x_stride: np.ndarray  # (d, d)
-    in_off: np.ndarray    # (n_inputs, d)
 
 
 @dataclass
@@ -62,15 +50,7 @@ class Abstraction:
     def boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(succ_lo, succ_hi, out) for every pair, materialised once."""
         if self._boxes is None:
-            d = len(self.shape)
-            dtype = self.tables.t_lo.dtype
-            succ_lo = np.empty((self.n_cells, self.n_inputs, d), dtype=dtype)
-            succ_hi = np.empty_like(succ_lo)
-            out = np.empty((self.n_cells, self.n_inputs), dtype=np.bool_)
-            t = self.tables
-            materialize(None, np.array(self.shape, dtype=np.int64), t.x_stride, t.in_off,
-                                t.tab_off, t.t_lo, t.t_hi, t.t_out, succ_lo, succ_hi, out)
-            self._boxes = (succ_lo, succ_hi, out)
+            self._boxes = materialize(self.shape, self.tables)
         return self._boxes
 
     @property
@@ -92,7 +72,7 @@ class Abstraction:
         d = len(shape)
         n_cells, n_inputs = succ_lo.shape[0], succ_lo.shape[1]
         size = n_cells * n_inputs
-        cell_strides = c_strides(shape) * n_inputs
+        cell_strides = c_strides(np.array(shape, dtype=np.int64)) * n_inputs
         tables = RowTables(
             t_lo=np.ascontiguousarray(succ_lo.transpose(2, 0, 1)).ravel(),
             t_hi=np.ascontiguousarray(succ_hi.transpose(2, 0, 1)).ravel(),
@@ -104,16 +84,8 @@ class Abstraction:
         return cls(sub, shape, input_shape, tables, (succ_lo, succ_hi, out))
 
 
-def c_strides(shape: tuple[int, ...]) -> np.ndarray:
-    """Strides (in elements) of a C-order array of `shape`."""
-    strides = np.ones(len(shape), dtype=np.int64)
-    for k in range(len(shape) - 2, -1, -1):
-        strides[k] = strides[k + 1] * shape[k + 1]
-    return strides
-
-
 def subsystem_key(problem: Problem, sub: Subsystem, source: str, states: np.ndarray,
-                  inputs: np.ndarray) -> tuple:
+                  inputs: np.ndarray) -> tuple[object, ...]:
     """Everything S_sigma depends on, up to renaming: the reach source (over local slots),
     the grids of the modeled states and inputs, the fixed ranges of the other slots and
     which modeled states are controlled.  Equal keys give identical abstractions."""
@@ -124,7 +96,7 @@ def subsystem_key(problem: Problem, sub: Subsystem, source: str, states: np.ndar
 
 
 def abstract_subsystem(problem: Problem, sub: Subsystem,
-                       memo: dict[tuple, Abstraction] | None = None,
+                       memo: dict[tuple[object, ...], Abstraction] | None = None,
                        parallel: bool | None = None) -> Abstraction:
     """S_sigma of eqs. (4)-(6) for one subsystem, in factored form.
 
@@ -166,58 +138,19 @@ def _structural_source(problem: Problem, sub: Subsystem, layout: ReachLayout) ->
 
 def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str,
               parallel: bool | None) -> Abstraction:
-    reach = load_reach(source)
     shape = sub.shape(problem.cells)
     in_shape = sub.input_shape(problem.values)
-    d, q = len(shape), len(in_shape)
-    bnds = [problem.boundaries[i] for i in sub.modeled]
-    vals = [problem.input_grid[j] for j in sub.inputs]
     states = np.array(layout.states, dtype=np.int64)
-    inputs = np.array(layout.inputs, dtype=np.int64)
-    shape_a = np.array(shape, dtype=np.int64)
-    in_shape_a = np.array(in_shape, dtype=np.int64)
-    bnd = np.concatenate(bnds)
-    bnd_off = np.cumsum([0] + [b.size for b in bnds]).astype(np.int64)
-    inv_w = np.array([(b.size - 1) / (b[-1] - b[0]) for b in bnds], dtype=np.float64)
-    controlled = np.array(sub.controlled, dtype=np.bool_)
-    val = np.concatenate(vals)
-    val_off = np.cumsum([0] + [v.size for v in vals]).astype(np.int64)
-    x_lo0, x_hi0 = problem.x_lo[states].copy(), problem.x_hi[states].copy()
-    u_lo0, u_hi0 = problem.uw_lo[inputs], problem.uw_hi[inputs]  # inputs, then disturbances
-
-    dtype = cell_index_dtype(max(shape) + 1)
-    x_stride = np.zeros((d, d), dtype=np.int64)
-    u_stride = np.zeros((d, q), dtype=np.int64)
-    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    for k, i in enumerate(sub.modeled):
+    inputs = np.array(layout.inputs, dtype=np.int64)  # inputs, then disturbances
+    grid = flat_grid([problem.boundaries[i] for i in sub.modeled], sub.controlled,
+                     [problem.input_grid[j] for j in sub.inputs],
+                     x_lo=problem.x_lo[states], x_hi=problem.x_hi[states],
+                     u_lo=problem.uw_lo[inputs], u_hi=problem.uw_hi[inputs])
+    reads = []
+    for i in sub.modeled:
         used = problem.row_variables(i)
-        dep_x = [p for p, g in enumerate(sub.modeled) if state_var(g) in used]
-        dep_u = [r for r, g in enumerate(sub.inputs) if input_var(g) in used]
-        grid = [shape[p] for p in dep_x] + [in_shape[r] for r in dep_u]
-        strides = c_strides(tuple(grid))
-        for m, p in enumerate(dep_x):
-            x_stride[k, p] = strides[m]
-        for m, r in enumerate(dep_u):
-            u_stride[k, r] = strides[len(dep_x) + m]
-        size = int(np.prod(grid, dtype=np.int64)) if grid else 1
-        t_lo = np.empty(size, dtype=dtype)
-        t_hi = np.empty(size, dtype=dtype)
-        t_out = np.empty(size, dtype=np.bool_)
-        row_table(parallel, reach, k, np.array(dep_x, dtype=np.int64),
-                  np.array(dep_u, dtype=np.int64), shape_a, bnd, bnd_off, inv_w, controlled,
-                  x_lo0, x_hi0, in_shape_a, val, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
-        parts.append((t_lo, t_hi, t_out))
-    n_inputs = int(np.prod(in_shape, dtype=np.int64))
-    digits = np.stack(np.unravel_index(np.arange(n_inputs), in_shape), axis=1) if q else \
-        np.zeros((n_inputs, 0), dtype=np.int64)
-    in_off = (digits.astype(np.int64) @ u_stride.T).astype(np.int64)
-    sizes = [p[0].size for p in parts]
-    tables = RowTables(
-        t_lo=np.concatenate([p[0] for p in parts]),
-        t_hi=np.concatenate([p[1] for p in parts]),
-        t_out=np.concatenate([p[2] for p in parts]),
-        tab_off=np.cumsum([0] + sizes[:-1]).astype(np.int64),
-        x_stride=x_stride,
-        in_off=np.ascontiguousarray(in_off),
-    )
+        reads.append(Reads(tuple(p for p, g in enumerate(sub.modeled) if state_var(g) in used),
+                           tuple(r for r, g in enumerate(sub.inputs) if input_var(g) in used)))
+    tables = row_tables(load_reach(source), grid, reads, dtype=cell_index_dtype(max(shape) + 1),
+                        parallel=parallel)
     return Abstraction(sub, shape, in_shape, tables)

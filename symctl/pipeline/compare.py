@@ -14,19 +14,21 @@ I^c_hat), so detection is a check, not a search.  Then
 are checked numerically by enumerating P x V when it is small enough.
 The composed successor set of (s, u) is the intersection of the subsystems'
 cylinders, itself an integer box; it is computed in a Numba kernel
-(`symctl.kernels.compare`) from the factored tables, never stored.
+(`symctl.kernels.compare.count_violations`) from the factored tables, never stored.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from symctl.kernels.compare import _compare_kernel
+from symctl.kernels.compare import (
+    DecompositionPart,
+    PackedDecomposition,
+    count_violations,
+    pack_decomposition,
+)
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
-from symctl.pipeline.abstract import c_strides
 from symctl.pipeline.run import DecompositionResult
 
 ENUMERATION_LIMIT = 50_000_000
@@ -56,58 +58,16 @@ def assumption2_map(fine: list[Subsystem], coarse: list[Subsystem]) -> list[int]
     return gamma if set(gamma) == set(range(len(coarse))) else None
 
 
-@dataclass
-class Packed:
-    """A decomposition's subsystems as ragged arrays for `_compare_kernel`."""
-
-    arrays: tuple[np.ndarray, ...]
-
-
-def pack(problem: Problem, result: DecompositionResult) -> Packed:
-    """Index sets, strides, row tables and allowed tables of every subsystem, padded."""
-    subs = result.subsystems
-    m = len(subs)
-    dmax = max(len(r.subsystem.modeled) for r in subs)
-    qmax = max(len(r.subsystem.inputs) for r in subs)
-    dims = np.zeros((m, dmax), np.int64)
-    ins = np.zeros((m, qmax), np.int64)
-    nd = np.array([len(r.subsystem.modeled) for r in subs], np.int64)
-    nq = np.array([len(r.subsystem.inputs) for r in subs], np.int64)
-    cstr = np.zeros((m, dmax), np.int64)
-    ustr = np.zeros((m, qmax), np.int64)
-    tab = np.zeros((m, dmax), np.int64)
-    xstr = np.zeros((m, dmax, dmax), np.int64)
-    t_lo, t_hi, t_out, in_offs, allowed = [], [], [], [], []
-    in_base = np.zeros(m, np.int64)
-    al_base = np.zeros(m, np.int64)
-    al_w = np.zeros(m, np.int64)
-    t_base = rows = al = 0
-    for s, r in enumerate(subs):
-        sub, a, ctl = r.subsystem, r.abstraction, r.controller
+def pack(result: DecompositionResult) -> PackedDecomposition:
+    """A synthesized decomposition's row tables and allowed tables, for `count_violations`."""
+    parts = []
+    for r in result.subsystems:
+        a, ctl = r.abstraction, r.controller
         assert a is not None and ctl is not None
-        d, q = len(sub.modeled), len(sub.inputs)
-        dims[s, :d] = sub.modeled
-        ins[s, :q] = sub.inputs
-        cstr[s, :d] = c_strides(a.shape)
-        ustr[s, :q] = c_strides(a.input_shape)
-        tab[s, :d] = a.tables.tab_off + t_base
-        xstr[s, :d, :d] = a.tables.x_stride
-        t_lo.append(a.tables.t_lo.astype(np.int64))
-        t_hi.append(a.tables.t_hi.astype(np.int64))
-        t_out.append(a.tables.t_out)
-        t_base += a.tables.t_lo.size
-        pad = np.zeros((a.n_inputs, dmax), np.int64)
-        pad[:, :d] = a.tables.in_off
-        in_offs.append(pad)
-        in_base[s] = rows
-        rows += a.n_inputs
-        allowed.append(ctl.allowed.ravel())
-        al_base[s] = al
-        al_w[s] = a.n_inputs
-        al += ctl.allowed.size
-    return Packed((dims, nd, ins, nq, cstr, ustr, tab, xstr, np.concatenate(in_offs), in_base,
-                   np.concatenate(t_lo), np.concatenate(t_hi), np.concatenate(t_out),
-                   np.concatenate(allowed), al_base, al_w))
+        parts.append(DecompositionPart(modeled=r.subsystem.modeled, inputs=r.subsystem.inputs,
+                                       shape=a.shape, input_shape=a.input_shape, tables=a.tables,
+                                       allowed=ctl.allowed))
+    return pack_decomposition(parts)
 
 
 def compare_pair(problem: Problem, coarse: DecompositionResult,
@@ -126,9 +86,8 @@ def compare_pair(problem: Problem, coarse: DecompositionResult,
         if corollary_applies:
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks
-    bad = _compare_kernel(problem.cells.astype(np.int64), problem.values.astype(np.int64),
-                          *pack(problem, coarse).arrays, *pack(problem, fine).arrays)
-    bad_box, bad_out, bad_ctrl = (int(b) for b in bad)
+    bad_box, bad_out, bad_ctrl = count_violations(problem.cells, problem.values, pack(coarse),
+                                                  pack(fine))
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
                     f"{size} pairs: {bad_box} successor sets and {bad_out} Out transitions of "
                     f"{coarse.name} missing from {fine.name}")]

@@ -30,11 +30,14 @@ a factor is stored in one of three ways:
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 import operator
 from collections.abc import Sequence
 
 import numpy as np
+
+from symctl.model.grid import count_of
 
 __all__ = ["count_domain"]
 
@@ -102,7 +105,7 @@ def _validate(
         for v in vars_:
             if not 0 <= v < n:
                 raise ValueError(f"factor {k}: state component {v} out of range [0, {n})")
-        for a, b in zip(vars_, vars_[1:], strict=False):
+        for a, b in itertools.pairwise(vars_):
             if a >= b:
                 raise ValueError(f"factor {k}: vars {vars_} must be strictly increasing")
         mask = np.asarray(mask_raw)
@@ -239,7 +242,7 @@ def _to_object(f: _Factor) -> np.ndarray:
     scale = 1 << _K
     for d in f.table[-2::-1]:
         acc = acc * scale + d.astype(object)
-    return acc
+    return np.asarray(acc, dtype=object)
 
 
 def _scalar(f: _Factor) -> int:
@@ -402,133 +405,154 @@ def count_domain(sizes: Sequence[int], factors: Sequence[tuple[Sequence[int], np
     sz, raw = _validate(sizes, factors)
     if any(s == 0 for s in sz):
         return 0
+    masks = _masks_by_scope(sz, raw)
+    if masks is None:
+        return 0
+    return _Elimination(sz, masks).count()
 
-    # --- preprocessing on the boolean masks ----------------------------------
-    # All-True masks are the constant 1; size-1 components carry no information
-    # (index them at 0); masks over the same scope are intersected.
-    by_scope_mask: dict[tuple[int, ...], np.ndarray] = {}
+
+def _masks_by_scope(sz: list[int], raw: list[tuple[tuple[int, ...], np.ndarray]]
+                    ) -> dict[tuple[int, ...], np.ndarray] | None:
+    """Preprocessing on the boolean masks: all-True masks are the constant 1 (dropped);
+    size-1 components carry no information (indexed at 0); masks over the same scope
+    are intersected.  None if some mask, or intersection, is all False (the count is 0)."""
+    by_scope: dict[tuple[int, ...], np.ndarray] = {}
     for vars_, mask in raw:
         if not mask.any():
-            return 0
+            return None
         if mask.all():
             continue
+        scope, table = vars_, mask
         if any(sz[u] == 1 for u in vars_):
-            vars_ = tuple(u for u in vars_ if sz[u] != 1)
-            mask = mask.reshape(tuple(sz[u] for u in vars_))
-        prev = by_scope_mask.get(vars_)
-        by_scope_mask[vars_] = mask if prev is None else (prev & mask)
+            scope = tuple(u for u in vars_ if sz[u] != 1)
+            table = mask.reshape(tuple(sz[u] for u in scope))
+        prev = by_scope.get(scope)
+        by_scope[scope] = table if prev is None else (prev & table)
+    if not all(table.any() for table in by_scope.values()):
+        return None
+    return by_scope
 
-    n = len(sz)
-    factors_by_id: dict[int, _Factor] = {}
-    by_scope: dict[tuple[int, ...], int] = {}
-    var_factors: list[set[int] | None] = [None] * n
-    for fid, (scope, mask) in enumerate(by_scope_mask.items()):
-        if not mask.any():
-            return 0
-        factors_by_id[fid] = _Factor(scope, "small", mask.astype(np.float64), 1)
-        by_scope[scope] = fid
-        for u in scope:
-            s = var_factors[u]
+
+class _Elimination:
+    """Greedy min-degree elimination on the primal graph of the factors.
+
+    The heap key of a component is (degree, log2 of the size of the factor its
+    elimination creates).  The log-size is maintained incrementally, so a high-degree
+    hub costs O(1) per neighbour change, not O(degree); stale heap entries are skipped.
+    """
+
+    def __init__(self, sz: list[int], masks: dict[tuple[int, ...], np.ndarray]) -> None:
+        n = len(sz)
+        self.sz = sz
+        self.factors: dict[int, _Factor] = {}
+        self.by_scope: dict[tuple[int, ...], int] = {}
+        self.var_factors: list[set[int] | None] = [None] * n
+        self.next_fid = 0
+        for scope, mask in masks.items():
+            self._add(_Factor(scope, "small", mask.astype(np.float64), 1))
+        # Components mentioned by no (non-trivial) factor multiply the count.
+        self.result = count_of(sz[u] for u in range(n) if self.var_factors[u] is None)
+        self.lg = [math.log2(s) for s in sz]
+        self.adj: list[set[int] | None] = [None if self.var_factors[u] is None else set()
+                                           for u in range(n)]
+        for f in self.factors.values():
+            for u in f.vars:
+                a = self.adj[u]
+                assert a is not None
+                a.update(f.vars)
+        self.logsize = [0.0] * n
+        self.keys: list[tuple[int, float] | None] = [None] * n
+        self.heap: list[tuple[int, float, int]] = []
+        for u in range(n):
+            a = self.adj[u]
+            if a is None:
+                continue
+            a.discard(u)
+            self.logsize[u] = math.fsum(self.lg[w] for w in a)
+            self._push(u)
+
+    def count(self) -> int:
+        """Eliminate every component; the product of the scalars they collapse to."""
+        while self.heap:
+            deg, ls, v = heapq.heappop(self.heap)
+            if self.keys[v] != (deg, ls):
+                continue  # stale entry, or v already eliminated (keys[v] is None)
+            if not self._eliminate(v):
+                return 0
+        assert not self.factors  # every component ended as a scalar
+        return self.result
+
+    def _add(self, f: _Factor) -> None:
+        fid = self.next_fid
+        self.next_fid += 1
+        self.factors[fid] = f
+        self.by_scope[f.vars] = fid
+        for u in f.vars:
+            s = self.var_factors[u]
             if s is None:
-                var_factors[u] = {fid}
+                self.var_factors[u] = {fid}
             else:
                 s.add(fid)
-    next_fid = len(factors_by_id)
 
-    # Components mentioned by no (non-trivial) factor multiply the count.
-    result = 1
-    for u in range(n):
-        if var_factors[u] is None:
-            result *= sz[u]
+    def _push(self, u: int) -> None:
+        a = self.adj[u]
+        assert a is not None
+        key = (len(a), round(self.logsize[u], 6))
+        self.keys[u] = key
+        heapq.heappush(self.heap, (key[0], key[1], u))
 
-    # --- primal graph with incremental degrees; lazy min-heap ---------------
-    # Key: (degree, log2 of the size of the factor its elimination creates).
-    # The log-size is maintained incrementally, so a high-degree hub costs
-    # O(1) per neighbour change, not O(degree).
-    lg = [math.log2(s) for s in sz]
-    adj: list[set[int] | None] = [None if var_factors[u] is None else set() for u in range(n)]
-    for f in factors_by_id.values():
-        for u in f.vars:
-            a = adj[u]
-            assert a is not None
-            a.update(f.vars)
-    logsize = [0.0] * n
-    keys: list[tuple[int, float] | None] = [None] * n
-    heap: list[tuple[int, float, int]] = []
-    for u in range(n):
-        a = adj[u]
-        if a is None:
-            continue
-        a.discard(u)
-        logsize[u] = math.fsum(lg[w] for w in a)
-        key = (len(a), round(logsize[u], 6))
-        keys[u] = key
-        heap.append((key[0], key[1], u))
-    heapq.heapify(heap)
-
-    # --- elimination ---------------------------------------------------------
-    while heap:
-        deg, ls, v = heapq.heappop(heap)
-        if keys[v] != (deg, ls):
-            continue  # stale entry, or v already eliminated (keys[v] is None)
-        keys[v] = None
-        fids = var_factors[v]
-        nb_set = adj[v]
-        assert fids is not None and nb_set is not None
-        var_factors[v] = None
-        adj[v] = None
+    def _take_factors(self, v: int) -> list[_Factor]:
+        """Remove the factors that mention v, and return them."""
+        fids = self.var_factors[v]
+        assert fids is not None
+        self.var_factors[v] = None
         fs: list[_Factor] = []
         for fid in fids:
-            f = factors_by_id.pop(fid)
-            del by_scope[f.vars]
+            f = self.factors.pop(fid)
+            del self.by_scope[f.vars]
             for u in f.vars:
                 if u != v:
-                    s = var_factors[u]
+                    s = self.var_factors[u]
                     assert s is not None
                     s.discard(fid)
             fs.append(f)
-        nb = sorted(nb_set)
+        return fs
 
-        g = _sum_product(fs, v, nb, sz[v])
-        if g is None:
-            return 0
-        if not nb:  # a connected component collapsed to a scalar
-            result *= _scalar(g)
-            continue
-
+    def _connect(self, v: int, nb: list[int]) -> None:
+        """The primal graph without v: its neighbours `nb` become a clique."""
         for u in nb:
-            a = adj[u]
+            a = self.adj[u]
             assert a is not None
             a.discard(v)
-            logsize[u] -= lg[v]
+            self.logsize[u] -= self.lg[v]
             for w in nb:
                 if w != u and w not in a:
                     a.add(w)
-                    logsize[u] += lg[w]
+                    self.logsize[u] += self.lg[w]
 
-        scope = g.vars
-        fid_old = by_scope.get(scope)
+    def _eliminate(self, v: int) -> bool:
+        """Sum v out of the product of its factors; False if the count is 0."""
+        self.keys[v] = None
+        nb_set = self.adj[v]
+        assert nb_set is not None
+        self.adj[v] = None
+        fs = self._take_factors(v)
+        nb = sorted(nb_set)
+        g = _sum_product(fs, v, nb, self.sz[v])
+        if g is None:
+            return False
+        if not nb:  # a connected component collapsed to a scalar
+            self.result *= _scalar(g)
+            return True
+        self._connect(v, nb)
+        fid_old = self.by_scope.get(g.vars)
         if fid_old is not None:  # same scope as an existing factor: merge
-            merged = _sum_product([factors_by_id[fid_old], g], None, nb, 1)
+            merged = _sum_product([self.factors[fid_old], g], None, nb, 1)
             if merged is None:
-                return 0
-            factors_by_id[fid_old] = merged
+                return False
+            self.factors[fid_old] = merged
         else:
-            fid = next_fid
-            next_fid += 1
-            factors_by_id[fid] = g
-            by_scope[scope] = fid
-            for u in nb:
-                s = var_factors[u]
-                assert s is not None
-                s.add(fid)
-
+            self._add(g)
         for u in nb:
-            a = adj[u]
-            assert a is not None
-            key = (len(a), round(logsize[u], 6))
-            keys[u] = key
-            heapq.heappush(heap, (key[0], key[1], u))
-
-    assert not factors_by_id  # every component ended as a scalar
-    return result
+            self._push(u)
+        return True

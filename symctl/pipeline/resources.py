@@ -14,14 +14,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from symctl.errors import ResourceError
-from symctl.model.grid import cell_index_dtype
+from symctl.model.grid import cell_index_dtype, count_of
 
 if TYPE_CHECKING:
     from symctl.model.problem import Problem
 
 BASE_BYTES = 300 * 2**20
 """Interpreter, Numba and libraries."""
-
 
 
 @dataclass(frozen=True)
@@ -42,12 +41,8 @@ def estimate(problem: Problem, name: str) -> Estimate:
     pairs = synth = boxes = 0
     for sub in problem.decompositions[name]:
         shape = sub.shape(problem.cells)
-        cells = 1
-        for n in shape:
-            cells *= n
-        inputs = 1
-        for n in sub.input_shape(problem.values):
-            inputs *= n
+        cells = count_of(shape)
+        inputs = count_of(sub.input_shape(problem.values))
         d = len(shape)
         item = cell_index_dtype(max(shape) + 1).itemsize
         p = cells * inputs

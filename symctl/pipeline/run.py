@@ -58,7 +58,7 @@ def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
     subs = problem.decompositions[name]
     result = DecompositionResult(name, [])
     t_abs = t_syn = 0.0
-    memo: dict[tuple, Abstraction] = {}
+    memo: dict[tuple[object, ...], Abstraction] = {}
     controllers: dict[int, SubsystemController] = {}  # by id of the shared row tables
     for k, sub in enumerate(subs):
         t0 = time.perf_counter()

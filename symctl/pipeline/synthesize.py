@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from symctl.kernels.synthesis import safety_fixed_point
+from symctl.kernels.synthesis import safety_controller
 from symctl.pipeline.abstract import Abstraction
 
 
@@ -27,9 +27,6 @@ class SubsystemController:
 def synthesize_subsystem(abstraction: Abstraction, parallel: bool | None = None) -> SubsystemController:
     """Greatest fixed point of the safety operator on S_sigma with safe set X^0_sigma.
 
-    `parallel=None` uses both cores when there are enough state-input pairs."""
-    shape = np.array(abstraction.shape, dtype=np.int64)
-    t = abstraction.tables
-    allowed, domain, sweeps = safety_fixed_point(shape, t.x_stride, t.in_off, t.tab_off,
-                                                  t.t_lo, t.t_hi, t.t_out, parallel)
-    return SubsystemController(abstraction, allowed, domain, int(sweeps))
+    `parallel=None` uses every thread when there are enough state-input pairs."""
+    fixed = safety_controller(abstraction.shape, abstraction.tables, parallel=parallel)
+    return SubsystemController(abstraction, fixed.allowed, fixed.domain, fixed.sweeps)

@@ -1,13 +1,22 @@
-"""Whole-box natural interval extension of f, with domain checks (reach method `interval`).
+"""The interval extension of a canonical tree: the one evaluator of trees over boxes.
 
-`enclose` evaluates the natural interval extension of a canonical tree over the
-safe box x input box x disturbance box with the outward-rounded interval library
-`symctl.proofs.interval`.  If any operation can leave its domain there (a
-divisor, a tan argument, a log or sqrt argument, a real power's base), it raises
-`DomainProblem` naming the sub-expression; the problem is then refused with a
-clear message instead of producing NaN at run time.  The enclosures of the
-domain-restricted arguments are returned: the generated code clamps to them
-(`symctl.codegen.interval`).
+Every node is enclosed with the outward-rounded interval library `symctl.proofs.interval`
+(functions by the table `symctl.model.functions`), in the order written.  Two questions
+are asked of it:
+
+* `enclose` (reach method `interval`, and the clamps of every generated interval code):
+  what does the *generated* interval code compute over the safe box x input box x
+  disturbance box, and does every operation stay inside its domain there?  ``v * v`` is a
+  square, as the generated code computes it, and powers are refused where the run-time
+  helper could not evaluate them.  Where an operation may leave its domain (a divisor, a
+  tan argument, a log or sqrt argument, a power's base) it raises `DomainProblem` naming
+  the sub-expression, so the problem is refused with a clear message instead of producing
+  NaN at run time.  The enclosure of every node is returned: the generated code clamps
+  the domain-restricted arguments to them (`symctl.codegen.interval`).
+* `evaluate` (the derivative-sign proofs of `symctl.proofs.monotone`, the a-priori
+  enclosure of sampled systems): is f itself defined and finite on a box, in the reals?
+  Products are plain products, powers follow `symctl.proofs.interval.power`, and a
+  failure is the interval library's own `IntervalDomainError`.
 """
 
 from __future__ import annotations
@@ -17,16 +26,15 @@ import math
 from collections.abc import Callable, Mapping
 from fractions import Fraction
 
+from symctl.model.expr import rename_variables
+from symctl.model.functions import FUNCTIONS, Function
 from symctl.proofs import interval as iv
 from symctl.proofs.interval import Interval, IntervalDomainError
 
 Box = Mapping[str, tuple[float, float]]
 
-RESTRICTED = {"log", "sqrt", "tan"}
-_IV_CALLS: dict[str, Callable[..., Interval]] = {
-    "sin": iv.sin, "cos": iv.cos, "exp": iv.exp, "log": iv.log, "sqrt": iv.sqrt,
-    "abs": iv.abs_, "min": iv.min_, "max": iv.max_, "tanh": iv.tanh, "atan": iv.atan,
-    "sign": iv.sign, "heaviside": iv.heaviside}
+_ARITHMETIC: dict[type[ast.operator], Callable[[Interval, Interval], Interval]] = {
+    ast.Add: iv.add, ast.Sub: iv.sub, ast.Mult: iv.mul, ast.Div: iv.div}
 
 
 class DomainProblem(ValueError):
@@ -37,27 +45,58 @@ class DomainProblem(ValueError):
         self.text, self.message = text, message
 
 
-def user_text(node: ast.expr, names: Mapping[str, str]) -> str:
-    """Source of a canonical sub-tree with the user's names (``x0`` -> ``T1``)."""
+class UnknownVariableError(KeyError, ValueError):
+    """The expression mentions a variable that has no bounds in the box."""
 
-    class _R(ast.NodeTransformer):
-        def visit_Name(self, n: ast.Name) -> ast.AST:
-            return ast.Name(names.get(n.id, n.id), ast.Load())
-
-    return ast.unparse(_R().visit(_copy(node)))
+    def __str__(self) -> str:  # KeyError would repr() the message
+        return str(self.args[0]) if self.args else ""
 
 
-def _copy(node: ast.expr) -> ast.expr:
-    return ast.parse(ast.unparse(node), mode="eval").body
+def intervals(box: Box) -> dict[str, Interval]:
+    """The box as intervals (ValueError naming a variable whose bounds are not an interval)."""
+    out = {}
+    for name, (lo, hi) in box.items():
+        try:
+            out[name] = Interval(lo, hi)
+        except ValueError as exc:
+            raise ValueError(f"bad bounds for {name!r}: {exc}") from exc
+    return out
+
+
+def lookup(env: Mapping[str, Interval], name: str) -> Interval:
+    """The interval of a variable, or UnknownVariableError (a KeyError) saying what is known."""
+    try:
+        return env[name]
+    except KeyError:
+        raise UnknownVariableError(
+            f"variable {name!r} is used by the expression but has no bounds in the box "
+            f"(box has: {sorted(env)})"
+        ) from None
+
+
+def exact(value: object) -> Fraction:
+    """The exact rational a constant denotes (a float: its binary value); ValueError for
+    anything that is not a finite number."""
+    if isinstance(value, bool) or not isinstance(value, Fraction | int | float):
+        raise ValueError(f"unsupported constant {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"non-finite constant {value!r}")
+    return Fraction(value)
 
 
 def const(value: object) -> Interval:
     """A constant: int, float (its binary value), Fraction, or an Interval (e.g. pi)."""
-    if isinstance(value, Interval):
-        return value
-    if isinstance(value, Fraction | int | float):
-        return Interval.from_fraction(Fraction(value))
-    raise TypeError(f"not a constant: {value!r}")
+    return value if isinstance(value, Interval) else Interval.from_fraction(exact(value))
+
+
+def call_function(node: ast.Call) -> Function:
+    """The table entry of a call, checked (name, no keywords, number of arguments)."""
+    fn = FUNCTIONS.get(node.func.id) if isinstance(node.func, ast.Name) else None
+    if fn is None or node.keywords:
+        raise ValueError(f"unsupported call {ast.unparse(node)!r}")
+    if not fn.accepts(len(node.args)):
+        raise ValueError(f"wrong number of arguments in {ast.unparse(node)!r}")
+    return fn
 
 
 def int_exponent(node: ast.expr) -> int | None:
@@ -81,6 +120,7 @@ def same_name(node: ast.BinOp) -> bool:
 
 
 def const_value(node: ast.expr) -> float | None:
+    """The value of a constant exponent (``0.5``, ``-1.5``), or None if it is not one."""
     e, sign = node, 1.0
     if isinstance(e, ast.UnaryOp) and isinstance(e.op, ast.USub | ast.UAdd):
         sign = -1.0 if isinstance(e.op, ast.USub) else 1.0
@@ -92,98 +132,118 @@ def const_value(node: ast.expr) -> float | None:
 
 def enclose(expr: ast.expr, box: Box, names: Mapping[str, str] | None = None
             ) -> dict[int, Interval]:
-    """Whole-box enclosure of every node of `expr` (keyed by ``id(node)``).
+    """Whole-box enclosure of every node of `expr` by the generated code's rules (keyed by
+    ``id(node)``).
 
     Raises `DomainProblem` (naming the sub-expression in the user's names) where an
-    operation may be undefined or overflow on the box, `KeyError` for unbounded names."""
-    names = names or {}
-    env = {k: Interval(lo, hi) for k, (lo, hi) in box.items()}
-    out: dict[int, Interval] = {}
+    operation may be undefined or overflow on the box, `UnknownVariableError` (a KeyError)
+    for unbounded names."""
+    walk = _Walk(intervals(box), names or {}, generated=True)
+    try:
+        walk.ev(expr)
+    except IntervalDomainError as exc:  # e.g. a non-finite endpoint (overflow)
+        raise walk.fail(expr, f"cannot be bounded ({exc})") from None
+    return walk.out
 
-    def fail(node: ast.expr, message: str) -> DomainProblem:
-        return DomainProblem(user_text(node, names), message)
 
-    def arg_text(node: ast.expr) -> str:
-        return f"`{user_text(node, names)}`"
+def evaluate(expr: ast.expr, env: Mapping[str, Interval]) -> Interval:
+    """Sound enclosure of the real value of `expr` over the intervals `env`.
 
-    def ev(node: ast.expr) -> Interval:
-        r = _ev(node)
-        out[id(node)] = r
+    Raises IntervalDomainError where f is (possibly) undefined or overflows,
+    UnknownVariableError (a ValueError and KeyError) for variables missing from `env`."""
+    return _Walk(env, {}, generated=False).ev(expr)
+
+
+class _Walk:
+    """One evaluation of a tree: `generated` selects the rules (see the module docstring)."""
+
+    def __init__(self, env: Mapping[str, Interval], names: Mapping[str, str], *,
+                 generated: bool) -> None:
+        self.env, self.names, self.generated = env, names, generated
+        self.out: dict[int, Interval] = {}
+
+    def fail(self, node: ast.expr, message: str) -> DomainProblem:
+        return DomainProblem(self.text(node), message)
+
+    def text(self, node: ast.expr) -> str:
+        """The source of a sub-tree in the user's names.  Unparsed twice: a negative number
+        node (an inlined constant, a sympy coefficient) is then written as a user would
+        write it, ``x ** (-1.0)``, not ``x ** -1.0``."""
+        source = ast.unparse(ast.parse(ast.unparse(node), mode="eval"))
+        return rename_variables(source, self.names)
+
+    def ev(self, node: ast.expr) -> Interval:
+        r = self._ev(node)
+        self.out[id(node)] = r
         return r
 
-    def _ev(node: ast.expr) -> Interval:
+    def _ev(self, node: ast.expr) -> Interval:
         if isinstance(node, ast.Constant):
             return const(node.value)
         if isinstance(node, ast.Name):
-            return env[node.id]
-        if isinstance(node, ast.UnaryOp):
-            x = ev(node.operand)
+            return lookup(self.env, node.id)
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+            x = self.ev(node.operand)
             return iv.neg(x) if isinstance(node.op, ast.USub) else x
         if isinstance(node, ast.BinOp):
-            a, b = ev(node.left), ev(node.right)
-            try:
-                if isinstance(node.op, ast.Add):
-                    return iv.add(a, b)
-                if isinstance(node.op, ast.Sub):
-                    return iv.sub(a, b)
-                if isinstance(node.op, ast.Mult):
-                    return iv.pow_int(a, 2) if same_name(node) else iv.mul(a, b)
-                if isinstance(node.op, ast.Div):
-                    if b.contains_zero():
-                        raise fail(node, f"the divisor {arg_text(node.right)} takes values in "
-                                   f"[{b.lo:.6g}, {b.hi:.6g}], which contains 0")
-                    return iv.div(a, b)
-                if isinstance(node.op, ast.Pow):
-                    return _pow(node, a, b)
-            except IntervalDomainError as exc:
-                raise fail(node, f"cannot be bounded ({exc})") from None
-            raise fail(node, "unsupported operator")
+            return self._binop(node)
         if isinstance(node, ast.Call):
-            assert isinstance(node.func, ast.Name)
-            name = node.func.id
-            args = [ev(a) for a in node.args]
-            x = args[0]
-            if name == "log" and x.lo <= 0:
-                raise fail(node, f"the argument of log takes values in [{x.lo:.6g}, "
-                           f"{x.hi:.6g}], which reaches 0 or below")
-            if name == "sqrt" and x.lo < 0:
-                raise fail(node, f"the argument of sqrt takes values in [{x.lo:.6g}, "
-                           f"{x.hi:.6g}], which reaches below 0")
-            try:
-                if name == "tan":
-                    return iv.tan(x)
-                return _IV_CALLS[name](*args)
-            except IntervalDomainError as exc:
-                if name == "tan":
-                    raise fail(node, f"the argument of tan takes values in [{x.lo:.6g}, "
-                               f"{x.hi:.6g}], which may contain a pole pi/2 + k*pi") from None
-                raise fail(node, f"cannot be bounded ({exc})") from None
-        raise fail(node, "unsupported expression")
+            return self._call(node)
+        raise self.fail(node, f"unsupported expression node {type(node).__name__}")
 
-    def _pow(node: ast.BinOp, a: Interval, b: Interval) -> Interval:
+    def _bounded(self, node: ast.expr, op: Callable[..., Interval], *args: object) -> Interval:
+        """``op(*args)``; by the generated rules an overflow is a DomainProblem at `node`."""
+        if not self.generated:
+            return op(*args)
+        try:
+            return op(*args)
+        except IntervalDomainError as exc:
+            raise self.fail(node, f"cannot be bounded ({exc})") from None
+
+    def _binop(self, node: ast.BinOp) -> Interval:
+        a, b = self.ev(node.left), self.ev(node.right)
+        if isinstance(node.op, ast.Pow):
+            return self._pow(node, a, b) if self.generated else iv.power(a, b)
+        op = _ARITHMETIC.get(type(node.op))
+        if op is None:
+            raise self.fail(node, "unsupported operator")
+        if self.generated and isinstance(node.op, ast.Mult) and same_name(node):
+            return self._bounded(node, iv.pow_int, a, 2)
+        if self.generated and isinstance(node.op, ast.Div) and b.contains_zero():
+            raise self.fail(node, f"the divisor `{self.text(node.right)}` takes values in "
+                            f"[{b.lo:.6g}, {b.hi:.6g}], which contains 0")
+        return self._bounded(node, op, a, b)
+
+    def _pow(self, node: ast.BinOp, a: Interval, b: Interval) -> Interval:
+        """``a ** b`` as the run-time helpers compute it: integer powers (`_powi`), constant
+        real powers (`_powr`, base >= 0) and variable exponents (`_powv`, base > 0)."""
+        def refuse(power: str, rule: str) -> DomainProblem:
+            return self.fail(node, f"the base `{self.text(node.left)}` of {power} takes values "
+                             f"in [{a.lo:.6g}, {a.hi:.6g}]{rule}")
+
         n = int_exponent(node.right)
         if n is not None:
             if n < 0 and a.contains_zero():
-                raise fail(node, f"the base {arg_text(node.left)} of a negative power takes "
-                           f"values in [{a.lo:.6g}, {a.hi:.6g}], which contains 0")
-            return iv.pow_int(a, n)
+                raise refuse("a negative power", ", which contains 0")
+            return self._bounded(node, iv.pow_int, a, n)
         p = const_value(node.right)
         if p is not None:
             if a.lo < 0 or (a.lo == 0 and p < 0):
-                raise fail(node, f"the base {arg_text(node.left)} of the real power {p:g} "
-                           f"takes values in [{a.lo:.6g}, {a.hi:.6g}]: it must stay "
-                           f"{'> 0' if p < 0 else '>= 0'}")
-            return iv.power(a, b)
+                raise refuse(f"the real power {p:g}", f": it must stay {'> 0' if p < 0 else '>= 0'}")
+            return self._bounded(node, iv.power, a, b)
         if a.lo <= 0:
-            raise fail(node, f"the base {arg_text(node.left)} of a power with a variable "
-                       f"exponent takes values in [{a.lo:.6g}, {a.hi:.6g}]: it must stay > 0")
-        return iv.power(a, b)
+            raise refuse("a power with a variable exponent", ": it must stay > 0")
+        return self._bounded(node, iv.power, a, b)
 
-    try:
-        ev(expr)
-    except IntervalDomainError as exc:  # e.g. a non-finite endpoint (overflow)
-        raise DomainProblem(user_text(expr, names), f"cannot be bounded ({exc})") from None
-    return out
-
-
-# --- code generation --------------------------------------------------------------------
+    def _call(self, node: ast.Call) -> Interval:
+        fn = call_function(node)
+        args = [self.ev(a) for a in node.args]
+        op: Callable[..., Interval] = getattr(iv, fn.interval)
+        if not (self.generated and fn.domain is not None):
+            return self._bounded(node, op, *args)
+        try:
+            return op(*args)
+        except IntervalDomainError:
+            x = args[0]
+            raise self.fail(node, f"the argument of {fn.name} takes values in "
+                            f"[{x.lo:.6g}, {x.hi:.6g}], which {fn.domain}") from None

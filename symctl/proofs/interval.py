@@ -27,6 +27,7 @@ All endpoints are finite: overflow, NaN and undefined operations raise
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -174,7 +175,7 @@ def _widen(r: float, up: bool, ulps: int = TRANSCENDENTAL_ULPS) -> float:
     return r
 
 
-def _libm(f, x: float) -> float:
+def _libm(f: Callable[[float], float], x: float) -> float:
     try:
         r = f(x)
     except (OverflowError, ValueError) as exc:
@@ -285,7 +286,7 @@ def power(x: Interval, p: Interval) -> Interval:
     los, his = [], []
     for a in (x.lo, x.hi):
         for e in (p.lo, p.hi):
-            if a == 0.0 or a == 1.0:  # exact: 0**e = 0 (e > 0), 1**e = 1
+            if a in {0.0, 1.0}:  # exact: 0**e = 0 (e > 0), 1**e = 1
                 los.append(a)
                 his.append(a)
                 continue
@@ -338,7 +339,7 @@ def _critical_hits(x: Interval, offset: Interval) -> list[int]:
     return hits
 
 
-def _sin_cos(x: Interval, f, offset: Interval) -> Interval:
+def _sin_cos(x: Interval, f: Callable[[float], float], offset: Interval) -> Interval:
     """Shared sin/cos: endpoint values plus +-1 at every critical point offset + m*pi
     that may be inside x (critical value is (-1)**m)."""
     if x.hi - x.lo >= 2 * math.pi or max(-x.lo, x.hi) > _TRIG_LIMIT:
@@ -380,7 +381,7 @@ def tan(x: Interval) -> Interval:
     return Interval(lo, hi)
 
 
-def _odd_increasing(x: Interval, f, bound: float) -> Interval:
+def _odd_increasing(x: Interval, f: Callable[[float], float], bound: float) -> Interval:
     """Odd, increasing f with |f| <= bound: sign(f(x)) = sign(x) is re-imposed exactly."""
     lo = max(_widen(_libm(f, x.lo), False), -bound)
     hi = min(_widen(_libm(f, x.hi), True), bound)

@@ -9,8 +9,10 @@ straddles 0 (interval arithmetic overestimates), the box is bisected along the v
 the derivative depends on, up to a fixed budget, and the sign must hold on every piece.
 
 sympy is used for differentiation only; evaluation of the original expression
-(:func:`eval_ast_interval`) works on the validated ``ast`` tree, so sympy's automatic
-rewrites (e.g. ``sqrt(x)**2 -> x``) can never hide a domain error of f itself.
+(:func:`eval_ast_interval`, i.e. `symctl.proofs.enclose.evaluate`) works on the validated
+``ast`` tree, so sympy's automatic rewrites (e.g. ``sqrt(x)**2 -> x``) can never hide a
+domain error of f itself.  The sympy function of every whitelisted function, and the
+interval function of every sympy function, come from the table `symctl.model.functions`.
 """
 
 from __future__ import annotations
@@ -23,8 +25,18 @@ from fractions import Fraction
 
 import sympy
 
+from symctl.model.functions import TABLE, Function
 from symctl.model.plan import Partial
 from symctl.proofs import interval as iv
+from symctl.proofs.enclose import (
+    Box,
+    UnknownVariableError,
+    call_function,
+    evaluate,
+    exact,
+    intervals,
+    lookup,
+)
 from symctl.proofs.interval import Interval, IntervalDomainError
 
 __all__ = [
@@ -38,10 +50,9 @@ __all__ = [
     "eval_ast_interval",
     "eval_interval",
     "partial_bounds",
+    "sympy_call",
     "to_sympy",
 ]
-
-Box = Mapping[str, tuple[float, float]]
 
 DEFAULT_MAX_SUBBOXES = 64
 """Bisection budget (number of sub-box enclosures) per derivative / domain check."""
@@ -61,7 +72,8 @@ class NotMonotoneError(ValueError):
         why = reason or f"enclosure [{lo!r}, {hi!r}] contains values of both signs"
         super().__init__(f"not monotone in {variable!r}: d/d{variable} = {derivative}: {why}")
 
-    def __reduce__(self):  # keep picklable across worker processes
+    def __reduce__(self) -> tuple[type[NotMonotoneError], tuple[str, float, float, str, str | None]]:
+        """Picklable across worker processes."""
         return (type(self), (self.variable, self.lo, self.hi, self.derivative, self.reason))
 
 
@@ -78,38 +90,32 @@ class UndefinedOnBoxError(NotMonotoneError, IntervalDomainError):
         self.args = (f"{derivative} cannot be enclosed on the box: {reason}",)
 
 
-class UnknownVariableError(KeyError, ValueError):
-    """The expression mentions a variable that has no bounds in the box."""
-
-    def __str__(self) -> str:  # KeyError would repr() the message
-        return str(self.args[0]) if self.args else ""
-
-
 # --- ast -> sympy ---------------------------------------------------------------------
 
-_SYMPY_FUNCS: dict[str, Callable[..., sympy.Expr]] = {
-    "sin": sympy.sin, "cos": sympy.cos, "tan": sympy.tan, "exp": sympy.exp,
-    "log": sympy.log, "sqrt": sympy.sqrt, "abs": sympy.Abs, "min": sympy.Min,
-    "max": sympy.Max, "tanh": sympy.tanh, "atan": sympy.atan,
-}
-_VARIADIC = {"min", "max"}
+
+def _sympy_classes() -> tuple[tuple[type[sympy.Basic], Function], ...]:
+    """(sympy class, table entry) of every function sympy keeps as a class of its own
+    (sqrt is not one: sympy writes sqrt(x) as the power x**(1/2))."""
+    pairs: list[tuple[type[sympy.Basic], Function]] = []
+    for fn in TABLE:
+        cls = getattr(sympy, fn.sympy)
+        if isinstance(cls, type) and issubclass(cls, sympy.Basic):
+            pairs.append((cls, fn))
+    return tuple(pairs)
 
 
-def _call_parts(node: ast.Call) -> tuple[str, list[ast.expr]]:
-    if not isinstance(node.func, ast.Name) or node.func.id not in _SYMPY_FUNCS or node.keywords:
-        raise ValueError(f"unsupported call {ast.unparse(node)!r}")
-    name, args = node.func.id, list(node.args)
-    if (len(args) < 2) if name in _VARIADIC else (len(args) != 1):
-        raise ValueError(f"wrong number of arguments in {ast.unparse(node)!r}")
-    return name, args
+_SYMPY_CLASSES = _sympy_classes()
 
 
-def _number(value: object) -> Fraction:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"unsupported constant {value!r}")
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f"non-finite constant {value!r}")
-    return Fraction(value)  # exact: a float constant denotes its binary value
+def sympy_call(e: sympy.Basic) -> tuple[Function, tuple[sympy.Basic, ...]] | None:
+    """The table entry and the arguments of a sympy function application, or None.
+
+    Only the first argument of Heaviside is its argument (the second is its value at 0)."""
+    for cls, fn in _SYMPY_CLASSES:
+        if isinstance(e, cls):
+            args: tuple[sympy.Basic, ...] = e.args
+            return fn, (args if fn.arity is None else args[:fn.arity])
+    return None
 
 
 def to_sympy(expr: ast.expr) -> sympy.Expr:
@@ -119,7 +125,7 @@ def to_sympy(expr: ast.expr) -> sympy.Expr:
     exact rationals they denote, so differentiation introduces no rounding at all.
     """
     if isinstance(expr, ast.Constant):
-        q = _number(expr.value)
+        q = exact(expr.value)
         return sympy.Rational(q.numerator, q.denominator)
     if isinstance(expr, ast.Name):
         return sympy.Symbol(expr.id, real=True)
@@ -133,51 +139,21 @@ def to_sympy(expr: ast.expr) -> sympy.Expr:
         if type(expr.op) in ops:
             return ops[type(expr.op)](b)
     if isinstance(expr, ast.Call):
-        name, args = _call_parts(expr)
-        return _SYMPY_FUNCS[name](*(to_sympy(a) for a in args))
+        fn = call_function(expr)
+        return getattr(sympy, fn.sympy)(*(to_sympy(a) for a in expr.args))
     raise ValueError(f"unsupported expression node {ast.dump(expr)}")
 
 
 # --- interval evaluation --------------------------------------------------------------
 
-_IV_FUNCS: dict[str, Callable[..., Interval]] = {
-    "sin": iv.sin, "cos": iv.cos, "tan": iv.tan, "exp": iv.exp, "log": iv.log,
-    "sqrt": iv.sqrt, "abs": iv.abs_, "min": iv.min_, "max": iv.max_, "tanh": iv.tanh,
-    "atan": iv.atan,
-}
-_SYMPY_TO_IV: list[tuple[type, Callable[..., Interval]]] = [
-    (sympy.sin, iv.sin), (sympy.cos, iv.cos), (sympy.tan, iv.tan), (sympy.exp, iv.exp),
-    (sympy.log, iv.log), (sympy.Abs, iv.abs_), (sympy.Min, iv.min_), (sympy.Max, iv.max_),
-    (sympy.tanh, iv.tanh), (sympy.atan, iv.atan), (sympy.sign, iv.sign),
-]
 
-
-def _box_intervals(box: Box) -> dict[str, Interval]:
-    out = {}
-    for name, (lo, hi) in box.items():
-        try:
-            out[name] = Interval(lo, hi)
-        except ValueError as exc:
-            raise ValueError(f"bad bounds for {name!r}: {exc}") from exc
-    return out
-
-
-def _lookup(env: Mapping[str, Interval], name: str) -> Interval:
-    try:
-        return env[name]
-    except KeyError:
-        raise UnknownVariableError(
-            f"variable {name!r} is used by the expression but has no bounds in the box "
-            f"(box has: {sorted(env)})"
-        ) from None
-
-
-def _sympy_interval(e: sympy.Basic, env: Mapping[str, Interval], memo: dict) -> Interval:
+def _sympy_interval(e: sympy.Basic, env: Mapping[str, Interval],
+                    memo: dict[sympy.Basic, Interval]) -> Interval:
     if e in memo:
         return memo[e]
     r: Interval
     if isinstance(e, sympy.Symbol):
-        r = _lookup(env, e.name)
+        r = lookup(env, e.name)
     elif isinstance(e, sympy.Rational):
         r = Interval.from_fraction(Fraction(int(e.p), int(e.q)))
     elif isinstance(e, sympy.Float):
@@ -202,15 +178,12 @@ def _sympy_interval(e: sympy.Basic, env: Mapping[str, Interval], memo: dict) -> 
             r = iv.pow_int(iv.sqrt(b), int(ex.p))
         else:
             r = iv.power(b, _sympy_interval(ex, env, memo))
-    elif isinstance(e, sympy.Heaviside):
-        r = iv.heaviside(_sympy_interval(e.args[0], env, memo))  # H(0) value: see heaviside
-    else:
-        for cls, fn in _SYMPY_TO_IV:
-            if isinstance(e, cls):
-                r = fn(*(_sympy_interval(a, env, memo) for a in e.args))  # type: ignore[attr-defined]
-                break
-        else:
+    else:  # a function (Heaviside at 0: see symctl.proofs.interval.heaviside)
+        call = sympy_call(e)
+        if call is None:
             raise IntervalDomainError(f"cannot enclose {type(e).__name__}: {e}")
+        fn, fn_args = call
+        r = getattr(iv, fn.interval)(*(_sympy_interval(a, env, memo) for a in fn_args))
     memo[e] = r
     return r
 
@@ -221,32 +194,12 @@ def eval_interval(expr: sympy.Expr, box: Box) -> tuple[float, float]:
     Raises IntervalDomainError where the expression is (possibly) undefined or overflows,
     UnknownVariableError (a ValueError and KeyError) for variables missing from ``box``.
     """
-    return _sympy_interval(sympy.sympify(expr), _box_intervals(box), {}).as_tuple()
-
-
-def _ast_interval(node: ast.expr, env: Mapping[str, Interval]) -> Interval:
-    if isinstance(node, ast.Constant):
-        return Interval.from_fraction(_number(node.value))
-    if isinstance(node, ast.Name):
-        return _lookup(env, node.id)
-    if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
-        x = _ast_interval(node.operand, env)
-        return iv.neg(x) if isinstance(node.op, ast.USub) else x
-    if isinstance(node, ast.BinOp):
-        a, b = _ast_interval(node.left, env), _ast_interval(node.right, env)
-        ops = {ast.Add: iv.add, ast.Sub: iv.sub, ast.Mult: iv.mul, ast.Div: iv.div,
-               ast.Pow: iv.power}
-        if type(node.op) in ops:
-            return ops[type(node.op)](a, b)
-    if isinstance(node, ast.Call):
-        name, args = _call_parts(node)
-        return _IV_FUNCS[name](*(_ast_interval(a, env) for a in args))
-    raise ValueError(f"unsupported expression node {ast.dump(node)}")
+    return _sympy_interval(sympy.sympify(expr), intervals(box), {}).as_tuple()
 
 
 def eval_ast_interval(expr: ast.expr, box: Box) -> tuple[float, float]:
     """Sound enclosure of the validated ast expression itself over ``box`` (no sympy)."""
-    return _ast_interval(expr, _box_intervals(box)).as_tuple()
+    return evaluate(expr, intervals(box)).as_tuple()
 
 
 # --- sign verification ----------------------------------------------------------------
@@ -275,9 +228,11 @@ def _split(box: dict[str, Interval], names: list[str]) -> list[dict[str, Interva
 
 def _fails_at_a_point(expr: ast.expr, box: dict[str, Interval]) -> bool:
     """Does f fail on the low corner, the centre or the high corner of ``box``?"""
-    for pick in (lambda x: x.lo, lambda x: x.lo / 2 + x.hi / 2, lambda x: x.hi):
+    picks: tuple[Callable[[Interval], float], ...] = (
+        lambda x: x.lo, lambda x: x.lo / 2 + x.hi / 2, lambda x: x.hi)
+    for pick in picks:
         try:
-            _ast_interval(expr, {n: Interval.point(pick(x)) for n, x in box.items()})
+            evaluate(expr, {n: Interval.point(pick(x)) for n, x in box.items()})
         except IntervalDomainError:
             return True
     return False
@@ -290,7 +245,7 @@ def _check_domain(expr: ast.expr, env: dict[str, Interval], names: list[str],
     while work:
         sub = work.popleft()
         try:
-            _ast_interval(expr, sub)
+            evaluate(expr, sub)
             continue
         except IntervalDomainError as exc:
             parts = _split(sub, names) if budget > 0 else None
@@ -355,10 +310,10 @@ def _prepare(expr: ast.expr, box: Mapping[str, tuple[float, float]], max_subboxe
              ) -> tuple[dict[str, Interval], list[str], sympy.Expr]:
     """Intervals of the box, the variables used (each checked to be in the box), f as sympy;
     raises if f itself cannot be enclosed on the box."""
-    env = _box_intervals(box)
+    env = intervals(box)
     used = _variables(expr)
     for name in used:
-        _lookup(env, name)
+        lookup(env, name)
     _check_domain(expr, env, used, max_subboxes)
     return env, used, to_sympy(expr)
 
@@ -396,7 +351,8 @@ class JacobianError(ValueError):
         self.variable, self.derivative, self.reason = variable, derivative, reason
         super().__init__(f"d/d{variable} = {derivative} cannot be enclosed: {reason}")
 
-    def __reduce__(self):  # keep picklable across worker processes
+    def __reduce__(self) -> tuple[type[JacobianError], tuple[str, str, str]]:
+        """Picklable across worker processes."""
         return (type(self), (self.variable, self.derivative, self.reason))
 
 

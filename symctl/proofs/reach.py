@@ -5,7 +5,7 @@ Discrete time (the default; ``dynamics`` give x(t+1)):
 * ``monotone``: every partial derivative sign-definite on the safe box x input box x
   disturbance box (`symctl.proofs.monotone.derivative_signs`), else refused;
 * ``interval``: every operation of the natural interval extension stays in its domain
-  on that box (`symctl.codegen.interval.enclose`), else refused naming the
+  on that box (`symctl.proofs.enclose.enclose`), else refused naming the
   sub-expression;
 * ``mixed_monotone``: every partial derivative has a proved sign or a finite enclosure on
   that box (`symctl.proofs.monotone.partial_bounds`), else refused;
@@ -25,21 +25,18 @@ from __future__ import annotations
 
 import ast
 import math
-import re
-from collections.abc import Mapping
 
 from symctl.errors import Issue, ProblemError
-from symctl.model.expr import row_signature, state_var, variables
+from symctl.model.expr import rename_variables, row_signature, state_var, variables
 from symctl.model.plan import Partial, ReachPlan, RowSignature
 from symctl.model.problem import Problem
-from symctl.proofs.enclose import DomainProblem, enclose
+from symctl.proofs.enclose import Box, DomainProblem, enclose, evaluate
 from symctl.proofs.interval import Interval, IntervalDomainError
 from symctl.proofs.monotone import (
     JacobianError,
     NotMonotoneError,
     UndefinedOnBoxError,
     derivative_signs,
-    eval_ast_interval,
     partial_bounds,
 )
 
@@ -63,11 +60,6 @@ def plan_reach(problem: Problem) -> ReachPlan:
     if problem.sampling is not None:
         return _plan_sampled(problem, problem.flat.reach_method)
     return _plan_discrete(problem, problem.flat.reach_method)
-
-
-def pretty_names(text: str, names: Mapping[str, str]) -> str:
-    """`text` with canonical variables (x0, u1, w2, v3) replaced by the user's names."""
-    return re.sub(r"\b([xuwv]\d+)\b", lambda m: names.get(m.group(1), m.group(1)), text)
 
 
 # --- discrete time ---------------------------------------------------------------------
@@ -112,14 +104,14 @@ def _plan_discrete(problem: Problem, method: str) -> ReachPlan:
         try:
             _check_interval(problem)
         except ProblemError as exc2:
-            raise ProblemError(file, exc2.issues + [Issue(
+            raise ProblemError(file, [*exc2.issues, Issue(
                 "reach.method", "auto found no applicable reach method (monotone: "
                 f"{failure}; mixed_monotone and interval: see above)",
                 "change the model or the ranges as the issues above say")]) from None
         return plan("interval", f"auto: {failure}, and {exc.issues[0].message}; so interval "
                     f"(natural interval extension, domains proved on {where})")
     if all(e.sign is not None for row in partials for e in row.values()):
-        # the signs hold in factored form (symctl.codegen.mixed)
+        # the signs hold in factored form (symctl.proofs.monotone.partial_bounds)
         return plan("monotone", f"auto: every partial derivative proved sign-definite on "
                     f"{where} (some only in factored form), so monotone", _signs(partials),
                     partials)
@@ -145,7 +137,7 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
                 done[sig] = {to_template[v]: sgn for v, sgn in found.items() if v in to_template}
             except NotMonotoneError as exc:
                 exc.variable = to_template.get(exc.variable, exc.variable)
-                exc.derivative = pretty_names(exc.derivative, to_template)
+                exc.derivative = rename_variables(exc.derivative, to_template)
                 done[sig] = exc
         result = done[sig]
         from_template = dict(enumerate(order))
@@ -154,7 +146,7 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
             var = local.get(result.variable, result.variable)
             issues.append(Issue(f"dynamics.{row.state}",
                                 f"not monotone in {var}: d/d{var} = "
-                                f"{pretty_names(result.derivative, local)} takes both signs on "
+                                f"{rename_variables(result.derivative, local)} takes both signs on "
                                 f"the safe box x input box (enclosure [{result.lo:.6g}, "
                                 f"{result.hi:.6g}])",
                                 "the monotone reach method needs sign-definite partial "
@@ -191,7 +183,7 @@ def _mixed_reason(partials: tuple[dict[str, Partial], ...], where: str) -> str:
             f"({mixed} of {total} partial derivatives take both signs)")
 
 
-def _partials(problem: Problem, box: Mapping[str, tuple[float, float]] | None = None,
+def _partials(problem: Problem, box: Box | None = None,
               where: str | None = None) -> tuple[dict[str, Partial], ...]:
     """Jacobian facts of every row on `box` (default: the whole box), or a ProblemError."""
     box = box if box is not None else problem.box()
@@ -208,7 +200,7 @@ def _partials(problem: Problem, box: Mapping[str, tuple[float, float]] | None = 
         except JacobianError as exc:
             var = names.get(exc.variable, exc.variable)
             issues.append(Issue(
-                f"dynamics.{row.state}", f"d/d{var} = {pretty_names(exc.derivative, names)} "
+                f"dynamics.{row.state}", f"d/d{var} = {rename_variables(exc.derivative, names)} "
                 f"cannot be enclosed on {where} ({exc.reason})",
                 "use `reach: {method: interval}` (needs no derivatives), or shrink the ranges"))
     if issues:
@@ -315,6 +307,7 @@ def a_priori_domain(problem: Problem) -> dict[str, tuple[float, float]]:
     n = problem.n_states
     xs = [state_var(k) for k in range(n)]
     params = {k: v for k, v in box.items() if k not in xs}
+    param_intervals = {k: Interval(lo, hi) for k, (lo, hi) in params.items()}
     tau = problem.sampling
     last_error = "the enclosure kept growing"
     for pieces in (1, 2, 4, 8, 16, 32, 64):
@@ -326,10 +319,9 @@ def a_priori_domain(problem: Problem) -> dict[str, tuple[float, float]]:
             found = None
             b = dict(start)
             for _ in range(40):
-                env = {**params, **{v: b[v].as_tuple() for v in xs}}
+                env = {**param_intervals, **b}
                 try:
-                    deriv = [Interval(*eval_ast_interval(problem.dynamics[k], env))
-                             for k in range(n)]
+                    deriv = [evaluate(problem.dynamics[k], env) for k in range(n)]
                 except (IntervalDomainError, ValueError) as exc:
                     last_error = str(exc)
                     break

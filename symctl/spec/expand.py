@@ -4,13 +4,15 @@
 `FlatProblem` (every state, input, dynamics row and subsystem spelled out) or
 a `ProblemError` out.  Rules checked here are the paper's Section 3.1: the
 controlled sets I^c_sigma partition I, the input sets J_sigma partition J,
-I^o_sigma is disjoint from I^c_sigma.
+I^o_sigma is disjoint from I^c_sigma.  What an expression may contain (and so which
+names are taken by functions) is the model's business: `symctl.model.problem`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -21,9 +23,6 @@ from symctl.spec.models import MAX_COUNT, ExpectSpec, ProblemSpec, SubsystemSpec
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
 from symctl.spec.validation import render_validation_error
 from symctl.spec.yamlload import load_yaml_file, load_yaml_text
-
-FUNCTIONS = frozenset({"sin", "cos", "tan", "exp", "log", "sqrt", "abs", "min", "max", "tanh",
-                       "atan"})
 
 
 @dataclass(frozen=True)
@@ -82,6 +81,7 @@ class FlatProblem:
     reach_rounding: str = "nearest"   # "nearest" | "outward"
     sampling: float | None = None     # time.sampling: dynamics are dx/dt, period tau
     substeps: int | None = None       # reach.substeps (integration steps per period)
+    indices: tuple[str, ...] = ()     # names declared under `index:`
 
 
 def load_problem(path: str | Path, *, cells: int | None = None,
@@ -143,7 +143,7 @@ class _Expander:
                            overrides, dict(spec.expect),
                            disturbances=disturbances, reach_rounding=spec.reach.rounding,
                            sampling=spec.time.sampling if spec.time is not None else None,
-                           substeps=spec.reach.substeps)
+                           substeps=spec.reach.substeps, indices=tuple(spec.index))
 
     def _raise(self) -> None:
         if self.issues:
@@ -152,8 +152,8 @@ class _Expander:
     def _components(self, section: str, entries: Mapping[str, tuple[tuple[float, float], int]],
                     override: int | None) -> list[FlatComponent]:
         out: list[FlatComponent] = []
-        for key, ((lo, hi), count) in entries.items():
-            count = override if override is not None else count
+        for key, ((lo, hi), declared) in entries.items():
+            count = override if override is not None else declared
             fam = split_family(key)
             if fam and not fam[1].isdigit():
                 base, idx = fam
@@ -190,7 +190,7 @@ class _Expander:
                 continue
             if spec.points is not None:
                 pts = tuple(float(v) for v in spec.points)
-                if any(b <= a for a, b in zip(pts, pts[1:], strict=False)):
+                if any(b <= a for a, b in pairwise(pts)):
                     self.fail(f"{path}.points", "points must be strictly increasing",
                               "sort the list and remove repeated values")
                     continue
@@ -232,6 +232,7 @@ class _Expander:
 
     def _check_clashes(self, states: list[FlatComponent], inputs: list[FlatComponent],
                        disturbances: list[FlatComponent] | None = None) -> None:
+        """No name in two groups (names taken by functions: `symctl.model.problem`)."""
         groups = {"states": {s.name for s in states}, "inputs": {u.name for u in inputs},
                   "disturbances": {w.name for w in disturbances or []},
                   "constants": set(self.spec.constants), "index": set(self.spec.index)}
@@ -240,12 +241,6 @@ class _Expander:
         seen: dict[str, str] = {}
         for group, names in groups.items():
             for name in sorted(names):
-                parts = split_family(name)
-                base = parts[0] if parts else name
-                for key in {name, base} if group != "families" else {name}:
-                    if key in FUNCTIONS:
-                        self.fail(f"{group}.{name}", f"{key!r} is the name of a function",
-                                  "rename it")
                 if name in seen and seen[name] != group:
                     self.fail(f"{group}.{name}", f"{name!r} is also used in {seen[name]}",
                               "use distinct names for states, inputs, constants and indices")

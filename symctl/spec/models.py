@@ -90,8 +90,8 @@ class DisturbanceSpec(_Strict):
     _range = field_validator("range")(_check_range)
 
 
-REACH_METHODS = ("auto", "monotone", "interval", "mixed_monotone", "growth_bound")
-"""`reach.method` spellings; `auto` resolves to one of the others (symctl.model.problem)."""
+ReachMethod = Literal["auto", "monotone", "interval", "mixed_monotone", "growth_bound"]
+"""`reach.method` spellings; `auto` resolves to one of the others (`symctl.proofs.reach`)."""
 
 MAX_SUBSTEPS = 100_000
 
@@ -99,7 +99,7 @@ MAX_SUBSTEPS = 100_000
 class ReachSpec(_Strict):
     """How the over-approximation F-bar of eq. (3) is computed (README, "Reach methods")."""
 
-    method: Literal["auto", "monotone", "interval", "mixed_monotone", "growth_bound"] = "auto"
+    method: ReachMethod = "auto"
     rounding: Literal["nearest", "outward"] = "nearest"
     substeps: Annotated[int, Field(strict=True, ge=1, le=MAX_SUBSTEPS)] | None = None
 

@@ -16,7 +16,7 @@ from symctl.errors import problem_error
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    pass
+    """`yaml.SafeLoader` that refuses a key given twice in one mapping."""
 
 
 def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> Any:

@@ -22,24 +22,25 @@ and the lower one is used everywhere (Python, `symctl simulate`, the exported C)
 **Composition (eq. 9).**  ``C_c(s) = {u : u_{J_sigma} in C*_sigma(s_{I_sigma}) for all
 sigma}``.  The J_sigma partition the inputs, so C_c(s) is exactly the Cartesian
 product of the subsystems' allowed sets; `inputs` returns it in that factored form
-(`InputSet`), with a lazy iterator over the product.  Nothing is ever tabulated over
-P or V: for the 20-room case, |C_c(s)| can be 5**20.
+(`symctl.use.inputs.InputSet`), with a lazy iterator over the product.  Nothing is ever
+tabulated over P or V: for the 20-room case, |C_c(s)| can be 5**20.
 """
 
 from __future__ import annotations
 
-import itertools
-import math
 import random as _random
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from symctl.errors import BadInput
+from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.pipeline.run import DecompositionResult
+from symctl.use.assignments import parse_assignments
+from symctl.use.inputs import POLICIES, InputFactor, InputSet, center_index, check_policy
 
 __all__ = [
     "POLICIES",
@@ -50,12 +51,8 @@ __all__ = [
     "load_controller",
 ]
 
-POLICIES = ("first", "random", "center")
-"""How one input is picked from C_c(H(x)): per subsystem, independently (see `InputSet`)."""
-
 _REJECTION_MIN_ACCEPTANCE = 1e-3
 """`Controller.sample` uses rejection from the box of supports down to this acceptance."""
-
 
 
 @dataclass
@@ -93,127 +90,7 @@ class SubsystemTable:
 
     def flat_cells(self, cells: np.ndarray) -> np.ndarray:
         """Local flat cell indices of global cell multi-indices ``cells`` (N, n)."""
-        return cells[:, list(self.modeled)] @ self.strides
-
-
-@dataclass(frozen=True)
-class InputFactor:
-    """The allowed inputs of one subsystem sigma at one cell: a factor of C_c(s).
-
-    ``inputs`` is J_sigma (global input indices), ``local`` the allowed local input
-    indices (increasing), ``values[k]`` the concrete u_{J_sigma} of ``local[k]`` and
-    ``digits[k]`` its value index in V_j for each j in J_sigma.
-    """
-
-    subsystem: int
-    inputs: tuple[int, ...]
-    local: np.ndarray
-    values: np.ndarray
-    digits: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.local.size)
-
-
-class InputSet:
-    """C_c(H(x)) of eq. (9) as the product of per-subsystem factors (never enumerated eagerly).
-
-    Iterating yields the concrete input vectors (length p, numpy arrays) in product
-    order: subsystems in file order, each in increasing local index, the last
-    subsystem varying fastest.  Policies pick one input, per subsystem independently:
-
-    * ``first()``: the lowest allowed local index of every subsystem (the first vector
-      the iterator yields);
-    * ``random(rng)``: uniform over each factor, hence uniform over C_c(H(x));
-    * ``center()``: per subsystem, the allowed input closest (each component scaled by
-      its range) to the mean of that subsystem's allowed inputs: the middle of what is
-      allowed, away from its edges.  Measured on value indices (k/(|V_j|-1), the same as
-      the scaled values when V_j is evenly spaced) in exact integer arithmetic, so ties
-      are true ties; they go to the lower index.
-    """
-
-    def __init__(self, factors: list[InputFactor], n_inputs: int, n_values: np.ndarray) -> None:
-        self.factors = factors
-        self.n_inputs = n_inputs
-        self._n_values = np.asarray(n_values, dtype=np.int64)
-
-    @property
-    def count(self) -> int:
-        """|C_c(H(x))| as an exact integer (0 outside dom C_c)."""
-        return math.prod(len(f) for f in self.factors) if self.factors else 0
-
-    def __len__(self) -> int:
-        return self.count
-
-    def __bool__(self) -> bool:
-        return self.count > 0
-
-    def __iter__(self) -> Iterator[np.ndarray]:
-        if not self:
-            return
-        for combo in itertools.product(*(range(len(f)) for f in self.factors)):
-            yield self._vector(combo)
-
-    def indices(self) -> Iterator[tuple[int, ...]]:
-        """Value indices (one per input component, into V_j) of each allowed input, lazily."""
-        if not self:
-            return
-        for combo in itertools.product(*(range(len(f)) for f in self.factors)):
-            out = [0] * self.n_inputs
-            for f, k in zip(self.factors, combo, strict=True):
-                for j, d in zip(f.inputs, f.digits[k], strict=True):
-                    out[j] = int(d)
-            yield tuple(out)
-
-    def __contains__(self, u: object) -> bool:
-        vec = np.asarray(u, dtype=np.float64).reshape(-1)
-        if vec.size != self.n_inputs or not self:
-            return False
-        return all(bool((f.values == vec[list(f.inputs)]).all(axis=1).any()) for f in self.factors)
-
-    def _vector(self, choice: Sequence[int]) -> np.ndarray:
-        u = np.empty(self.n_inputs, dtype=np.float64)
-        for f, k in zip(self.factors, choice, strict=True):
-            u[list(f.inputs)] = f.values[k]
-        return u
-
-    def _need(self) -> None:
-        if not self:
-            raise ValueError("no allowed input: the state is not in dom C_c")
-
-    def first(self) -> np.ndarray:
-        """The first allowed input vector. Raises ValueError if the set is empty."""
-        self._need()
-        return self._vector([0] * len(self.factors))
-
-    def random(self, rng: np.random.Generator | None = None) -> np.ndarray:
-        """A uniformly random allowed input vector. Raises ValueError if the set is empty."""
-        self._need()
-        rng = rng if rng is not None else np.random.default_rng()
-        return self._vector([int(rng.integers(len(f))) for f in self.factors])
-
-    def center(self) -> np.ndarray:
-        """The central allowed input vector (see the class docstring). ValueError if empty."""
-        self._need()
-        choice = []
-        for f in self.factors:
-            rows = np.ones((1, len(f)), dtype=bool)
-            choice.append(int(_center_index(rows, f.digits, self._n_values[list(f.inputs)])[0]))
-        return self._vector(choice)
-
-    def pick(self, policy: str, rng: np.random.Generator | None = None) -> np.ndarray:
-        """`first`, `random` or `center` by name."""
-        if policy == "first":
-            return self.first()
-        if policy == "random":
-            return self.random(rng)
-        if policy == "center":
-            return self.center()
-        raise BadInput(f"unknown policy {policy!r}: choose from {', '.join(POLICIES)}")
-
-    def __repr__(self) -> str:
-        sizes = "x".join(str(len(f)) for f in self.factors) or "0"
-        return f"InputSet({self.count} inputs = {sizes})"
+        return np.asarray(cells[:, list(self.modeled)] @ self.strides, dtype=np.int64)
 
 
 class Controller:
@@ -256,7 +133,7 @@ class Controller:
             sub = r.subsystem
             shape = sub.shape(problem.cells)
             in_shape = sub.input_shape(problem.values)
-            n_in = int(np.prod(in_shape, dtype=np.int64))
+            n_in = count_of(in_shape)
             digits = (np.stack(np.unravel_index(np.arange(n_in), in_shape), axis=1)
                       .astype(np.int64) if in_shape else np.zeros((n_in, 0), np.int64))
             values = np.empty(digits.shape, dtype=np.float64)
@@ -414,6 +291,15 @@ class Controller:
             self._domain_size = count_domain(self.problem.cells.tolist(), factors)
         return self._domain_size
 
+    def require_domain(self) -> int:
+        """|dom C_c|, or BadInput if it is empty (there is no state to start from)."""
+        size = self.domain_size()
+        if size == 0:
+            where = f"{self.path}: " if self.path else ""
+            raise BadInput(f"{where}dom C_c of {self.decomposition!r} is empty, there is no "
+                           "state to start from (choose another decomposition with -d)")
+        return size
+
     def choose(self, xs: object, policy: str = "first",
                rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
         """One allowed input for each of many states (vectorised `InputSet.pick`).
@@ -429,8 +315,7 @@ class Controller:
         (us, ok): us is (N, p) float64 (NaN rows where ok is False); ok[r] says whether
         xs[r] is in dom C_c.
         """
-        if policy not in POLICIES:
-            raise BadInput(f"unknown policy {policy!r}: choose from {', '.join(POLICIES)}")
+        check_policy(policy)
         rng = rng if rng is not None else np.random.default_rng()
         cells = self.cells_of(xs)
         n = len(cells)
@@ -448,7 +333,7 @@ class Controller:
                 target = np.floor(rng.random(n) * counts).astype(np.int64)
                 k = (np.cumsum(rows, axis=1) > target[:, None]).argmax(axis=1)
             else:
-                k = _center_index(rows, t.digits, self.problem.values[list(t.inputs)])
+                k = center_index(rows, t.digits, self.problem.values[list(t.inputs)])
             picks.append((t, k))
         for t, k in picks:
             us[np.ix_(np.flatnonzero(ok), np.array(t.inputs, dtype=np.int64))] = t.values[k[ok]]
@@ -486,12 +371,9 @@ class Controller:
         is empty.
         """
         rng = rng if rng is not None else np.random.default_rng()
-        total = self.domain_size()
-        if total == 0:
-            raise BadInput(f"decomposition {self.decomposition!r}: dom C_c is empty, there "
-                           "is no initial state to draw")
+        total = self.require_domain()
         sup = self.supports()
-        box = math.prod(len(s) for s in sup)
+        box = count_of(len(s) for s in sup)
         if total / box >= _REJECTION_MIN_ACCEPTANCE:
             cells = self._sample_cells_rejection(n, sup, rng)
         else:
@@ -559,64 +441,12 @@ class Controller:
 
     def parse_state(self, text: str) -> np.ndarray:
         """A state from ``"T1=20.1,T2=20.5,..."`` (every state named exactly once)."""
-        return parse_assignment(text, self.state_names, "--x0")
+        values = parse_assignments(text, "--x0", self.state_names, require_all=True)
+        return np.array([values[n] for n in self.state_names], dtype=np.float64)
 
     def __repr__(self) -> str:
         return (f"Controller({self.problem.name!r}, decomposition={self.decomposition!r}, "
                 f"{len(self.subsystems)} subsystems)")
-
-
-def _center_index(rows: np.ndarray, digits: np.ndarray, n_values: np.ndarray) -> np.ndarray:
-    """Per row of ``rows`` (N, |U_sigma|) bool: the allowed local input nearest the mean of
-    the allowed ones, distance measured on value indices scaled by 1/(values_j - 1).
-
-    Exact integer arithmetic: with c allowed inputs summing to S (value indices), the
-    squared distance of d times c**2 * prod_m (n_m - 1)**2 is sum_m (c d_m - S_m)**2 W_m,
-    W_m = prod_{m' != m} (n_m' - 1)**2; so ties are true ties, broken by the lower index.
-    """
-    span = np.maximum(n_values.astype(np.int64) - 1, 0)
-    q = span.size
-    w = [math.prod(int(v) ** 2 for v in np.delete(span, m)) if span[m] else 0 for m in range(q)]
-    bound = (rows.shape[1] * int(span.max(initial=0))) ** 2 * max(w, default=0) * max(q, 1)
-    dtype = np.int64 if bound < 2**62 else object   # exact either way
-    weights = np.array(w, dtype=dtype)
-    rows_i = rows.astype(dtype)
-    digits = digits.astype(dtype)
-    counts = rows_i.sum(axis=1)
-    sums = rows_i @ digits                                      # (N, q)
-    diff = counts[:, None, None] * digits[None, :, :] - sums[:, None, :]
-    dist = (diff * diff * weights).sum(axis=2)
-    worst = bound + 1
-    dist = np.where(rows, dist, worst)
-    return np.asarray(dist.argmin(axis=1), dtype=np.int64)
-
-
-def parse_assignment(text: str, names: Sequence[str], what: str) -> np.ndarray:
-    """Values of ``"a=1.5,b=2"`` in the order of `names`; BadInput naming what is wrong."""
-    values: dict[str, float] = {}
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        name, eq, num = part.partition("=")
-        name = name.strip()
-        if not eq:
-            raise BadInput(f"{what}: {part!r} is not NAME=VALUE (write e.g. {names[0]}=1.5)")
-        if name not in names:
-            raise BadInput(f"{what}: unknown name {name!r} (the names are: {', '.join(names)})")
-        if name in values:
-            raise BadInput(f"{what}: {name} is given twice")
-        try:
-            values[name] = float(num)
-        except ValueError:
-            raise BadInput(f"{what}: {name}={num.strip()!r} is not a number") from None
-        if not math.isfinite(values[name]):
-            raise BadInput(f"{what}: {name} must be finite")
-    missing = [n for n in names if n not in values]
-    if missing:
-        raise BadInput(f"{what}: missing {', '.join(missing)} (give every component as "
-                       "NAME=VALUE, separated by commas)")
-    return np.array([values[n] for n in names], dtype=np.float64)
 
 
 def default_decomposition(results: Sequence[DecompositionResult], file: str) -> str:
@@ -648,7 +478,7 @@ def load_controller(path: str | Path, decomposition: str | None = None) -> Contr
 
     Raises
     ------
-    symctl.io.hdf5.FormatError: not a readable symctl file.
+    symctl.errors.FormatError: not a readable symctl file.
     BadInput: not a controller file, or no such decomposition.
     """
     from symctl.io import schema as S

@@ -26,7 +26,7 @@ The C interface (``<name>.h``; the default name is ``symctl``)::
     int64_t symctl_inputs_flat(const double *x, int64_t *out, int64_t max_out);
         /* C_c(H(x)) enumerated as flat indices over V (C order over all inputs, u_0
            most significant; value index of u_j = (flat / stride_j) % values_j), in the
-           order of symctl.use.controller.InputSet.indices(); writes at most max_out, returns
+           order of symctl.use.inputs.InputSet.indices(); writes at most max_out, returns
            the total (saturating at INT64_MAX).  Only generated when |V| < 2**63. */
 
 No dynamic memory, no libm, no globals written: the functions are reentrant.
@@ -35,7 +35,6 @@ No dynamic memory, no libm, no globals written: the functions are reentrant.
 from __future__ import annotations
 
 import json
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +45,7 @@ import numpy as np
 from symctl.bigint import to_text
 from symctl.errors import BadInput
 from symctl.files import write_text
+from symctl.model.grid import count_of
 from symctl.use.controller import Controller
 from symctl.version import __version__
 
@@ -66,13 +66,26 @@ def _packed(ctl: Controller) -> list[np.ndarray]:
 
 
 def _flat_strides(values: np.ndarray) -> list[int] | None:
-    total = math.prod(int(v) for v in values)
-    if total >= 2**63:
+    """C-order strides over V (u_0 most significant), or None when |V| >= 2**63."""
+    if count_of(values) >= 2**63:
         return None
     strides = [1] * len(values)
     for j in range(len(values) - 2, -1, -1):
         strides[j] = strides[j + 1] * int(values[j + 1])
     return strides
+
+
+def check_export(fmt: str, out_dir: str | Path, name: str = "symctl") -> Path:
+    """The output directory of an export as a Path, or BadInput for a format other than
+    "c" or "json", a name that is not a C identifier, or an output that is not a directory."""
+    if fmt not in FORMATS:
+        raise BadInput(f"--format {fmt!r}: choose from {', '.join(FORMATS)}")
+    if not NAME_RE.match(name):
+        raise BadInput(f"--name {name!r}: must be a C identifier (letters, digits, _)")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--output {out}: exists and is not a directory (export writes a directory)")
+    return out
 
 
 def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl") -> Exported:
@@ -87,15 +100,9 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
 
     Returns
     -------
-    Exported
+    Exported.  BadInput (before anything is written) for what `check_export` refuses.
     """
-    if fmt not in FORMATS:
-        raise BadInput(f"--format {fmt!r}: choose from {', '.join(FORMATS)}")
-    if not NAME_RE.match(name):
-        raise BadInput(f"--name {name!r}: must be a C identifier (letters, digits, _)")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"-o {out}: exists and is not a directory (export writes a directory)")
+    out = check_export(fmt, out_dir, name)
     out.mkdir(parents=True, exist_ok=True)
     packed = _packed(ctl)
     nbytes = int(sum(p.size for p in packed))
@@ -251,7 +258,7 @@ int {name}_first_input(const double *x, double *u);
                      f"{', '.join(p.state_names[i] for i in t.modeled)}; controlled "
                      f"{', '.join(ctrl)}"
                      f"; inputs {', '.join(p.input_names[j] for j in t.inputs)}; "
-                     f"|dom| = {t.domain_size} of {int(np.prod(t.shape))} cells */\n")
+                     f"|dom| = {t.domain_size} of {count_of(t.shape)} cells */\n")
         parts.append(_array("int32_t", f"modeled_{s}", [str(i) for i in t.modeled]))
         parts.append(_array("int32_t", f"strides_{s}", [str(int(v)) for v in t.strides]))
         parts.append(_array("int32_t", f"inputs_{s}", [str(j) for j in t.inputs]))

@@ -30,6 +30,9 @@ from symctl.use.simulate import TrajectoryFile
 VOXEL_LIMIT = 20_000
 """Largest number of domain cells drawn as voxels; beyond it, `auto` draws a scatter."""
 
+PICTURE_SUFFIXES = (".png", ".svg", ".pdf")
+STYLES = ("auto", "voxels", "scatter")
+
 
 @dataclass
 class PlotInfo:
@@ -52,28 +55,17 @@ def _figure(width: float, height: float) -> Any:
     return Figure(figsize=(width, height), dpi=110, layout="constrained")
 
 
-def _save(fig: Any, out: str | Path) -> None:
-    out = Path(out)
-    if out.suffix.lower() not in (".png", ".svg", ".pdf"):
-        raise BadInput(f"-o {out}: the picture must end in .png, .svg or .pdf")
+def picture_path(path: str | Path) -> Path:
+    """`path` as a Path, or BadInput if it does not end in .png, .svg or .pdf (the format)."""
+    out = Path(path)
+    if out.suffix.lower() not in PICTURE_SUFFIXES:
+        raise BadInput(f"--output {out}: the picture must end in .png, .svg or .pdf")
+    return out
+
+
+def _save(fig: Any, out: Path) -> None:
     with atomic_open(out, "wb") as fh:
         fig.savefig(fh, format=out.suffix.lower()[1:])
-
-
-def parse_slices(text: str | None) -> dict[str, float]:
-    """``"T2=20.5,T3=21"`` -> {"T2": 20.5, "T3": 21.0} (names are checked later)."""
-    out: dict[str, float] = {}
-    if not text:
-        return out
-    for part in text.split(","):
-        name, eq, num = part.strip().partition("=")
-        if not eq:
-            raise BadInput(f"--slice: {part.strip()!r} is not NAME=VALUE (e.g. --slice T2=20.5)")
-        try:
-            out[name.strip()] = float(num)
-        except ValueError:
-            raise BadInput(f"--slice: {num.strip()!r} is not a number") from None
-    return out
 
 
 def _restrict(ctl: Controller, k: int, slices: dict[str, float]) -> tuple[
@@ -114,13 +106,16 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
     ctl : the controller.
     subsystem : sigma, 0-based in file order.
     out : the picture (.png, .svg or .pdf).
-    slices : state name -> value, fixing those modeled states at the cell of that value.
+    slices : state name -> value, fixing those modeled states at the cell of that value
+        (`symctl.use.assignments.parse_assignments` reads them from ``"T2=20.5,T3=21"``).
     style : "auto", "voxels" or "scatter" (3-D only).
 
     Returns
     -------
-    PlotInfo
+    PlotInfo.  BadInput, before anything is drawn, for a wrong suffix, subsystem, slice
+    or style.
     """
+    out = picture_path(out)
     dom, counts, kept, notes = _restrict(ctl, subsystem, slices or {})
     t = ctl.subsystems[subsystem]
     p = ctl.problem
@@ -131,7 +126,7 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
         raise BadInput(f"subsystem {subsystem} models {d} states ({', '.join(names)}) after "
                        f"slicing; fix {d - 3} of them with --slice NAME=VALUE (e.g. --slice "
                        f"{names[0]}={float(bounds[0][len(bounds[0]) // 2]):g})")
-    if style not in ("auto", "voxels", "scatter"):
+    if style not in STYLES:
         raise BadInput(f"--style {style!r}: choose auto, voxels or scatter")
     n_dom, n_all = int(dom.sum()), int(dom.size)
     title = (f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: |dom C*| = {n_dom} of "
@@ -151,7 +146,7 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
 
 
 def _plot3(dom: np.ndarray, bounds: list[np.ndarray], labels: list[str], title: str,
-           out: str | Path, style: str) -> str:
+           out: Path, style: str) -> str:
     fig = _figure(7.0, 6.2)
     import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3-D projection)
 
@@ -161,7 +156,7 @@ def _plot3(dom: np.ndarray, bounds: list[np.ndarray], labels: list[str], title: 
     rgb = [idx[a] / max(n[a] - 1, 1) for a in range(3)]
     n_dom = int(dom.sum())
     if style == "voxels" or (style == "auto" and n_dom <= VOXEL_LIMIT):
-        colors = np.zeros(n + (4,))
+        colors = np.zeros((*n, 4))
         for a in range(3):
             colors[..., a] = 0.15 + 0.8 * rgb[a]
         colors[..., 3] = 0.95
@@ -187,7 +182,7 @@ def _plot3(dom: np.ndarray, bounds: list[np.ndarray], labels: list[str], title: 
 
 
 def _plot2(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels: list[str],
-           title: str, out: str | Path) -> str:
+           title: str, out: Path) -> str:
     import matplotlib as mpl
 
     fig = _figure(6.4, 5.2)
@@ -207,7 +202,7 @@ def _plot2(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels
 
 
 def _plot1(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels: list[str],
-           title: str, out: str | Path) -> str:
+           title: str, out: Path) -> str:
     fig = _figure(7.0, 3.4)
     ax = fig.add_subplot()
     b = bounds[0]
@@ -251,8 +246,9 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
 
     Returns
     -------
-    PlotInfo
+    PlotInfo.  BadInput, before anything is drawn, for a wrong suffix or an empty file.
     """
+    out = picture_path(out)
     meta = traj.meta
     names = meta["states"]
     n = len(names)

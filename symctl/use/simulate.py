@@ -1,4 +1,4 @@
-"""Closed-loop simulation of the real dynamics under the composed controller (issue 5).
+"""Closed-loop simulation of the real dynamics under the composed controller.
 
 x(t+1) = f(x(t), u(t)[, w(t)]) with u(t) in C_c(H(x(t))): the concrete system of the
 paper's Section 2, not the abstraction.  f is the problem's dynamics as parsed: the
@@ -40,8 +40,10 @@ from symctl.errors import BadInput
 from symctl.files import atomic_open
 from symctl.model.problem import Problem
 from symctl.use.controller import Controller
+from symctl.use.inputs import check_policy
 
 DISTURBANCE_MODES = ("random", "worst", "zero")
+TRAJECTORY_SUFFIXES = (".csv", ".json")
 
 MAX_HISTORY = 200_000_000
 """Most numbers (states + inputs + disturbances over all steps and runs) one simulation keeps."""
@@ -54,12 +56,11 @@ REASON_LEFT_DOMAIN = "left dom C_c"
 
 def disturbance_box(problem: Problem) -> tuple[list[str], np.ndarray, np.ndarray] | None:
     """(names, lo, hi) of the problem's disturbances, or None if it declares none."""
-    names = getattr(problem, "disturbance_names", None)
-    if not names:
+    if not problem.disturbance_names:
         return None
-    lo = np.asarray(getattr(problem, "w_lo", None), dtype=np.float64)
-    hi = np.asarray(getattr(problem, "w_hi", None), dtype=np.float64)
-    return list(names), lo, hi
+    lo = np.asarray(problem.w_lo, dtype=np.float64)
+    hi = np.asarray(problem.w_hi, dtype=np.float64)
+    return list(problem.disturbance_names), lo, hi
 
 
 class Dynamics:
@@ -122,6 +123,27 @@ class SimulationResult:
         return self.steps + 1 if self.fail_step[r] < 0 else int(self.fail_step[r]) + 1
 
 
+def check_simulation(ctl: Controller, steps: int, policy: str = "first",
+                     disturbance: str | None = None) -> str | None:
+    """Validate the settings of `simulate` (BadInput naming the option); returns the
+    disturbance mode it will use ("random" by default for a problem with disturbances,
+    None for one without).  Cheap: call it before drawing initial states."""
+    check_policy(policy)
+    problem = ctl.problem
+    if disturbance_box(problem) is None:
+        if disturbance is not None:
+            raise BadInput(f"--disturbance {disturbance}: problem {problem.name!r} declares no "
+                           "disturbances (there is nothing to draw); drop the option")
+    else:
+        disturbance = disturbance or "random"
+        if disturbance not in DISTURBANCE_MODES:
+            raise BadInput(f"--disturbance {disturbance!r}: choose from "
+                           f"{', '.join(DISTURBANCE_MODES)}")
+    if steps < 0:
+        raise BadInput(f"--steps must be >= 0, got {steps}")
+    return disturbance
+
+
 def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
              rng: np.random.Generator | None = None, disturbance: str | None = None,
              dynamics: Dynamics | None = None) -> SimulationResult:
@@ -132,29 +154,21 @@ def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
     ctl : the composed controller.
     x0 : (N, n) initial states (normally in dom C_c).
     steps : K, the number of steps.
-    policy : "first", "random" or "center" (see `symctl.use.controller.InputSet`).
+    policy : "first", "random" or "center" (see `symctl.use.inputs.InputSet`).
     rng : numpy Generator (the random policy, random disturbances).
     disturbance : "random", "worst" or "zero" for a problem with disturbances; must be
-        None for one without (BadInput otherwise).
+        None for one without.
     dynamics : a prebuilt `Dynamics` (compiled once and reused across calls).
 
     Returns
     -------
-    SimulationResult
+    SimulationResult.  BadInput (before anything is compiled or run) for settings that
+    `check_simulation` refuses, or a history too large to keep.
     """
     rng = rng if rng is not None else np.random.default_rng()
     problem = ctl.problem
+    disturbance = check_simulation(ctl, steps, policy, disturbance)
     box = disturbance_box(problem)
-    if box is None and disturbance is not None:
-        raise BadInput(f"--disturbance {disturbance}: problem {problem.name!r} declares no "
-                       "disturbances (there is nothing to draw); drop the option")
-    if box is not None:
-        disturbance = disturbance or "random"
-        if disturbance not in DISTURBANCE_MODES:
-            raise BadInput(f"--disturbance {disturbance!r}: choose from "
-                           f"{', '.join(DISTURBANCE_MODES)}")
-    if steps < 0:
-        raise BadInput(f"--steps must be >= 0, got {steps}")
     x0 = np.asarray(x0, dtype=np.float64)
     n_runs, n = x0.shape
     size = (steps + 1) * n_runs * (n + ctl.n_inputs + (0 if box is None else len(box[0])))
@@ -205,7 +219,7 @@ def _draw_disturbance(mode: str, box: tuple[list[str], np.ndarray, np.ndarray], 
     if mode == "zero":
         return np.tile(np.clip(np.zeros_like(lo), lo, hi), (n, 1))
     if mode == "random":
-        return lo + rng.random((n, lo.size)) * (hi - lo)
+        return np.asarray(lo + rng.random((n, lo.size)) * (hi - lo), dtype=np.float64)
     # worst: the corner of W with the smallest margin of x(t+1) to the boundary of X
     corners = list(itertools.product(*zip(lo, hi, strict=True)))
     if len(corners) > 256:
@@ -229,9 +243,13 @@ def _draw_disturbance(mode: str, box: tuple[list[str], np.ndarray, np.ndarray], 
 
 def initial_states(ctl: Controller, x0: list[str] | None, n_random: int | None,
                    rng: np.random.Generator) -> np.ndarray:
-    """Parse ``--x0`` texts or draw ``--x0-random N`` states uniformly from dom C_c."""
+    """Parse ``--x0`` texts or draw ``--x0-random N`` states uniformly from dom C_c.
+
+    BadInput if dom C_c is empty (there is no state to start from), if both or a count
+    below 1 are given, or if a given state is outside X or dom C_c."""
     if x0 and n_random:
         raise BadInput("give either --x0 or --x0-random, not both")
+    ctl.require_domain()
     if x0:
         xs = np.stack([ctl.parse_state(text) for text in x0])
         for text, x in zip(x0, xs, strict=True):
@@ -271,6 +289,14 @@ def trajectory_meta(ctl: Controller, **extra: Any) -> dict[str, Any]:
     }
 
 
+def trajectory_path(path: str | Path) -> Path:
+    """`path` as a Path, or BadInput if it does not end in .csv or .json (the format)."""
+    out = Path(path)
+    if out.suffix.lower() not in TRAJECTORY_SUFFIXES:
+        raise BadInput(f"--output {out}: the trajectory file must end in .csv or .json")
+    return out
+
+
 def write_trajectories(path: str | Path, result: SimulationResult, meta: dict[str, Any],
                        runs: list[int] | None = None) -> None:
     """Write runs (all by default) to ``.csv`` or ``.json``; the format follows the suffix.
@@ -280,14 +306,12 @@ def write_trajectories(path: str | Path, result: SimulationResult, meta: dict[st
     applied at that step; empty on a run's last row); status is ``ok``, ``left X`` or
     ``left dom C_c`` (on the offending row).  JSON: ``{"meta": ..., "runs": [{"run",
     "safe", "violation": null | {"step", "reason"}, "states", "inputs",
-    "disturbances"?}]}``.
+    "disturbances"?}]}``.  BadInput for another suffix (`trajectory_path`).
     """
-    path = Path(path)
+    path = trajectory_path(path)
     runs = list(range(result.n_runs)) if runs is None else runs
     meta = {**meta, "runs": len(runs), "steps": result.steps}
     suffix = path.suffix.lower()
-    if suffix not in (".csv", ".json"):
-        raise BadInput(f"-o {path}: the trajectory file must end in .csv or .json")
     with atomic_open(path, "w", newline="") as fh:
         if suffix == ".json":
             json.dump({"meta": meta, "runs": [_run_json(result, r) for r in runs]}, fh)
@@ -380,5 +404,5 @@ def read_trajectories(path: str | Path) -> TrajectoryFile:
 def violations_path(controller: str | Path, out: str | Path | None) -> Path:
     """Where offending runs go: beside ``-o`` (``X.violations.csv``) or the controller."""
     base = Path(out) if out else Path(Path(controller).name.split(".")[0] + ".csv")
-    suffix = base.suffix if base.suffix.lower() in (".csv", ".json") else ".csv"
+    suffix = base.suffix if base.suffix.lower() in TRAJECTORY_SUFFIXES else ".csv"
     return base.with_name(base.name[: len(base.name) - len(base.suffix)] + ".violations" + suffix)

@@ -1,4 +1,4 @@
-"""The bundled problems of issue 3, on their own (coarse) grids: `symctl check` and
+"""The bundled problems beyond the paper's cases, on their own (coarse) grids: `symctl check` and
 `symctl compare` run, the documented outcome holds, and sampled concrete successors are
 covered by the abstraction (as in tests/pipeline/test_soundness.py, with disturbances and the
 sampled methods).  The expected numbers are the ones in README "Bundled problems"."""

@@ -7,21 +7,24 @@ Bad problem files are covered one by one in `test_spec.py`.
 from __future__ import annotations
 
 import json
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
 import h5py
 import pytest
+import typer
 from typer.testing import CliRunner
 
 from symctl.cli.app import app
+from symctl.errors import BadInput
 
 from conftest import DECREASING2, PROBLEMS, RING3
 
 runner = CliRunner()
 CASE1 = PROBLEMS / "paper_case1.yaml"
 COMMANDS = ("check", "abstract", "synthesize", "compare")
+ALL_COMMANDS = tuple(sorted(typer.main.get_command(app).commands))
 
 # Table 1, lambda_T = 5: |dom C_c| of S_c^1 (centralized), S_c^2 (overlapping), S_c^3 (local)
 TABLE1_CELLS5 = {"centralized": 525, "overlapping": 0, "local": 0}
@@ -155,21 +158,94 @@ def test_compare_json_with_chosen_decompositions(tiny):
 
 # --- help ---------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("command", [*COMMANDS, None])
+def test_every_command_is_listed():
+    assert set(ALL_COMMANDS) == {*COMMANDS, "simulate", "plot", "batch", "export"}
+
+
+@pytest.mark.parametrize("command", [*ALL_COMMANDS, None])
 def test_help_has_an_example(command):
     r = run(*([command] if command else []), "--help")
     assert r.exit_code == 0, r.output
     assert "Example:" in r.stdout
     if command is None:
-        assert all(c in r.stdout for c in COMMANDS)
+        assert all(c in r.stdout for c in ALL_COMMANDS)
 
 
-def test_python_dash_m_symctl():
-    proc = subprocess.run([sys.executable, "-m", "symctl", "--help"], capture_output=True,
-                          text=True, timeout=60, check=False)
-    assert proc.returncode == 0, proc.stderr
-    assert "Example:" in proc.stdout
-    assert all(c in proc.stdout for c in COMMANDS)
+def test_python_dash_m_symctl(monkeypatch, capsys):
+    """`python -m symctl` (symctl/__main__.py), run in-process."""
+    monkeypatch.setattr(sys, "argv", ["symctl", "--help"])
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_module("symctl", run_name="__main__")
+    out = capsys.readouterr().out
+    assert exc.value.code in (0, None), out
+    assert "Example:" in out
+    assert all(c in out for c in COMMANDS)
+
+
+# --- the CLI is a client of the library -------------------------------------------------------
+
+# One command line per command, with option values the library refuses, and the job it calls.
+THIN = [
+    ("check_job", ["check", "p.yaml", "--cells", "-3"]),
+    ("abstract_job", ["abstract", "p.yaml", "-o", "/nonexistent/dir/x.h5"]),
+    ("synthesize_job", ["synthesize", "a.h5", "--cells", "3", "-o", "x.txt"]),
+    ("compare_job", ["compare", "p.yaml", "--json"]),
+    ("simulate_job", ["simulate", "c.h5", "--policy", "bogus", "--steps", "-1", "-o", "t.txt"]),
+    ("plot_job", ["plot", "c.h5", "-o", "x.gif", "--slice", "T1"]),
+    ("batch_job", ["batch", "p.yaml", "--jobs", "0", "--json", "/nonexistent/dir/o.json"]),
+    ("export_job", ["export", "c.h5", "--format", "rust", "--name", "9lives"]),
+]
+
+
+def test_thin_table_covers_every_command():
+    assert sorted(args[0] for _, args in THIN) == sorted(ALL_COMMANDS)
+
+
+@pytest.mark.parametrize(("job", "args"), THIN, ids=[a[0] for _, a in THIN])
+def test_each_command_is_one_job_call_and_validates_nothing(job, args, monkeypatch):
+    """The CLI passes every option value to its job unchecked: the job (stubbed here) is
+    reached, whatever the values, and its error is the command's message and exit 2."""
+    calls = []
+
+    def stub(*a, **k):
+        calls.append((a, k))
+        raise BadInput(f"{job} reached")
+
+    monkeypatch.setattr(f"symctl.app.jobs.{job}", stub)
+    r = run(*args)
+    assert r.exit_code == 2, r.output
+    assert f"error: {job} reached" in r.output
+    assert len(calls) == 1
+
+
+def _library_error(call) -> str:
+    with pytest.raises(BadInput) as exc:
+        call()
+    return str(exc.value)
+
+
+def test_cli_messages_are_the_library_messages(tiny, tmp_path):
+    """Each refusal is raised once, by the library; the CLI prints that very message."""
+    from symctl.app.batch import run_batch
+    from symctl.app.jobs import abstract_job, batch_job, synthesize_job
+
+    abs_file = tmp_path / "abs.h5"
+    assert run("abstract", tiny["ring3"], "-d", "local", "-o", abs_file).exit_code == 0
+    cases = [
+        (["abstract", tiny["ring3"], "-o", tmp_path],
+         lambda: abstract_job(tiny["ring3"], None, tmp_path)),
+        (["synthesize", abs_file, "--values", "2", "-o", tmp_path / "c.h5"],
+         lambda: synthesize_job(abs_file, None, tmp_path / "c.h5", values=2)),
+        (["batch", tiny["ring3"], "--jobs", "0"], lambda: run_batch([str(tiny["ring3"])], 0)),
+        (["batch", tiny["ring3"], "--junit", tmp_path],
+         lambda: batch_job([tiny["ring3"]], junit=tmp_path)),
+    ]
+    for args, call in cases:
+        message = _library_error(call)
+        r = run(*args)
+        assert r.exit_code == 2, (args, r.output)
+        assert message in r.output, (args, message, r.output)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["abs.h5"]
 
 
 # --- exit codes -----------------------------------------------------------------------------

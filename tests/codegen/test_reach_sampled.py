@@ -130,8 +130,8 @@ def test_sampled_points_end_inside_the_box(name, method):
 
 def test_boxes_leaving_the_jacobian_domain_are_out():
     reach = _reach(PENDULUM, "mixed_monotone")
-    lo, hi = reach.problem.plan.domain["x1"]
-    box = {v: (a, b) for v, (a, b) in reach.problem.box().items()}
+    _, hi = reach.problem.plan.domain["x1"]
+    box = dict(reach.problem.box())
     box["x1"] = (hi + 1.0, hi + 1.5)  # far outside D: the Jacobian bounds do not hold
     bounds = reach.call(box)
     assert all(math.isnan(a) and math.isnan(b) for a, b in bounds.values())

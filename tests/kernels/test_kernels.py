@@ -1,4 +1,5 @@
-"""Each kernel against its naive pure-Python twin (tests/naive.py)."""
+"""The abstraction, materialisation and safety kernels against their naive pure-Python twins
+(tests/naive.py); the compare kernel's is in test_compare_kernel.py."""
 
 from __future__ import annotations
 

@@ -34,6 +34,8 @@ def test_allowed(text):
     ("sin(x, y)", "exactly 1"), ("min(x)", "at least 2"), ("max(x, key=y)", "keyword"),
     ("'text'", "not a number"), ("True", "not a number"), ("x +", "not a valid expression"),
     ("1j", "not a number"), ("sin(*x)", r"no \*arguments"),
+    ("x + 1e999", "overflows to infinity"), ("sign(x)", "cannot be called"),
+    ("heaviside(x)", "cannot be called"),
 ])
 def test_refused(text, phrase):
     with pytest.raises(ExpressionError, match=phrase):

@@ -175,7 +175,7 @@ def test_tiny_arithmetic_exercises_every_representation() -> None:
     star = []
     for c in range(3):
         chain = [0, 1 + 3 * c, 2 + 3 * c, 3 + 3 * c]
-        for a, b in zip(chain, chain[1:], strict=False):
+        for a, b in itertools.pairwise(chain):
             mask = rng.random((star_sizes[a], star_sizes[b])) < 0.9
             mask[0, 0] = False  # never all-True (those are dropped up front)
             star.append(((a, b), mask))

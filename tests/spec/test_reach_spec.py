@@ -1,5 +1,5 @@
-"""Problem-file blocks of issue 3: disturbances, input points, time, reach options;
-the choice of `auto` and every refusal (field, message and fix)."""
+"""Problem-file blocks for disturbances, input points, time and reach options; the choice
+of `auto` and every refusal (field, message and fix)."""
 
 from __future__ import annotations
 

@@ -7,6 +7,7 @@ the closed cells, C_c(s) by testing every u in V against every subsystem's table
 from __future__ import annotations
 
 import itertools
+import re
 import subprocess
 import sys
 import time
@@ -19,6 +20,7 @@ import symctl
 from symctl.app.jobs import abstract_job, load, synthesize_job
 from symctl.errors import BadInput, FormatError
 from symctl.use.controller import Controller, load_controller
+from symctl.use.inputs import POLICIES, InputSet
 
 from conftest import PROBLEMS, RING3
 
@@ -68,6 +70,8 @@ def brute_inputs(ctl: Controller, cell) -> set[tuple[int, ...]]:
 def test_public_api_is_exported_and_documented():
     assert symctl.load_controller is load_controller
     assert symctl.Controller is Controller
+    assert symctl.InputSet is InputSet
+    assert symctl.use.controller.InputSet is InputSet        # still importable from there
     for fn in (load_controller, Controller.cell_of, Controller.inputs, Controller.contains,
                Controller.domain_size, Controller.sample, Controller.choose,
                Controller.from_result, Controller.cells_of):
@@ -248,7 +252,7 @@ def test_twenty_rooms_without_materialising(tmp_path):
         first = list(itertools.islice(iter(s), 3))
         assert np.array_equal(first[0], s.first())
         assert s.center() in s and s.random(rng) in s
-    us, ok = ctl.choose(xs, "random", rng)
+    _us, ok = ctl.choose(xs, "random", rng)
     assert ok.all()
     assert time.perf_counter() - t0 < 10
     x = np.full(20, 20.0)
@@ -259,7 +263,7 @@ def test_twenty_rooms_without_materialising(tmp_path):
 # --- files ------------------------------------------------------------------------------------
 
 def test_load_errors(case1_file, tmp_path):
-    with pytest.raises(BadInput, match="no decomposition 'nosuch'.*centralized, overlapping"):
+    with pytest.raises(BadInput, match=r"no decomposition 'nosuch'.*centralized, overlapping"):
         load_controller(case1_file, "nosuch")
     junk = tmp_path / "junk.h5"
     junk.write_text("no")
@@ -285,3 +289,30 @@ def test_parse_state(case1_file):
                       ("T1=inf,T2=1,T3=1,T4=1", "finite")):
         with pytest.raises(BadInput, match=msg):
             ctl.parse_state(text)
+
+
+# --- the controller owns its checks ---------------------------------------------------------
+
+def test_policy_is_checked_by_the_controller(case1_file):
+    ctl = load_controller(case1_file, "overlapping")
+    xs = ctl.sample(3, np.random.default_rng(8))
+    message = "--policy 'bogus': choose from first, random, center"
+    with pytest.raises(BadInput, match=re.escape(message)):
+        ctl.choose(xs, "bogus")
+    with pytest.raises(BadInput, match=re.escape(message)):
+        ctl.inputs(xs[0]).pick("bogus")
+    with pytest.raises(BadInput, match=re.escape(message)):
+        ctl.choose(np.zeros((0, 4)), "bogus")                # even with nothing to choose for
+    assert POLICIES == ("first", "random", "center")
+    for policy in POLICIES:
+        assert ctl.inputs(xs[0]).pick(policy, np.random.default_rng(1)) in ctl.inputs(xs[0])
+
+
+def test_an_empty_domain_is_refused_with_the_file_and_decomposition(case1_file):
+    ctl = load_controller(case1_file, "local")
+    message = f"{case1_file}: dom C_c of 'local' is empty, there is no state to start from"
+    with pytest.raises(BadInput, match=re.escape(message)):
+        ctl.require_domain()
+    with pytest.raises(BadInput, match=re.escape(message)):
+        ctl.sample(1)
+    assert load_controller(case1_file, "overlapping").require_domain() == 8710

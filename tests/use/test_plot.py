@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import re
 import sys
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from symctl.app.jobs import synthesize_job
+from symctl.app.jobs import plot_job, synthesize_job
 from symctl.cli.app import app
+from symctl.errors import BadInput
+from symctl.use.controller import load_controller
+from symctl.use.plot import picture_path, plot_domain, plot_trajectories
+from symctl.use.simulate import read_trajectories
 
 from conftest import DECREASING2, PROBLEMS
 
@@ -124,6 +129,39 @@ def test_plot_errors(files, tmp_path):
     r = run("plot", junk, "-o", out)
     assert r.exit_code == 2 and "not a trajectory file" in r.output
     assert not out.exists()
+
+
+def test_the_picture_writer_owns_its_suffix(files, tmp_path, monkeypatch):
+    """plot_domain / plot_trajectories refuse a wrong suffix before anything is drawn (even
+    without matplotlib), with the message `symctl plot` prints."""
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    ctl = load_controller(files["case1"], "overlapping")
+    traj = read_trajectories(files["traj"])
+    for draw, out in ((lambda o: plot_domain(ctl, 3, o), tmp_path / "x.gif"),
+                      (lambda o: plot_trajectories(traj, o), tmp_path / "x.jpg")):
+        with pytest.raises(BadInput, match=re.escape(f"--output {out}: the picture must end in "
+                                                     ".png, .svg or .pdf")):
+            draw(out)
+    assert list(tmp_path.iterdir()) == []
+    assert picture_path(tmp_path / "a.PDF") == tmp_path / "a.PDF"
+
+
+def test_plot_job_checks_before_loading(files, tmp_path, monkeypatch):
+    def not_yet(*args, **kwargs):
+        raise AssertionError("loaded before the options were checked")
+
+    monkeypatch.setattr("symctl.app.jobs.load_controller", not_yet)
+    monkeypatch.setattr("symctl.app.jobs.read_trajectories", not_yet)
+    for kwargs, message in (
+            ({"output": tmp_path / "x.gif"}, "the picture must end in .png, .svg or .pdf"),
+            ({"output": tmp_path}, f"--output {tmp_path}: the picture must end in"),
+            ({"output": tmp_path / "x.png", "slices": "T1"}, "--slice: 'T1' is not NAME=VALUE"),
+    ):
+        with pytest.raises(BadInput, match=re.escape(message)):
+            plot_job(files["case1"], **kwargs)
+    with pytest.raises(BadInput, match="apply to controller files"):
+        plot_job(files["traj"], tmp_path / "x.png", decomposition="overlapping")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_missing_matplotlib_is_a_clear_error(files, tmp_path, monkeypatch):

@@ -8,7 +8,9 @@ import ast
 import csv
 import dataclasses
 import json
+import re
 import shutil
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -25,9 +27,12 @@ from symctl.use.simulate import (
     REASON_LEFT_DOMAIN,
     REASON_LEFT_X,
     Dynamics,
+    check_simulation,
+    initial_states,
     read_trajectories,
     simulate,
     trajectory_meta,
+    trajectory_path,
     violations_path,
     write_trajectories,
 )
@@ -239,6 +244,66 @@ def test_x0_and_errors(case1_file, tmp_path):
         assert msg in r.output, (args, r.output)
     r = run("simulate", tmp_path / "missing.h5")
     assert r.exit_code == 2
+
+
+@pytest.mark.parametrize(("settings", "message"), [
+    ({"policy": "bogus"}, "--policy 'bogus': choose from first, random, center"),
+    ({"policy": "bogus", "steps": 0}, "--policy 'bogus': choose from first, random, center"),
+    ({"steps": -1}, "--steps must be >= 0, got -1"),
+    ({"disturbance": "worst"}, "--disturbance worst: problem 'paper-case1' declares no "
+                               "disturbances"),
+])
+def test_settings_are_checked_by_simulate_before_anything_runs(case1_file, monkeypatch,
+                                                               settings, message):
+    """The library refuses what `symctl simulate` refuses, with the same message, before the
+    dynamics are compiled."""
+    ctl = load_controller(case1_file, "overlapping")
+    x0 = ctl.sample(2, np.random.default_rng(0))
+
+    def not_yet(*args, **kwargs):
+        raise AssertionError("the dynamics were compiled before the settings were checked")
+
+    monkeypatch.setattr("symctl.use.simulate.Dynamics", not_yet)
+    args = {"steps": 3, **settings}
+    with pytest.raises(BadInput, match=re.escape(message)):
+        simulate(ctl, x0, **args)
+    with pytest.raises(BadInput, match=re.escape(message)):
+        check_simulation(ctl, **args)
+    r = run("simulate", case1_file, "-d", "overlapping",
+            *[a for k, v in settings.items() for a in (f"--{k}", v)])
+    assert r.exit_code == 2 and message in r.output, r.output
+
+
+def test_check_simulation_resolves_the_disturbance_mode(case1_file):
+    ctl = load_controller(case1_file, "overlapping")
+    assert check_simulation(ctl, 0, "center") is None
+    problem = compile_text(RING3)
+    disturbed = Controller.from_result(_with_disturbance(problem),
+                                       run_decomposition(problem, "centralized"))
+    assert check_simulation(disturbed, 1) == "random"
+    assert check_simulation(disturbed, 1, "first", "zero") == "zero"
+
+
+def test_the_trajectory_writer_owns_its_suffix(case1_file, tmp_path):
+    ctl = load_controller(case1_file, "overlapping")
+    rng = np.random.default_rng(0)
+    res = simulate(ctl, ctl.sample(1, rng), 2, "first", rng)
+    out = tmp_path / "t.txt"
+    with pytest.raises(BadInput, match=re.escape(f"--output {out}: the trajectory file must "
+                                                 "end in .csv or .json")):
+        write_trajectories(out, res, trajectory_meta(ctl))
+    assert list(tmp_path.iterdir()) == []
+    assert trajectory_path("a/B.JSON") == Path("a/B.JSON")
+    assert trajectory_path(tmp_path / "t.csv") == tmp_path / "t.csv"
+
+
+def test_no_initial_state_in_an_empty_domain(case1_file):
+    ctl = load_controller(case1_file, "local")
+    rng = np.random.default_rng(0)
+    for x0, n in ((None, 3), (None, None), (["T1=20.1,T2=20.5,T3=21.2,T4=21"], None)):
+        with pytest.raises(BadInput, match=re.escape(f"{case1_file}: dom C_c of 'local' is "
+                                                     "empty")):
+            initial_states(ctl, x0, n, rng)
 
 
 def test_help_has_an_example():

@@ -11,7 +11,8 @@ inputs:
 dynamics:
   x1: "a*x1 + b*x2 + u1"
   x2: "a*x2 + b*x1 + u2"
+  exp: "a*exp"
 decompositions:
   split:
     - {controlled: [x1], observed: [x2], inputs: [u1]}
-    - {controlled: [x2], observed: [x1], inputs: [u2]}
+    - {controlled: [x2, exp], observed: [x1], inputs: [u2]}

@@ -1,0 +1,480 @@
+"""Maximal safety controller C*_sigma by a work list (Section 4; SCOTS's invariance game).
+
+`symctl.kernels.synthesis.safety_fixed_point` iterates the safety operator by
+full sweeps over the cells until nothing changes; SCOTS's DC-DC example needs
+58 of them.  This computes the same greatest fixed point as SCOTS's
+`solve_invariance_game` (Rungger & Zamani 2016) does, touching each
+transition once:
+
+1. one pass over the pairs marks the *alive* ones: structurally usable (no Out
+   along any dimension and every range nonempty, eqs. 5-6) and, with a starting
+   safe set, of a cell in it with the whole box in it; it sums their box volumes;
+2. predecessor lists in CSR form: ``pre[start[r]:start[r + 1]]`` are the alive
+   pairs p = c * n_inputs + v whose successor box contains cell r (count pass,
+   prefix sum, fill pass; each thread scatters into its own cursor row, so the
+   lists are sorted by p whatever the number of threads);
+3. count[c] = alive inputs of c; the cells (of the start) with none start the work list;
+4. popping a removed cell r kills every still alive pair of pre[r]; a cell whose
+   count drops to 0 is removed and pushed.
+
+A pair alive at the end has no Out and no successor ever removed: it is in C*_sigma
+w.r.t. the final safe set, the greatest fixed point.  Time is O(pairs + transitions)
+instead of O(sweeps * pairs), but the CSR holds one entry per transition: SCOTS's
+DC-DC grid (799^2 cells, 58 sweeps) takes 0.04 s instead of 1.05 s (2 threads); case 1 at
+lambda_T = 20 (2 sweeps, 236M transitions, a 0.9 GB CSR) takes 2.7 s instead of 0.6 s.
+
+Hence `safety_game`, the default: a few sweeps first (they finish the problems that
+converge fast, and each one shrinks the safe set), then the work list *seeded* with
+their safe set.  Seeding is sound: the safety operator F is monotone and F(S) is a
+subset of S, so the greatest fixed point inside any superset of it is the same; and
+a seeded work list only needs the pairs of seed cells whose whole box is in the seed,
+a CSR much smaller than the full one.  When even that CSR does not fit `max_bytes`,
+the sweeps go on (no extra memory).
+
+The CSR builder (`_alive_pairs`, `_predecessors`) also serves the reach attractor
+(`symctl.kernels.attractor`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+import numpy.typing as npt
+from numba import njit, prange
+
+from symctl.kernels.abstraction import RowTables, check_tables
+from symctl.kernels.checks import Shape, bool_array, expect_shape
+from symctl.kernels.digits import c_strides, cell_offsets
+from symctl.kernels.synthesis import (
+    _allowed_parallel,
+    _box_safe_count,
+    _box_scanned_safe,
+    _sweep_parallel,
+)
+from symctl.kernels.threads import threads_for
+
+_INT32_MAX = np.iinfo(np.int32).max
+# (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
+Tables = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+Mask = npt.NDArray[np.bool_]
+
+SWEEPS_FIRST = 1
+"""Plain sweeps `safety_game` runs before its full pass (which is the next application of
+the safety operator), see there.  Measured: TODO"""
+
+
+class GameInfo(NamedTuple):
+    """How `safety_game` got its result."""
+
+    method: str       # "sweeps", "worklist" (no sweep first) or "sweeps+worklist"
+    sweeps: int       # applications of the safety operator by full sweeps
+    removed: int      # cells the work list removed from its seed (0 without work list)
+    entries: int      # entries of the seeded CSR: built, or refused by max_bytes; 0 if never counted
+
+
+@njit(cache=True, inline="always")
+def _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi):
+    """Box of pair (c, v) into lo, hi (coff from `cell_offsets` of c); returns its volume,
+    0 if the pair is not structurally usable (some Out or an empty range).  The ranges are
+    inside the grid (`check_tables`)."""
+    volume = np.int64(1)
+    for k in range(d):
+        t = coff[k] + in_off[v, k]
+        lo[k] = np.int64(t_lo[t])
+        hi[k] = np.int64(t_hi[t])
+        if t_out[t] or lo[k] > hi[k]:
+            return np.int64(0)
+        volume *= hi[k] - lo[k] + 1
+    return volume
+
+
+@njit(cache=True, inline="always")
+def _inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
+    """Every cell of the box lo..hi (of `volume` cells) is in `mask` (always, if `mask` is
+    empty): small boxes by a scan with an early exit, others by the summed-area table `sat`
+    of `mask` (2^d lookups), as the sweeps of `symctl.kernels.synthesis` decide; but first
+    its lowest corner, one lookup that settles most boxes of a small mask (the attractor's
+    early levels)."""
+    if mask.size == 0:
+        return True
+    if volume <= (1 << d):
+        return _box_scanned_safe(mask, cstr, d, lo, hi, pos)
+    corner = 0
+    for k in range(d):
+        corner += lo[k] * cstr[k]
+    if not mask[corner]:
+        return False
+    return _box_safe_count(sat, strides, d, lo, hi) == volume
+
+
+@njit(cache=True)
+def _summed_area_table(mask, shape):
+    """(sat, strides): prefix sums of `mask` over the grid padded by one zero layer per axis,
+    in the layout of `symctl.kernels.synthesis`'s summed-area table (the same values), but
+    filled by an odometer and summed axis by axis in contiguous runs: no division per
+    element, several times faster.  Every sweep and attractor level builds one."""
+    d = shape.size
+    pshape = shape + 1
+    strides = c_strides(pshape)
+    total = np.int64(1)
+    for k in range(d):
+        total *= pshape[k]
+    sat = np.zeros(total, dtype=np.int64)
+    idx = np.zeros(d, dtype=np.int64)
+    flat = np.int64(0)
+    for k in range(d):
+        flat += strides[k]
+    for c in range(mask.size):
+        if mask[c]:
+            sat[flat] = 1
+        k = d - 1
+        while k >= 0:  # the next cell in C order
+            idx[k] += 1
+            flat += strides[k]
+            if idx[k] < shape[k]:
+                break
+            flat -= idx[k] * strides[k]
+            idx[k] = 0
+            k -= 1
+    for k in range(d):
+        s = strides[k]
+        block = s * pshape[k]
+        for base in range(0, total, block):
+            for i in range(base + s, base + block):
+                sat[i] += sat[i - s]
+    return sat, strides
+
+
+@njit(cache=True, parallel=True)
+def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count, volume,
+                  n_chunks):
+    """alive[c, v]: c is in `owner` (every cell if empty), the pair is structurally usable
+    and its box lies in `inside` (anywhere if empty; `sat`, `strides` its summed-area
+    table); count[c] = alive inputs of c, volume[c] = sum of their box volumes.  One chunk
+    of cells per thread, so the scratch arrays are allocated once per chunk."""
+    x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
+    t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
+    d, (n_cells, n_inputs) = shape.size, alive.shape
+    for j in prange(n_chunks):
+        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+        pos = np.empty(d, np.int64)
+        for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            n, total = 0, np.int64(0)
+            if owner.size == 0 or owner[c]:
+                cell_offsets(c, shape, x_stride, tab_off, coff)
+                for v in range(n_inputs):
+                    w = _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+                    ok = w > 0 and _inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
+                    alive[c, v] = ok
+                    if ok:
+                        n += 1
+                        total += w
+            else:
+                for v in range(n_inputs):
+                    alive[c, v] = False
+            count[c] = n
+            volume[c] = total
+
+
+@njit(cache=True, parallel=True)
+def _scatter(shape, cstr, tables, alive, cells, rows, pre, fill):
+    """For every alive pair p and cell r of its box in `cells` (every cell if empty):
+    rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
+    the chunk of cells, one per thread."""
+    x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
+    t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
+    d, (n_cells, n_inputs), n_chunks = shape.size, alive.shape, rows.shape[0]
+    for j in prange(n_chunks):
+        row = rows[j]
+        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+        pos = np.empty(d, np.int64)
+        for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            cell_offsets(c, shape, x_stride, tab_off, coff)
+            for v in range(n_inputs):
+                if not alive[c, v]:
+                    continue
+                _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+                p = c * n_inputs + v
+                flat = 0
+                for k in range(d):
+                    pos[k] = lo[k]
+                    flat += lo[k] * cstr[k]
+                while True:  # odometer over the box, in C order
+                    if cells.size == 0 or cells[flat]:
+                        if fill:
+                            pre[row[flat]] = p
+                        row[flat] += 1
+                    k = d - 1
+                    while k >= 0:
+                        if pos[k] < hi[k]:
+                            pos[k] += 1
+                            flat += cstr[k]
+                            break
+                        flat -= (pos[k] - lo[k]) * cstr[k]
+                        pos[k] = lo[k]
+                        k -= 1
+                    if k < 0:
+                        break
+
+
+@njit(cache=True)
+def _prefix(rows, start):
+    """start[r] = first entry of pre[r]; rows[j, r] becomes chunk j's cursor into it."""
+    acc = np.int64(0)
+    for r in range(rows.shape[1]):
+        start[r] = acc
+        for j in range(rows.shape[0]):
+            k = rows[j, r]
+            rows[j, r] = acc
+            acc += k
+    start[rows.shape[1]] = acc
+
+
+@njit(cache=True)
+def _solve(start, pre, alive, count, seed):
+    """The work list: returns (safe[c], pops); kills the pairs of `alive` (flat) in place.
+    The cells of `seed` (every cell if empty) without alive pair start it; cells outside
+    the seed are unsafe from the start and are never popped (no alive pair's box holds
+    them, so their predecessor lists are empty)."""
+    n_cells = count.size
+    n_inputs = alive.size // n_cells
+    safe = count > 0
+    stack = np.empty(n_cells, np.int64)
+    top = 0
+    for c in range(n_cells):
+        if not safe[c] and (seed.size == 0 or seed[c]):
+            stack[top] = c
+            top += 1
+    pops = top
+    while top > 0:  # each cell is pushed and popped at most once
+        top -= 1
+        r = stack[top]
+        for e in range(start[r], start[r + 1]):
+            p = pre[e]
+            if alive[p]:
+                alive[p] = False
+                c = p // n_inputs
+                count[c] -= 1
+                if count[c] == 0 and safe[c]:
+                    safe[c] = False
+                    stack[top] = c
+                    top += 1
+                    pops += 1
+    return safe, pops
+
+
+def _prepared(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
+              t_lo: np.ndarray, t_hi: np.ndarray,
+              t_out: np.ndarray) -> tuple[npt.NDArray[np.int64], RowTables]:
+    """The arguments as the kernels read them (`check_tables`), or ValueError."""
+    return check_tables(shape, RowTables(t_lo=t_lo, t_hi=t_hi, t_out=t_out, tab_off=tab_off,
+                                         x_stride=x_stride, in_off=in_off))
+
+
+def cell_mask(name: str, a: object, n_cells: int) -> Mask:
+    """A bool mask over the cells as the kernels read it, or ValueError."""
+    mask = bool_array(name, a, 1)
+    expect_shape(name, mask, (n_cells,))
+    return mask
+
+
+_ALL: Mask = np.zeros(0, dtype=np.bool_)
+"""The empty mask: every cell (the kernels test ``mask.size == 0``)."""
+
+
+def summed_area(mask: Mask, shape: npt.NDArray[np.int64],
+                needed: bool = True) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """The summed-area table of `mask` for the box tests (`_summed_area_table`), or a dummy
+    one when not `needed` (no box has more than 2^d cells: they are all scanned)."""
+    if not needed:
+        return np.zeros(1, dtype=np.int64), np.zeros(shape.size, dtype=np.int64)
+    sat: npt.NDArray[np.int64]
+    strides: npt.NDArray[np.int64]
+    sat, strides = _summed_area_table(mask, shape)
+    return sat, strides
+
+
+def large_boxes(shape: npt.NDArray[np.int64], tables: RowTables) -> bool:
+    """Some usable pair may have a box of more than 2^d cells, the size from which the box
+    tests read a summed-area table: the product over k of the longest usable range of
+    table k bounds every box's volume."""
+    d = shape.size
+    top = tables.tab_off + tables.x_stride @ (shape - 1) + tables.in_off.max(axis=0)
+    bound = 1
+    for k in range(d):
+        lo = tables.t_lo[tables.tab_off[k]:top[k] + 1].astype(np.int64)
+        hi = tables.t_hi[tables.tab_off[k]:top[k] + 1].astype(np.int64)
+        usable = ~tables.t_out[tables.tab_off[k]:top[k] + 1] & (lo <= hi)
+        bound *= int((hi - lo + 1)[usable].max(initial=0))
+    return bound > 1 << d
+
+
+def _alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
+                 inside: Mask) -> tuple[Mask, npt.NDArray[np.int64], int]:
+    """(alive[c, v], count[c], CSR entries): the structurally usable pairs of the cells of
+    `owner` whose box lies in `inside` (empty masks: every cell), their number per cell, and
+    the sum of their box volumes."""
+    n_cells = int(np.prod(shape))
+    alive = np.empty((n_cells, tables.in_off.shape[0]), dtype=np.bool_)
+    count = np.empty(n_cells, dtype=np.int64)
+    volume = np.empty(n_cells, dtype=np.int64)
+    sat, strides = summed_area(inside, shape, inside.size > 0 and large_boxes(shape, tables))
+    _alive_kernel(shape, c_strides(shape), tables, owner, inside, sat, strides, alive, count,
+                  volume, numba.get_num_threads())
+    return alive, count, int(volume.sum())
+
+
+def _predecessors(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask, entries: int,
+                  cells: Mask = _ALL) -> tuple[npt.NDArray[np.int64], np.ndarray]:
+    """The CSR (start, pre) of the alive pairs, listed at the cells of their boxes that are
+    in `cells` (`entries` of them; every cell if empty): count pass, prefix sum, fill pass.
+    `pre` is int32 while the pair numbers fit, else int64 (as `worklist_bytes` counts)."""
+    n_cells, n_inputs = alive.shape
+    cstr = c_strides(shape)
+    rows = np.zeros((numba.get_num_threads(), n_cells), dtype=np.int64)
+    pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > _INT32_MAX else np.int32)
+    start = np.empty(n_cells + 1, dtype=np.int64)
+    _scatter(shape, cstr, tables, alive, cells, rows, pre, False)
+    _prefix(rows, start)
+    _scatter(shape, cstr, tables, alive, cells, rows, pre, True)
+    return start, pre
+
+
+def _sweeps(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
+            limit: int | None) -> tuple[Mask, int, bool]:
+    """(safe set, sweeps, converged) after applying the safety operator to `safe` (not
+    modified) by full sweeps until nothing changes or `limit` sweeps; the sweep kernel is
+    `symctl.kernels.synthesis`'s, so this is `safety_fixed_point`'s loop from any start
+    (with a faster summed-area table, built only if some box needs it)."""
+    cstr, large = c_strides(shape), large_boxes(shape, tables)
+    safe, keep = safe.copy(), np.empty_like(safe)
+    sweeps = 0
+    while limit is None or sweeps < limit:
+        sweeps += 1
+        sat, strides = summed_area(safe, shape, large)
+        _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep)
+        changed = bool((keep != safe).any())
+        safe, keep = keep, safe
+        if not changed:
+            return safe, sweeps, True
+    return safe, sweeps, False
+
+
+def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask) -> Mask:
+    """C*_sigma w.r.t. the fixed point `safe`: one box test per pair (synthesis's kernel)."""
+    sat, strides = summed_area(safe, shape, large_boxes(shape, tables))
+    allowed = np.empty((safe.size, tables.in_off.shape[0]), dtype=np.bool_)
+    _allowed_parallel(shape, c_strides(shape), tables, safe, sat, strides, allowed)
+    return allowed
+
+
+def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
+                        tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                        t_out: np.ndarray, parallel: bool | None = None,
+                        start: Mask | None = None) -> int:
+    """Entries of the predecessor CSR of `safety_worklist` (arguments as there): the sum of
+    the box volumes of the structurally usable pairs, of the cells of `start` with their box
+    inside it if given (one pass over the pairs)."""
+    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    n_cells = int(np.prod(shape))
+    seed = _ALL if start is None else cell_mask("start", start, n_cells)
+    with threads_for(n_cells * tables.in_off.shape[0], parallel):
+        return _alive_pairs(shape, tables, seed, seed)[2]
+
+
+def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
+    """Peak extra memory of `safety_worklist` beyond its result: the CSR (int32 entries while
+    n_cells * n_inputs fits, else int64), its starts, the per-thread cursors, counts, volumes,
+    stack."""
+    threads = numba.get_num_threads() if threads is None else threads
+    item = 4 if n_cells * n_inputs <= _INT32_MAX else 8
+    return entries * item + 8 * n_cells * (threads + 4)
+
+
+def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
+                    tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
+                    parallel: bool | None = None, max_entries: int | None = None,
+                    start: Mask | None = None) -> tuple[Mask, Mask, int]:
+    """(allowed[c, v], domain[c], pops): C*_sigma and dom(C*_sigma), as `safety_fixed_point`.
+
+    Arguments are the factored row tables of `symctl.kernels.abstraction` (`RowTables`):
+    `shape` (d,) the grid, `x_stride` (d, d), `in_off` (n_inputs, d), `tab_off` (d,)
+    integers, and `t_lo`, `t_hi` (one integer dtype), `t_out` (bool) 1-D of one size;
+    ValueError if they do not fit together (`check_tables`).  `parallel` chooses all threads
+    or one for the passes over the pairs (None: by their number, `symctl.kernels.threads`);
+    the work list itself is serial.  The third value is the number of work-list pops, which
+    is the number of cells removed (from `start`).
+
+    `start` (a bool mask over the cells, default all) seeds the safe set: the result is the
+    greatest fixed point inside it, the largest controlled invariant subset of `start`.  It
+    is the global one whenever `start` contains that, e.g. after some sweeps from all cells.
+    With `max_entries`, when the CSR would hold more entries (`predecessor_entries`) this
+    sweeps from `start` instead, and the third value is the number of sweeps.
+    """
+    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    n_cells = int(np.prod(shape))
+    seed = _ALL if start is None else cell_mask("start", start, n_cells)
+    with threads_for(n_cells * tables.in_off.shape[0], parallel):
+        alive, count, entries = _alive_pairs(shape, tables, seed, seed)
+        if max_entries is not None and entries > max_entries:
+            del alive, count
+            first = np.ones(n_cells, dtype=np.bool_) if start is None else seed
+            safe, sweeps, _ = _sweeps(shape, tables, first, None)
+            return _allowed(shape, tables, safe), safe, sweeps
+        csr_start, pre = _predecessors(shape, tables, alive, entries)
+    domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
+    return alive, domain, int(pops)
+
+
+def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
+                t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
+                parallel: bool | None = None, max_bytes: int | None = None, *,
+                first_sweeps: int = SWEEPS_FIRST) -> tuple[Mask, Mask, GameInfo]:
+    """(allowed[c, v], domain[c], info): C*_sigma and dom(C*_sigma), exactly as
+    `safety_fixed_point`, by the fastest of its two methods that fits in memory.
+
+    1. Up to `first_sweeps` plain sweeps (`SWEEPS_FIRST`, measured); if they converge,
+       the allowed table by one pass, as `safety_fixed_point`.
+    2. Else one *full* pass over the pairs of the swept safe set S (every input of every
+       cell, with box inside S: `_alive_pairs` seeded with S).  It is the next application
+       of the safety operator (the cells of S keeping an alive pair) and, at once, the
+       allowed table if that changed nothing, and the size of the seeded CSR otherwise.
+       So a problem converging in ``first_sweeps + 1`` applications never builds a CSR.
+    3. Else, if `worklist_bytes` of that CSR is at most `max_bytes` (None: no limit), the
+       work list finishes from S (`safety_worklist` with ``start=S``); else the sweeps go
+       on until convergence (no extra memory).
+
+    Arguments as `safety_worklist`.  `info` says which way it went (`GameInfo`); its
+    `sweeps` counts the full pass as one, so with method "sweeps" it is exactly
+    `safety_fixed_point`'s count, and `removed` counts the cells of S not in the result.
+    """
+    if not isinstance(first_sweeps, int) or first_sweeps < 0:
+        raise ValueError(f"first_sweeps must be a nonnegative int, got {first_sweeps!r}")
+    if max_bytes is not None and (not isinstance(max_bytes, int) or max_bytes < 0):
+        raise ValueError(f"max_bytes must be None or a nonnegative int, got {max_bytes!r}")
+    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
+    entries = 0
+    with threads_for(n_cells * n_inputs, parallel):
+        safe, sweeps, converged = _sweeps(shape, tables, np.ones(n_cells, dtype=np.bool_),
+                                          first_sweeps)
+        if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):
+            seed = safe if sweeps else _ALL  # unseeded: every box lies in the grid, no test
+            alive, count, entries = _alive_pairs(shape, tables, seed, seed)
+            sweeps += 1
+            kept = count > 0
+            if (kept == safe).all():
+                return alive, safe, GameInfo("sweeps", sweeps, 0, entries)
+            if max_bytes is None or worklist_bytes(n_cells, n_inputs, entries) <= max_bytes:
+                csr_start, pre = _predecessors(shape, tables, alive, entries)
+                domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
+                method = "sweeps+worklist" if first_sweeps else "worklist"
+                return alive, domain, GameInfo(method, sweeps, int(pops), entries)
+            del alive, count
+            safe, converged = kept, False
+        if not converged:
+            safe, more, _ = _sweeps(shape, tables, safe, None)
+            sweeps += more
+        return _allowed(shape, tables, safe), safe, GameInfo("sweeps", sweeps, 0, entries)
