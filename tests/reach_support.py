@@ -76,7 +76,7 @@ class Reach:
         self.problem, self.sub = problem, sub
         self.layout = reach_layout(problem, sub)
         self.source = reach_source(problem, sub, self.layout)
-        self.fn = load_reach(self.source)
+        self.fn, self.work = load_reach(self.source)
         self.x_slot, self.u_slot = slot_maps(problem, self.layout)
 
     def call(self, box: Mapping[str, tuple[float, float]]) -> dict[int, tuple[float, float]]:
@@ -88,8 +88,10 @@ class Reach:
         uhi = np.array([box[v][1] for v, _ in us] or [0.0], dtype=np.float64)
         n = self.layout.n_modeled
         rlo, rhi = np.zeros(n), np.zeros(n)
-        self.fn.ctypes(xlo.ctypes.data_as(_P), xhi.ctypes.data_as(_P), ulo.ctypes.data_as(_P),
-                       uhi.ctypes.data_as(_P), rlo.ctypes.data_as(_P), rhi.ctypes.data_as(_P))
+        work = np.zeros(max(self.work, 1))
+        self.fn.ctypes(1, xlo.ctypes.data_as(_P), xhi.ctypes.data_as(_P), ulo.ctypes.data_as(_P),
+                       uhi.ctypes.data_as(_P), rlo.ctypes.data_as(_P), rhi.ctypes.data_as(_P),
+                       work.ctypes.data_as(_P))
         return {g: (float(rlo[r]), float(rhi[r])) for r, g in enumerate(self.sub.modeled)}
 
 

@@ -27,6 +27,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
+from symctl.codegen.slots import slot
 from symctl.model.functions import FUNCTIONS
 from symctl.proofs.enclose import (
     Box,
@@ -228,8 +229,8 @@ class Emitter:
 
 def slot_env(x_slot: Mapping[str, int], u_slot: Mapping[str, int]) -> dict[str, Val]:
     """Interval of every canonical variable: its local slot's lo/hi pointers."""
-    env = {v: Val(f"xlo[{k}]", f"xhi[{k}]") for v, k in x_slot.items()}
-    env.update({v: Val(f"ulo[{k}]", f"uhi[{k}]") for v, k in u_slot.items()})
+    env = {v: Val(slot("xlo", k), slot("xhi", k)) for v, k in x_slot.items()}
+    env.update({v: Val(slot("ulo", k), slot("uhi", k)) for v, k in u_slot.items()})
     return env
 
 
@@ -243,5 +244,5 @@ def interval_rows(rows: list[tuple[int, ast.expr, Box]], x_slot: Mapping[str, in
         em = Emitter(outward, prefix=f"r{r}_", enclosures=enclose(expr, box))
         v = em.emit(expr, env)
         lines += em.lines
-        lines.append(f"rlo[{r}], rhi[{r}] = _fin({v.lo}, {v.hi})")
+        lines.append(f"{slot('rlo', r)}, {slot('rhi', r)} = _fin({v.lo}, {v.hi})")
     return lines

@@ -47,6 +47,7 @@ from symctl.codegen.monotone import (
     safe_enclosures,
     slot_bound,
 )
+from symctl.codegen.slots import slot
 from symctl.model.expr import to_source
 from symctl.model.problem import Problem
 from symctl.proofs import interval as iv
@@ -156,7 +157,7 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
             lo_src = f"({lo_src} + {pl})"
         for ph in pen_hi:
             hi_src = f"({hi_src} + {ph})"
-        lines.append(f"rlo[{r}], rhi[{r}] = _fin({lo_src}, {hi_src})")
+        lines.append(f"{slot('rlo', r)}, {slot('rhi', r)} = _fin({lo_src}, {hi_src})")
         return lines
     enc = safe_enclosures(expr, box)
     outs = []
@@ -174,7 +175,7 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
         acc_lo = f"_dn({acc_lo} + {pl})"
     for ph in pen_hi:
         acc_hi = f"_up({acc_hi} + {ph})"
-    lines.append(f"rlo[{r}], rhi[{r}] = _fin({acc_lo}, {acc_hi})")
+    lines.append(f"{slot('rlo', r)}, {slot('rhi', r)} = _fin({acc_lo}, {acc_hi})")
     return lines
 
 

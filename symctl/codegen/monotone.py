@@ -16,6 +16,7 @@ import ast
 from collections.abc import Mapping
 
 from symctl.codegen.interval import Emitter, Val
+from symctl.codegen.slots import slot
 from symctl.model.expr import to_source, variables
 from symctl.model.problem import Problem
 from symctl.proofs.enclose import DomainProblem, enclose
@@ -26,8 +27,8 @@ def slot_bound(var: str, x_slot: Mapping[str, int], u_slot: Mapping[str, int],
                high: bool) -> str:
     """Source of the lower or upper end of a variable's local slot."""
     if var in x_slot:
-        return f"{'xhi' if high else 'xlo'}[{x_slot[var]}]"
-    return f"{'uhi' if high else 'ulo'}[{u_slot[var]}]"
+        return slot("xhi" if high else "xlo", x_slot[var])
+    return slot("uhi" if high else "ulo", u_slot[var])
 
 
 def corner_choice(expr: ast.expr, signs: Mapping[str, int], *, upper: bool) -> dict[str, bool]:
@@ -85,9 +86,9 @@ def corner_rows(problem: Problem, r: int, expr: ast.expr, low: Mapping[str, bool
     """rlo[r] = f at the `low` corner, rhi[r] = f at the `high` corner (outward-rounded
     when asked); shared by the monotone and the mixed-monotone methods."""
     if not outward:
-        return [f"rlo[{r}] = {corner_source(expr, low, x_slot, u_slot)}",
-                f"rhi[{r}] = {corner_source(expr, high, x_slot, u_slot)}"]
+        return [f"{slot('rlo', r)} = {corner_source(expr, low, x_slot, u_slot)}",
+                f"{slot('rhi', r)} = {corner_source(expr, high, x_slot, u_slot)}"]
     enc = safe_enclosures(expr, problem.plan.domain)
     lo_lines, lo = outward_corner(expr, low, x_slot, u_slot, enc, f"r{r}a")
     hi_lines, hi = outward_corner(expr, high, x_slot, u_slot, enc, f"r{r}b")
-    return lo_lines + hi_lines + [f"rlo[{r}], rhi[{r}] = _fin({lo.lo}, {hi.hi})"]
+    return lo_lines + hi_lines + [f"{slot('rlo', r)}, {slot('rhi', r)} = _fin({lo.lo}, {hi.hi})"]

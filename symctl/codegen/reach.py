@@ -2,7 +2,10 @@
 
 For subsystem sigma the reach function maps a box (local state bounds
 ``xlo/xhi``, local input bounds ``ulo/uhi``) to bounds ``rlo/rhi`` of
-pi_{I_sigma}(F-bar(box)) (eq. 4).  Local slots: the modeled states I_sigma
+pi_{I_sigma}(F-bar(box)) (eq. 4), for a batch of n boxes at once:
+``reach(n, xlo, xhi, ulo, uhi, rlo, rhi, work)`` over pointers to float64, slot k of
+entry i at ``k * n + i`` (`symctl.codegen.slots`), ``work`` scratch of ``WORK`` doubles per
+entry (the module's constant).  Local slots: the modeled states I_sigma
 first (in order), then the other states the rows read (fixed by the caller to
 their whole safe interval), then the modeled inputs J_sigma, then the other
 inputs read (fixed to their whole range), then the disturbances read (fixed to
@@ -31,14 +34,15 @@ import re
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from symctl.codegen.loader import load_generated
+from symctl.codegen.slots import Stepped
 from symctl.model.expr import disturbance_var, input_var, state_var
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 _HELPER_CALL = re.compile(r"\b_[a-z]+\(|\bNAN\b")
 """A call of a `symctl.kernels.runtime` helper (generated names never start with _)."""
 
@@ -88,6 +92,7 @@ def reach_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
     outward = problem.rounding == "outward"
     rows = [(r, i) for r, i in enumerate(sub.modeled)]
     method = problem.plan.method
+    lines: list[str] | Stepped
     if problem.sampling is not None:
         lines = reach_sampled.body(problem, layout, x_slot, u_slot)
     elif method == "monotone":
@@ -100,7 +105,9 @@ def reach_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
                                              x_slot, u_slot, outward)
     else:  # pragma: no cover - plan_reach only chooses the methods above
         raise AssertionError(f"unknown reach method {method!r}")
-    return wrap_body(lines, any(_HELPER_CALL.search(line) for line in lines))
+    text = lines.start + lines.step + lines.finish + lines.common \
+        if isinstance(lines, Stepped) else lines
+    return wrap_body(lines, any(_HELPER_CALL.search(line) for line in text))
 
 
 @cache
@@ -111,9 +118,16 @@ def runtime_hash() -> str:
     return hashlib.sha256(Path(reach_runtime.__file__).read_bytes()).hexdigest()[:16]
 
 
-def wrap_body(lines: list[str], helpers: bool) -> str:
-    """A complete generated module around the body lines of `reach`."""
-    body = "\n".join("    " + line for line in lines) if lines else "    pass"
+def wrap_body(body: list[str] | Stepped, helpers: bool) -> str:
+    """A complete generated module around a reach body: straight-line code for one entry
+    (run in one pass over the batch) or a `Stepped` integration (see `symctl.codegen.slots`).
+    ``WORK`` is the scratch the function needs, in doubles per entry."""
+    if isinstance(body, Stepped):
+        lines, work = body.passes(), body.work
+    else:
+        lines, work = (["for i in range(n):", *("    " + line for line in body)] if body
+                       else ["pass"]), 0
+    text = "\n".join("    " + line for line in lines)
     runtime = (f"# runtime {runtime_hash()}\n" if helpers else "")
     imports = ("from symctl.kernels.runtime import *  # noqa: F403\n" if helpers else "")
     return (
@@ -123,13 +137,23 @@ def wrap_body(lines: list[str], helpers: bool) -> str:
         "import math\n"
         "from numba import cfunc, types\n"
         f"{imports}\n"
-        "_P = types.CPointer(types.float64)\n\n\n"
-        "@cfunc(types.void(_P, _P, _P, _P, _P, _P), cache=True, error_model='numpy')\n"
-        "def reach(xlo, xhi, ulo, uhi, rlo, rhi):\n"
-        f"{body}\n"
+        "_P = types.CPointer(types.float64)\n"
+        f"WORK = {work}\n\n\n"
+        "@cfunc(types.void(types.int64, _P, _P, _P, _P, _P, _P, _P), cache=True, "
+        "error_model='numpy')\n"
+        "def reach(n, xlo, xhi, ulo, uhi, rlo, rhi, work):\n"
+        f"{text}\n"
     )
 
 
-def load_reach(source: str) -> Any:
+class CompiledReach(NamedTuple):
+    """A loaded reach function: the cfunc and the scratch it needs (doubles per entry)."""
+
+    fn: Any
+    work: int
+
+
+def load_reach(source: str) -> CompiledReach:
     """Compile (or load from cache) the `reach` cfunc of a generated source."""
-    return load_generated(source, "symctl_reach").reach
+    module = load_generated(source, "symctl_reach")
+    return CompiledReach(module.reach, int(module.WORK))

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 
 from symctl.codegen.interval import float_literal
 from symctl.codegen.mixed import choices
+from symctl.codegen.slots import Stepped, slot
 from symctl.model.expr import state_var, to_source, variables
 from symctl.model.problem import Problem
 
@@ -47,17 +48,18 @@ STAGES: tuple[tuple[str, str | None, float], ...] = (
 
 
 def body(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int],
-         u_slot: Mapping[str, int]) -> list[str]:
-    """Body lines of the reach function of a sampled system, for the plan's method."""
+         u_slot: Mapping[str, int]) -> Stepped:
+    """The reach function's body for a sampled system, for the plan's method."""
     if problem.plan.method == "growth_bound":
         return _growth_bound(problem, layout, x_slot, u_slot)
     return _embedding(problem, layout, x_slot, u_slot)
 
 
-def _domain_lines(problem: Problem, layout: ReachLayout, lo: str, hi: str, k: int) -> str:
+def _domain_line(problem: Problem, layout: ReachLayout, lo: str, hi: str, k: int) -> str:
+    """``ok_k`` stays true while slot k's box is inside D (a NaN makes it false)."""
     g = layout.states[k]
     dlo, dhi = problem.plan.domain[state_var(g)]
-    return f"bad{k} = bad{k} or not ({lo} >= {float_literal(dlo)} and {hi} <= {float_literal(dhi)})"
+    return f"ok{k} = ok{k} & ({lo} >= {float_literal(dlo)}) & ({hi} <= {float_literal(dhi)})"
 
 
 def _finish(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int], lo: str,
@@ -66,45 +68,47 @@ def _finish(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int], lo
     for r in range(layout.n_modeled):
         g = layout.states[r]
         deps = sorted(x_slot[v] for v in problem.row_variables(g) if v in x_slot)
-        cond = " or ".join(f"bad{k}" for k in deps) or "False"
-        lines += [f"if {cond}:", f"    rlo[{r}] = NAN", f"    rhi[{r}] = NAN", "else:",
-                  f"    rlo[{r}] = {lo.format(k=r)}", f"    rhi[{r}] = {hi.format(k=r)}"]
+        cond = " & ".join(f"ok{k}" for k in deps) or "True"
+        lines += [f"if {cond}:", f"    {slot('rlo', r)} = {lo.format(k=r)}",
+                  f"    {slot('rhi', r)} = {hi.format(k=r)}", "else:",
+                  f"    {slot('rlo', r)} = NAN", f"    {slot('rhi', r)} = NAN"]
     return lines
 
 
 def _embedding(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int],
-               u_slot: Mapping[str, int]) -> list[str]:
+               u_slot: Mapping[str, int]) -> Stepped:
     n = len(layout.states)
     assert problem.sampling is not None
     h = problem.sampling / problem.plan.substeps
-    lines = [f"l{k} = xlo[{k}]" for k in range(n)] + [f"h{k} = xhi[{k}]" for k in range(n)]
-    lines += [f"bad{k} = False" for k in range(n)]
-    lines.append(f"for _s in range({problem.plan.substeps}):")
-    inner: list[str] = []
+    start = [f"l{k} = {slot('xlo', k)}" for k in range(n)]
+    start += [f"h{k} = {slot('xhi', k)}" for k in range(n)]
+    start += [f"ok{k} = True" for k in range(n)]
+    step: list[str] = []
     for stage, prev, frac in STAGES:
         if prev is None:
             lo_names = {k: f"l{k}" for k in range(n)}
             hi_names = {k: f"h{k}" for k in range(n)}
         else:
-            step = float_literal(frac * h)
+            size = float_literal(frac * h)
             for k in range(n):
-                inner.append(f"sl{k} = l{k} + {step} * dl{prev}_{k}")
-                inner.append(f"sh{k} = h{k} + {step} * dh{prev}_{k}")
-                inner.append(_domain_lines(problem, layout, f"sl{k}", f"sh{k}", k))
+                step.append(f"sl{k} = l{k} + {size} * dl{prev}_{k}")
+                step.append(f"sh{k} = h{k} + {size} * dh{prev}_{k}")
+                step.append(_domain_line(problem, layout, f"sl{k}", f"sh{k}", k))
             lo_names = {k: f"sl{k}" for k in range(n)}
             hi_names = {k: f"sh{k}" for k in range(n)}
         for k in range(n):
             lo_src, hi_src = _decomposition(problem, layout.states[k], k, x_slot, u_slot,
                                             lo_names, hi_names)
-            inner.append(f"dl{stage}_{k} = {lo_src}")
-            inner.append(f"dh{stage}_{k} = {hi_src}")
+            step.append(f"dl{stage}_{k} = {lo_src}")
+            step.append(f"dh{stage}_{k} = {hi_src}")
     sixth = float_literal(h / 6.0)
     for k in range(n):
-        inner += [_rk4_update("l", "dl", k, sixth), _rk4_update("h", "dh", k, sixth)]
-        inner.append(_domain_lines(problem, layout, f"l{k}", f"h{k}", k))
-    lines += ["    " + line for line in inner]
-    lines += _finish(problem, layout, x_slot, "l{k}", "h{k}")
-    return lines
+        step += [_rk4_update("l", "dl", k, sixth), _rk4_update("h", "dh", k, sixth)]
+        step.append(_domain_line(problem, layout, f"l{k}", f"h{k}", k))
+    return Stepped(common=[], start=start, step=step,
+                   finish=_finish(problem, layout, x_slot, "l{k}", "h{k}"),
+                   carried=tuple(f"{v}{k}" for v in "lh" for k in range(n)),
+                   flags=tuple(f"ok{k}" for k in range(n)), steps=problem.plan.substeps)
 
 
 def _decomposition(problem: Problem, g: int, k: int, x_slot: Mapping[str, int],
@@ -119,7 +123,7 @@ def _decomposition(problem: Problem, g: int, k: int, x_slot: Mapping[str, int],
         if v in x_slot:
             j = x_slot[v]
             return (hi_names if high else lo_names)[j]
-        return f"{'uhi' if high else 'ulo'}[{u_slot[v]}]"
+        return slot("uhi" if high else "ulo", u_slot[v])
 
     out = []
     for upper in (False, True):
@@ -135,48 +139,48 @@ def _decomposition(problem: Problem, g: int, k: int, x_slot: Mapping[str, int],
 
 
 def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, int],
-                  u_slot: Mapping[str, int]) -> list[str]:
+                  u_slot: Mapping[str, int]) -> Stepped:
     n = len(layout.states)
     assert problem.sampling is not None
     h = problem.sampling / problem.plan.substeps
-    lines = []
+    start = []
     for k in range(n):
-        lines.append(f"c{k} = 0.5 * (xlo[{k}] + xhi[{k}])")
-        lines.append(f"r{k} = max(xhi[{k}] - c{k}, c{k} - xlo[{k}])")
-        lines.append(f"bad{k} = False")
-    params = sorted(u_slot.items(), key=lambda kv: kv[1])
-    for _, m in params:
-        lines.append(f"pc{m} = 0.5 * (ulo[{m}] + uhi[{m}])")
-        lines.append(f"pr{m} = max(uhi[{m}] - pc{m}, pc{m} - ulo[{m}])")
+        start.append(f"c{k} = 0.5 * ({slot('xlo', k)} + {slot('xhi', k)})")
+        start.append(f"r{k} = max({slot('xhi', k)} - c{k}, c{k} - {slot('xlo', k)})")
+        start.append(f"ok{k} = True")
+    common = []
+    for _, m in sorted(u_slot.items(), key=lambda kv: kv[1]):
+        common.append(f"pc{m} = 0.5 * ({slot('ulo', m)} + {slot('uhi', m)})")
+        common.append(f"pr{m} = max({slot('uhi', m)} - pc{m}, pc{m} - {slot('ulo', m)})")
     rhs = {k: _radius_terms(problem, layout.states[k], x_slot, u_slot) for k in range(n)}
-    lines.append(f"for _s in range({problem.plan.substeps}):")
-    inner: list[str] = []
+    step: list[str] = []
     for stage, prev, frac in STAGES:
         if prev is None:
             cn = {k: f"c{k}" for k in range(n)}
             rn = "r"
         else:
-            step = float_literal(frac * h)
+            size = float_literal(frac * h)
             for k in range(n):
-                inner.append(f"sc{k} = c{k} + {step} * dc{prev}_{k}")
-                inner.append(f"sr{k} = r{k} + {step} * dr{prev}_{k}")
-                inner.append(_domain_lines(problem, layout, f"sc{k} - sr{k}", f"sc{k} + sr{k}", k))
+                step.append(f"sc{k} = c{k} + {size} * dc{prev}_{k}")
+                step.append(f"sr{k} = r{k} + {size} * dr{prev}_{k}")
+                step.append(_domain_line(problem, layout, f"sc{k} - sr{k}", f"sc{k} + sr{k}", k))
             cn = {k: f"sc{k}" for k in range(n)}
             rn = "sr"
         rename = {v: cn[j] for v, j in x_slot.items()}
         rename.update({v: f"pc{m}" for v, m in u_slot.items()})
         for k in range(n):
             g = layout.states[k]
-            inner.append(f"dc{stage}_{k} = {to_source(problem.dynamics[g], rename)}")
+            step.append(f"dc{stage}_{k} = {to_source(problem.dynamics[g], rename)}")
             src = " + ".join(f"{float_literal(c)} * {t.format(r=rn)}" for t, c in rhs[k]) or "0.0"
-            inner.append(f"dr{stage}_{k} = {src}")
+            step.append(f"dr{stage}_{k} = {src}")
     sixth = float_literal(h / 6.0)
     for k in range(n):
-        inner += [_rk4_update("c", "dc", k, sixth), _rk4_update("r", "dr", k, sixth)]
-        inner.append(_domain_lines(problem, layout, f"c{k} - r{k}", f"c{k} + r{k}", k))
-    lines += ["    " + line for line in inner]
-    lines += _finish(problem, layout, x_slot, "c{k} - r{k}", "c{k} + r{k}")
-    return lines
+        step += [_rk4_update("c", "dc", k, sixth), _rk4_update("r", "dr", k, sixth)]
+        step.append(_domain_line(problem, layout, f"c{k} - r{k}", f"c{k} + r{k}", k))
+    return Stepped(common=common, start=start, step=step,
+                   finish=_finish(problem, layout, x_slot, "c{k} - r{k}", "c{k} + r{k}"),
+                   carried=tuple(f"{v}{k}" for v in "cr" for k in range(n)),
+                   flags=tuple(f"ok{k}" for k in range(n)), steps=problem.plan.substeps)
 
 
 def _radius_terms(problem: Problem, g: int, x_slot: Mapping[str, int],

@@ -148,52 +148,100 @@ def _successor_dim(bnd, off, n, inv_w, controlled, a, b):
     return j_lo, j_hi, out
 
 
-@njit(cache=True)
-def _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0, x_hi0,
-               in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out):
-    """Entry t of the row table of dimension k (digits in C order: dep_x, then dep_u).
+BATCH = 256
+"""Table entries per call of the reach function (its batch, see `symctl.codegen.slots`)."""
 
-    Digits f_k does not read are left at cell 0 / value 0: they cannot change f_k."""
-    d = shape.size
-    xlo, xhi, ulo, uhi = x_lo0.copy(), x_hi0.copy(), u_lo0.copy(), u_hi0.copy()
-    rlo, rhi = np.empty(d), np.empty(d)
+
+@njit(cache=True, inline="always")
+def _fill_fixed(lo, hi, m, first, count, src_lo, src_hi):
+    """Slots ``first .. first + count - 1`` of a batch of m entries from src_lo/src_hi."""
+    for p in range(count):
+        a, b = src_lo[first + p], src_hi[first + p]
+        for i in range(m):
+            lo[(first + p) * m + i] = a
+            hi[(first + p) * m + i] = b
+
+
+@njit(cache=True)
+def _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, bnd_off, inv_w,
+               controlled, x_lo0, x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, size, t_lo,
+               t_hi, t_out):
+    """Entries ``ch * BATCH ...`` of the row tables of `rows` (whose f_k all read the digits
+    dep_x, then dep_u, of mixed radix `radix`, C order): one reach call for the batch.
+
+    The batch's boxes are laid out first: digits the rows do not read stay at cell 0 /
+    value 0 (they cannot change these f_k), the other slots at their fixed range; the read
+    digits are stepped like an odometer (no division per entry)."""
+    d, q, nx, nu = shape.size, in_shape.size, x_lo0.size, u_lo0.size
+    first = ch * BATCH
+    m = min(BATCH, size - first)
+    xlo, xhi = np.empty(nx * m), np.empty(nx * m)
+    ulo, uhi = np.empty(max(nu, 1) * m), np.empty(max(nu, 1) * m)
+    rlo, rhi = np.empty(max(d, 1) * m), np.empty(max(d, 1) * m)
+    scratch = np.empty(max(work, 1) * m)
     for p in range(d):
-        xlo[p] = bnd[bnd_off[p]]
-        xhi[p] = bnd[bnd_off[p] + 1]
-    for r in range(in_shape.size):
-        ulo[r] = vals[val_off[r]]
-        uhi[r] = ulo[r]
-    rem = np.int64(t)
-    for m in range(dep_u.size - 1, -1, -1):
-        r = dep_u[m]
-        j = rem % in_shape[r]
-        rem //= in_shape[r]
-        ulo[r] = vals[val_off[r] + j]
-        uhi[r] = ulo[r]
-    for m in range(dep_x.size - 1, -1, -1):
-        p = dep_x[m]
-        j = rem % shape[p]
-        rem //= shape[p]
-        xlo[p] = bnd[bnd_off[p] + j]
-        xhi[p] = bnd[bnd_off[p] + j + 1]
-    reach(xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes)
-    j_lo, j_hi, o = _successor_dim(bnd, bnd_off[k], shape[k], inv_w[k], controlled[k],
-                                   rlo[k], rhi[k])
-    t_lo[t] = j_lo
-    t_hi[t] = j_hi
-    t_out[t] = o
+        a, b = bnd[bnd_off[p]], bnd[bnd_off[p] + 1]
+        for i in range(m):
+            xlo[p * m + i] = a
+            xhi[p * m + i] = b
+    _fill_fixed(xlo, xhi, m, d, nx - d, x_lo0, x_hi0)
+    for r in range(q):
+        a = vals[val_off[r]]
+        for i in range(m):
+            ulo[r * m + i] = a
+            uhi[r * m + i] = a
+    _fill_fixed(ulo, uhi, m, q, nu - q, u_lo0, u_hi0)
+    nd = radix.size
+    dig = np.empty(nd, dtype=np.int64)
+    rem = np.int64(first)
+    for a in range(nd - 1, -1, -1):
+        dig[a] = rem % radix[a]
+        rem //= radix[a]
+    nxd = dep_x.size
+    for i in range(m):
+        for a in range(nxd):
+            p = dep_x[a]
+            xlo[p * m + i] = bnd[bnd_off[p] + dig[a]]
+            xhi[p * m + i] = bnd[bnd_off[p] + dig[a] + 1]
+        for a in range(nxd, nd):
+            r = dep_u[a - nxd]
+            ulo[r * m + i] = vals[val_off[r] + dig[a]]
+            uhi[r * m + i] = ulo[r * m + i]
+        a = nd - 1
+        while a >= 0:
+            dig[a] += 1
+            if dig[a] < radix[a]:
+                break
+            dig[a] = 0
+            a -= 1
+    reach(m, xlo.ctypes, xhi.ctypes, ulo.ctypes, uhi.ctypes, rlo.ctypes, rhi.ctypes,
+          scratch.ctypes)
+    for g in range(rows.size):
+        k = rows[g]
+        base = starts[g] + first
+        for i in range(m):
+            j_lo, j_hi, o = _successor_dim(bnd, bnd_off[k], shape[k], inv_w[k], controlled[k],
+                                           rlo[k * m + i], rhi[k * m + i])
+            t_lo[base + i] = j_lo
+            t_hi[base + i] = j_hi
+            t_out[base + i] = o
 
 
 @njit(cache=True, parallel=True)
-def _row_table_parallel(reach, k, dep_x, dep_u, grid, t_lo, t_hi, t_out):
-    # The record is unpacked once here: the per-entry call takes plain arrays (passing it
+def _row_tables_parallel(reach, work, rows, starts, dep_x, dep_u, radix, grid, t_lo, t_hi,
+                         t_out):
+    # The record is unpacked once here: the per-chunk call takes plain arrays (passing it
     # the record was measured 10-15% slower).
     shape, bnd, bnd_off, inv_w = grid.shape, grid.bounds, grid.bound_off, grid.inv_width
     controlled, in_shape, vals, val_off = grid.controlled, grid.in_shape, grid.values, grid.value_off
     x_lo0, x_hi0, u_lo0, u_hi0 = grid.x_lo, grid.x_hi, grid.u_lo, grid.u_hi
-    for t in prange(t_lo.size):
-        _row_entry(t, reach, k, dep_x, dep_u, shape, bnd, bnd_off, inv_w, controlled, x_lo0,
-                   x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, t_lo, t_hi, t_out)
+    size = np.int64(1)
+    for a in range(radix.size):
+        size *= radix[a]
+    for ch in prange((size + BATCH - 1) // BATCH):
+        _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, bnd_off,
+                   inv_w, controlled, x_lo0, x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, size,
+                   t_lo, t_hi, t_out)
 
 
 def flat_grid(boundaries: Sequence[np.ndarray], controlled: Sequence[bool],
@@ -271,16 +319,18 @@ def _checked_reads(reads: Sequence[Reads], d: int, q: int) -> list[Reads]:
 
 
 def row_tables(reach: Any, grid: Grid, reads: Sequence[Reads], *, dtype: npt.DTypeLike,
-               parallel: bool | None = None) -> RowTables:
+               work: int = 0, parallel: bool | None = None) -> RowTables:
     """S_sigma of eqs. (4)-(6) in factored form: one row table per modeled state.
 
     `reach` is the subsystem's compiled reach function (`symctl.codegen.reach`):
-    ``reach(xlo, xhi, ulo, uhi, rlo, rhi)`` over pointers to float64 slots, writing the box
-    of eq. (4).  `reads[k]` lists the digits f_k reads; entry t of table k evaluates `reach`
-    on the cell and values of t's digits (the others at cell 0 / value 0) and keeps the
-    successor range (eq. 5) and Out condition (eq. 6) along k.  Ranges are stored in
-    `dtype`, an integer dtype holding every cell index.  `parallel` chooses all threads or
-    one (None: by the table's size, `symctl.kernels.threads`)."""
+    ``reach(n, xlo, xhi, ulo, uhi, rlo, rhi, work)`` over pointers to float64, a batch of n
+    boxes with slot k of entry i at ``k * n + i``, writing the boxes of eq. (4); it needs
+    `work` scratch doubles per entry.  `reads[k]` lists the digits f_k reads; entry t of
+    table k evaluates `reach` on the cell and values of t's digits (the others at cell 0 /
+    value 0) and keeps the successor range (eq. 5) and Out condition (eq. 6) along k.  Rows
+    reading the same digits share their evaluations (one reach call fills all their tables).
+    Ranges are stored in `dtype`, an integer dtype holding every cell index.  `parallel`
+    chooses all threads or one (None: by the table's size, `symctl.kernels.threads`)."""
     grid = _checked_grid(grid)
     d, q = grid.shape.size, grid.in_shape.size
     reads = _checked_reads(reads, d, q)
@@ -288,32 +338,38 @@ def row_tables(reach: Any, grid: Grid, reads: Sequence[Reads], *, dtype: npt.DTy
     if dt.kind not in "iu" or np.iinfo(dt).max < max(1, int(grid.shape.max(initial=0))):
         raise ValueError(f"dtype must be an integer dtype holding cell indices up to "
                          f"{int(grid.shape.max(initial=0))}, got {dt}")
+    if not isinstance(work, int) or work < 0:
+        raise ValueError(f"work must be a nonnegative int (scratch doubles per entry), got {work!r}")
     x_stride = np.zeros((d, d), dtype=np.int64)
     u_stride = np.zeros((d, q), dtype=np.int64)
-    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    sizes = []
     for k, r in enumerate(reads):
         radix = np.array([grid.shape[p] for p in r.states] + [grid.in_shape[j] for j in r.inputs],
                          dtype=np.int64)
         strides = c_strides(radix)
         x_stride[k, list(r.states)] = strides[:len(r.states)]
         u_stride[k, list(r.inputs)] = strides[len(r.states):]
-        size = int(np.prod(radix, dtype=np.int64))
-        t_lo, t_hi = np.empty(size, dtype=dt), np.empty(size, dtype=dt)
-        t_out = np.empty(size, dtype=np.bool_)
-        with threads_for(size, parallel):
-            _row_table_parallel(reach, k, np.array(r.states, dtype=np.int64),
-                                np.array(r.inputs, dtype=np.int64), grid, t_lo, t_hi, t_out)
-        parts.append((t_lo, t_hi, t_out))
+        sizes.append(int(np.prod(radix, dtype=np.int64)))
+    tab_off = np.cumsum([0, *sizes[:-1]]).astype(np.int64)
+    total = int(sum(sizes))
+    t_lo, t_hi = np.empty(total, dtype=dt), np.empty(total, dtype=dt)
+    t_out = np.empty(total, dtype=np.bool_)
+    groups: dict[Reads, list[int]] = {}
+    for k, r in enumerate(reads):
+        groups.setdefault(r, []).append(k)
+    for r, rows in groups.items():
+        radix = np.array([grid.shape[p] for p in r.states] + [grid.in_shape[j] for j in r.inputs],
+                         dtype=np.int64)
+        with threads_for(sizes[rows[0]], parallel):
+            _row_tables_parallel(reach, work, np.array(rows, dtype=np.int64), tab_off[rows],
+                                 np.array(r.states, dtype=np.int64),
+                                 np.array(r.inputs, dtype=np.int64), radix, grid, t_lo, t_hi,
+                                 t_out)
     n_inputs = int(np.prod(grid.in_shape, dtype=np.int64))
     digits = np.stack(np.unravel_index(np.arange(n_inputs), tuple(grid.in_shape)), axis=1) \
         if q else np.zeros((n_inputs, 0), dtype=np.int64)
-    sizes = [p[0].size for p in parts]
     return RowTables(
-        t_lo=np.concatenate([p[0] for p in parts]),
-        t_hi=np.concatenate([p[1] for p in parts]),
-        t_out=np.concatenate([p[2] for p in parts]),
-        tab_off=np.cumsum([0, *sizes[:-1]]).astype(np.int64),
-        x_stride=x_stride,
+        t_lo=t_lo, t_hi=t_hi, t_out=t_out, tab_off=tab_off, x_stride=x_stride,
         in_off=np.ascontiguousarray(digits.astype(np.int64) @ u_stride.T, dtype=np.int64),
     )
 

@@ -151,6 +151,7 @@ def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str
         used = problem.row_variables(i)
         reads.append(Reads(tuple(p for p, g in enumerate(sub.modeled) if state_var(g) in used),
                            tuple(r for r, g in enumerate(sub.inputs) if input_var(g) in used)))
-    tables = row_tables(load_reach(source), grid, reads, dtype=cell_index_dtype(max(shape) + 1),
-                        parallel=parallel)
+    reach = load_reach(source)
+    tables = row_tables(reach.fn, grid, reads, dtype=cell_index_dtype(max(shape) + 1),
+                        work=reach.work, parallel=parallel)
     return Abstraction(sub, shape, in_shape, tables)

@@ -215,3 +215,43 @@ def test_flow_step_source_integrates_one_period(tmp_path):
     for r in range(2):
         ref = reference_flow(p, x[r], {"u0": u[r, 0], "w0": w[r, 0]}, steps=200)
         np.testing.assert_allclose(out[r], ref, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(("text", "method", "decomposition"),
+                         [(PENDULUM, "mixed_monotone", "all"), (PENDULUM, "growth_bound", "all"),
+                          (CHAIN, "mixed_monotone", "split"), (CHAIN, "growth_bound", "split")])
+def test_batched_tables_equal_one_box_at_a_time(text, method, decomposition):
+    """The abstraction kernel evaluates the reach function on batches of boxes (SIMD over
+    the batch); every pair's successor range and Out must be exactly what one call on that
+    pair's box alone gives (eqs. 5-6 applied here in Python)."""
+    p = compile_text(text.replace("METHOD", method))
+    for sub in p.decompositions[decomposition]:
+        a = abstract_subsystem(p, sub)
+        reach = Reach(p, sub)
+        for c in range(a.n_cells):
+            cell = np.unravel_index(c, a.shape)
+            for v in range(a.n_inputs):
+                inp = np.unravel_index(v, a.input_shape) if a.input_shape else ()
+                box = {f"x{i}": (float(p.x_lo[i]), float(p.x_hi[i])) for i in range(p.n_states)}
+                box |= {f"u{j}": (float(p.u_lo[j]), float(p.u_hi[j]))
+                        for j in range(len(p.input_names))}
+                box |= {f"w{j}": (float(p.w_lo[j]), float(p.w_hi[j]))
+                        for j in range(len(p.disturbance_names))}
+                for m, i in enumerate(sub.modeled):
+                    box[f"x{i}"] = (float(p.boundaries[i][cell[m]]),
+                                    float(p.boundaries[i][cell[m] + 1]))
+                for m, j in enumerate(sub.inputs):
+                    box[f"u{j}"] = (float(p.input_grid[j][inp[m]]),) * 2
+                bounds = reach.call(box)
+                out = False
+                for m, i in enumerate(sub.modeled):
+                    lo, hi = bounds[i]
+                    bnd = p.boundaries[i]
+                    meets = [k for k in range(len(bnd) - 1) if bnd[k] <= hi and lo <= bnd[k + 1]]
+                    got = (int(a.succ_lo[c, v, m]), int(a.succ_hi[c, v, m]))
+                    if meets:
+                        assert got == (min(meets), max(meets)), (c, v, m)
+                    else:
+                        assert got[0] > got[1], (c, v, m)
+                    out = out or not meets or (sub.controlled[m] and not bnd[0] <= lo <= hi <= bnd[-1])
+                assert bool(a.out[c, v]) == out, (c, v)
