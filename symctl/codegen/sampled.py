@@ -16,7 +16,9 @@ what the modeled rows read; unmodeled ones start in their whole safe interval):
   disturbance at the centre of their boxes; the radius by r' = L r + M rho, where
   L_ii = sup d f_i/d x_i, L_ij = sup |d f_i/d x_j| (a Metzler bound of the Jacobian) and
   M = sup |d f/d (u, w)| for the inputs and disturbances with radius rho.  The box is
-  c(tau) +- r(tau).
+  c(tau) +- r(tau).  As in SCOTS, the matrix is taken per input value where the plan has
+  the facts for it (`ReachPlan.value_partials`): with the modes of a switched system as an
+  input's points, each mode gets its own coupling terms, not those of every mode.
 
 The Jacobian bounds are proved on an a-priori enclosure D of every trajectory of one
 period (`symctl.proofs.reach.a_priori_domain`).  Both ODEs are integrated by RK4
@@ -37,6 +39,7 @@ from symctl.codegen.interval import float_literal
 from symctl.codegen.mixed import choices
 from symctl.codegen.slots import Stepped, slot
 from symctl.model.expr import state_var, to_source, variables
+from symctl.model.plan import Partial
 from symctl.model.problem import Problem
 
 if TYPE_CHECKING:  # symctl.codegen.reach imports this module when it generates a body
@@ -152,7 +155,8 @@ def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, in
     for _, m in sorted(u_slot.items(), key=lambda kv: kv[1]):
         common.append(f"pc{m} = 0.5 * ({slot('ulo', m)} + {slot('uhi', m)})")
         common.append(f"pr{m} = max({slot('uhi', m)} - pc{m}, pc{m} - {slot('ulo', m)})")
-    rhs = {k: _radius_terms(problem, layout.states[k], x_slot, u_slot) for k in range(n)}
+    rhs = {k: _radius_terms(problem, layout.states[k], k, x_slot, u_slot, common)
+           for k in range(n)}
     step: list[str] = []
     for stage, prev, frac in STAGES:
         if prev is None:
@@ -171,7 +175,7 @@ def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, in
         for k in range(n):
             g = layout.states[k]
             step.append(f"dc{stage}_{k} = {to_source(problem.dynamics[g], rename)}")
-            src = " + ".join(f"{float_literal(c)} * {t.format(r=rn)}" for t, c in rhs[k]) or "0.0"
+            src = " + ".join(f"{c} * {t.format(r=rn)}" for t, c in rhs[k]) or "0.0"
             step.append(f"dr{stage}_{k} = {src}")
     sixth = float_literal(h / 6.0)
     for k in range(n):
@@ -183,17 +187,42 @@ def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, in
                    flags=tuple(f"ok{k}" for k in range(n)), steps=problem.plan.substeps)
 
 
-def _radius_terms(problem: Problem, g: int, x_slot: Mapping[str, int],
-                  u_slot: Mapping[str, int]) -> list[tuple[str, float]]:
-    """The radius right-hand side (L r + M rho) of state g, as (slot template, constant
-    coefficient): L_gg = sup df_g/dx_g, and sup |df_g/dv| for every other variable v."""
+def _coefficient(p: Partial, diagonal: bool) -> float:
+    """The Metzler bound's entry from one partial derivative's facts: sup d f_i/d x_i on the
+    diagonal, sup |d f_i/d v| elsewhere."""
+    return p.hi if diagonal else max(abs(p.lo), abs(p.hi))
+
+
+def _radius_terms(problem: Problem, g: int, k: int, x_slot: Mapping[str, int],
+                  u_slot: Mapping[str, int], common: list[str]) -> list[tuple[str, str]]:
+    """The radius right-hand side (L r + M rho) of state g (local slot k), as (slot
+    template, coefficient source): L_gg = sup df_g/dx_g, and sup |df_g/dv| for every other
+    variable v, over D and the input box.  Where the plan has facts with an input held at
+    one value (`ReachPlan.value_partials`), the coefficient is the least of the whole-box
+    one and those of the values the entry's inputs hold exactly (chosen by lines appended
+    to `common`): every one of them bounds the derivative wherever that input has that
+    value, so the least does too."""
     own = state_var(g)
+    fixed = problem.plan.value_partials[g] if problem.plan.value_partials else ()
     terms = []
-    for v, p in problem.plan.partials[g].items():
-        coef = p.hi if v == own else max(abs(p.lo), abs(p.hi))
+    for t, (v, p) in enumerate(problem.plan.partials[g].items()):
+        coef = _coefficient(p, v == own)
         if coef == 0.0:
             continue
-        terms.append((f"{{r}}{x_slot[v]}" if v in x_slot else f"pr{u_slot[v]}", coef))
+        template = f"{{r}}{x_slot[v]}" if v in x_slot else f"pr{u_slot[v]}"
+        better = [(vp, _coefficient(vp.partials[v], v == own)) for vp in fixed
+                  if v in vp.partials and vp.variable in u_slot]
+        better = [(vp, c) for vp, c in better if c < coef]
+        if not better:
+            terms.append((template, float_literal(coef)))
+            continue
+        name = f"m{k}_{t}"
+        common.append(f"{name} = {float_literal(coef)}")
+        for vp, c in better:
+            m, value = u_slot[vp.variable], float_literal(vp.value)
+            common.append(f"{name} = min({name}, {float_literal(c)}) if ({slot('ulo', m)} == "
+                          f"{value}) & ({slot('uhi', m)} == {value}) else {name}")
+        terms.append((template, name))
     return terms
 
 

@@ -30,6 +30,16 @@ class Partial(NamedTuple):
     hi: float
 
 
+class ValuePartials(NamedTuple):
+    """Jacobian facts of one row with one input held at one of its values (the growth
+    bound's Metzler matrix per input value): ``partials`` as in `ReachPlan.partials`, on the
+    plan's domain with `variable` fixed to `value`."""
+
+    variable: str
+    value: float
+    partials: dict[str, Partial]
+
+
 @dataclass(frozen=True)
 class ReachPlan:
     """What `plan_reach` proved about a problem, per dynamics row.
@@ -43,7 +53,10 @@ class ReachPlan:
       the transitive closure);
     * ``signatures[i]``: row i up to renaming with its variables in first-seen order
       (rows of an index family share one: proofs and abstractions are shared by it);
-    * ``substeps``: RK4 steps per sampling period (sampled systems; 0 otherwise).
+    * ``substeps``: RK4 steps per sampling period (sampled systems; 0 otherwise);
+    * ``value_partials[i]``: ``growth_bound`` only: f_i's Jacobian facts with one input it
+      reads held at one value of its grid, for every such input and value (none for an
+      input with more than `symctl.proofs.reach.VALUE_PROOFS_LIMIT` values).
     """
 
     method: str
@@ -54,3 +67,4 @@ class ReachPlan:
     partials: tuple[dict[str, Partial], ...] = ()
     signatures: tuple[tuple[RowSignature, tuple[str, ...]], ...] = ()
     substeps: int = 0
+    value_partials: tuple[tuple[ValuePartials, ...], ...] = ()

@@ -27,8 +27,8 @@ import ast
 import math
 
 from symctl.errors import Issue, ProblemError
-from symctl.model.expr import rename_variables, row_signature, state_var, variables
-from symctl.model.plan import Partial, ReachPlan, RowSignature
+from symctl.model.expr import input_var, rename_variables, row_signature, state_var, variables
+from symctl.model.plan import Partial, ReachPlan, RowSignature, ValuePartials
 from symctl.model.problem import Problem
 from symctl.proofs.enclose import Box, DomainProblem, enclose, evaluate
 from symctl.proofs.interval import Interval, IntervalDomainError
@@ -44,6 +44,9 @@ DEFAULT_SUBSTEPS = 5
 """RK4 steps per sampling period when `reach.substeps` is omitted (SCOTS's dcdc uses 5)."""
 
 DISCRETE_METHODS = ("monotone", "interval", "mixed_monotone")
+
+VALUE_PROOFS_LIMIT = 64
+"""Inputs with at most this many values get growth-bound Jacobian facts per value."""
 
 _BOX = "the safe box x input box"
 
@@ -289,8 +292,33 @@ def _plan_sampled(problem: Problem, method: str) -> ReachPlan:
               + f"{what}, integrated by RK4 over tau = {problem.sampling:g} in "
               f"{substeps} substeps; Jacobian bounds proved on D = "
               f"{dtext}{' ...' if n > 4 else ''}")
+    per_value = _value_partials(problem, domain) if chosen == "growth_bound" else ()
     return ReachPlan(chosen, reason, domain, closures(problem.dynamics), _signs(partials),
-                     partials, substeps=substeps)
+                     partials, substeps=substeps, value_partials=per_value)
+
+
+def _value_partials(problem: Problem, domain: Box) -> tuple[tuple[ValuePartials, ...], ...]:
+    """Per row, the Jacobian facts on D with one input held at one of its values (SCOTS
+    takes the growth bound's matrix per input value: a switched system's modes then do not
+    lend each other their coupling terms).  Each is proved like the whole-box facts, on the
+    sub-box where that input is the point [value, value], so it holds for every pair whose
+    modeled input has that value.  A failed proof only means no facts for that value."""
+    out = []
+    for expr in problem.dynamics:
+        row: list[ValuePartials] = []
+        used = variables(expr)
+        for j, grid in enumerate(problem.input_grid):
+            v = input_var(j)
+            if v not in used or grid.size > VALUE_PROOFS_LIMIT:
+                continue
+            for value in grid.tolist():
+                try:
+                    facts = partial_bounds(expr, {**domain, v: (value, value)})
+                except (UndefinedOnBoxError, JacobianError):
+                    continue
+                row.append(ValuePartials(v, float(value), facts))
+        out.append(tuple(row))
+    return tuple(out)
 
 
 def a_priori_domain(problem: Problem) -> dict[str, tuple[float, float]]:

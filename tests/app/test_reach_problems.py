@@ -114,3 +114,19 @@ def test_sampled_successors_are_covered(name):
                 if bnd[0] <= y[i] <= bnd[-1]:
                     lo, hi = int(a.succ_lo[c, v, m]), int(a.succ_hi[c, v, m])
                     assert bnd[lo] - tol <= y[i] <= bnd[hi + 1] + tol, (name, d, k, y[i])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["mixed_monotone", "growth_bound"])
+def test_scots_grid_gives_scots_winning_domain(tmp_path, method):
+    """problems/dcdc_scots_grid.yaml is SCOTS's examples/dcdc at its published grid; SCOTS
+    v0.2 (upstream c2e5cce, run on this machine) reports a winning domain of 593,089 cells.
+    The growth bound matches it only with the Metzler matrix per mode, as SCOTS takes it."""
+    f = tmp_path / "scots.yaml"
+    f.write_text((PROBLEMS / "dcdc_scots_grid.yaml").read_text()
+                 .replace("method: mixed_monotone", f"method: {method}"))
+    result = runner.invoke(app, ["batch", str(f), "--json", str(tmp_path / "out.json")])
+    assert result.exit_code == 0, result.output
+    cases = json.loads((tmp_path / "out.json").read_text())["cases"]
+    assert [(c["decomposition"], c["domain"], c["status"]) for c in cases] == \
+        [("centralized", 593089, "pass")]

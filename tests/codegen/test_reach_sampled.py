@@ -255,3 +255,39 @@ def test_batched_tables_equal_one_box_at_a_time(text, method, decomposition):
                         assert got[0] > got[1], (c, v, m)
                     out = out or not meets or (sub.controlled[m] and not bnd[0] <= lo <= hi <= bnd[-1])
                 assert bool(a.out[c, v]) == out, (c, v)
+
+
+# SCOTS v0.2's growth bound on its DC-DC example (upstream c2e5cce, examples/dcdc, measured by
+# running it: r'(t) = L_u r with L_u per mode, RK4 in 5 steps over tau = 0.5): the radius
+# after one period over the radius at the start, per mode, to the digits SCOTS printed.
+SCOTS_RADIUS_GROWTH = {1.0: (0.99170, 0.99292), 2.0: (1.02437, 1.02876)}
+
+
+def test_growth_bound_takes_the_metzler_matrix_per_mode_as_scots_does():
+    """Mode 1 of the converter has no coupling between il and vc; with the matrix over the
+    hull of both modes it would inherit mode 2's, and grow faster than SCOTS's radius."""
+    reach = _dcdc("growth_bound")
+    plan = reach.problem.plan
+    assert {(vp.variable, vp.value) for row in plan.value_partials for vp in row} == \
+        {("u0", 1.0), ("u0", 2.0)}
+    widths = {}
+    for mode, expected in SCOTS_RADIUS_GROWTH.items():
+        box = {"x0": (1.3, 1.3005), "x1": (5.6, 5.6005), "u0": (mode, mode)}
+        bounds = reach.call(box)
+        got = [(bounds[k][1] - bounds[k][0]) / 0.0005 for k in range(2)]
+        assert got == pytest.approx(expected, abs=6e-6), (mode, got)
+        widths[mode] = got
+    # an input not held at one value (the whole range [1, 2]) gets the hull's matrix
+    bounds = reach.call({"x0": (1.3, 1.3005), "x1": (5.6, 5.6005), "u0": (1.0, 2.0)})
+    for k in range(2):
+        assert (bounds[k][1] - bounds[k][0]) / 0.0005 > max(widths[1.0][k], widths[2.0][k])
+
+
+def test_value_facts_only_for_growth_bound_and_few_values():
+    assert _dcdc("mixed_monotone").problem.plan.value_partials == ()
+    many = compile_text(PENDULUM.replace("METHOD", "growth_bound").replace("values: 3",
+                                                                           "values: 65"))
+    assert many.plan.value_partials == ((), ())
+    few = _reach(PENDULUM, "growth_bound").problem
+    assert [vp.value for vp in few.plan.value_partials[1]] == [-2.0, 0.0, 2.0]
+    assert few.plan.value_partials[0] == ()  # th' = om reads no input
