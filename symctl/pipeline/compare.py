@@ -11,16 +11,19 @@ I^c_hat), so detection is a check, not a search.  Then
 * Corollary 6 (when the coarse decomposition has I^c = I for every sigma):
   C_hat_c(s) subset C_c(s) for all s,
 
-are checked numerically by enumerating P x V when it is small enough.
-The composed successor set of (s, u) is the intersection of the subsystems'
-cylinders, itself an integer box; it is computed in a Numba kernel
-(`symctl.kernels.compare.count_violations`) from the factored tables, never stored.
+are counted exactly, pair by pair over P x V, from small factors over the digits of the
+states and inputs (`symctl.pipeline.factored`), whatever the size of P; when a factor
+would be too large, by enumerating P x V if that is small enough: the composed successor
+set of (s, u), the intersection of the subsystems' cylinders (an integer box), is then
+formed in a Numba kernel (`symctl.kernels.compare.count_violations`) from the factored
+tables, never stored.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from symctl.bigint import short
 from symctl.kernels.compare import (
     DecompositionPart,
     PackedDecomposition,
@@ -29,10 +32,11 @@ from symctl.kernels.compare import (
 )
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
+from symctl.pipeline.factored import FACTOR_LIMIT, violations_by_factors
 from symctl.pipeline.run import DecompositionResult
 
 ENUMERATION_LIMIT = 50_000_000
-"""Largest |P| x |V| checked pair by pair."""
+"""Largest |P| x |V| checked by enumeration (when the factors are too large)."""
 
 
 @dataclass
@@ -80,19 +84,24 @@ def compare_pair(problem: Problem, coarse: DecompositionResult,
     pair = f"{coarse.name} ⪯ {fine.name}"
     corollary_applies = all(all(s.controlled) for s in subs_c)
     size = problem.total_cells() * problem.total_inputs()
-    if size > ENUMERATION_LIMIT:
-        why = f"skipped: |P|x|V| = {size} > {ENUMERATION_LIMIT} pairs to enumerate"
+    found = violations_by_factors(problem, coarse, fine)
+    if found is None and size > ENUMERATION_LIMIT:
+        why = (f"skipped: a factor would exceed {FACTOR_LIMIT:,} entries and |P|x|V| = "
+               f"{short(size)} > {ENUMERATION_LIMIT:,} pairs to enumerate")
         checks = [Check(f"Theorem 5 ({pair})", None, why)]
         if corollary_applies:
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks
-    bad_box, bad_out, bad_ctrl = count_violations(problem.cells, problem.values, pack(coarse),
-                                                  pack(fine))
+    if found is None:
+        found = count_violations(problem.cells, problem.values, pack(coarse), pack(fine))
+    bad_box, bad_out, bad_ctrl = found
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
-                    f"{size} pairs: {bad_box} successor sets and {bad_out} Out transitions of "
+                    f"{short(size)} pairs: {short(bad_box)} successor sets and {short(bad_out)} "
+                    f"Out transitions of "
                     f"{coarse.name} missing from {fine.name}")]
     name = f"Corollary 6 (C_c[{fine.name}] ⊆ C_c[{coarse.name}])"
-    detail = f"{size} pairs: {bad_ctrl} (s, u) allowed by {fine.name} but not by {coarse.name}"
+    detail = (f"{short(size)} pairs: {short(bad_ctrl)} (s, u) allowed by {fine.name} but not by "
+              f"{coarse.name}")
     if not corollary_applies:
         detail += f" (not guaranteed by the paper: {coarse.name} has observed states)"
     checks.append(Check(name, bad_ctrl == 0, detail))
