@@ -24,6 +24,13 @@ TEMP_SUFFIX = ".symctl-tmp"
 """Every temporary output file ends so (recognisable, e.g. after a SIGKILL)."""
 
 
+def cache_root() -> Path:
+    """Where symctl keeps what it can always recompute (generated modules and their machine
+    code, proofs): ``$SYMCTL_CACHE_DIR``, else ``~/.cache/symctl``."""
+    root = os.environ.get("SYMCTL_CACHE_DIR")
+    return Path(root) if root else Path.home() / ".cache" / "symctl"
+
+
 def _umask() -> int:
     """The process umask, read without changing it where /proc allows."""
     try:

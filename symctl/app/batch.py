@@ -19,9 +19,7 @@ import re
 import time
 import traceback
 import xml.etree.ElementTree as ET
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -135,6 +133,9 @@ def run_batch(paths: list[str], jobs: int = 1) -> BatchReport:
         raise BadInput(f"--jobs must be >= 1, got {jobs}")
     t0 = time.perf_counter()
     if jobs > 1 and len(paths) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
         with ProcessPoolExecutor(max_workers=min(jobs, len(paths)),
                                  mp_context=get_context("spawn")) as pool:
             results = list(pool.map(run_file, paths))

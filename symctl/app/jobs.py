@@ -12,15 +12,12 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from symctl.app.batch import BatchReport, batch_json, junit_xml, run_batch
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
 from symctl.files import check_output, write_text
-from symctl.io import schema as S
-from symctl.io.hdf5 import StoredFile, file_kind, read_results, write_results
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.pipeline.compare import Check, compare_all
@@ -32,25 +29,14 @@ from symctl.pipeline.run import (
     no_progress,
     run_decomposition,
 )
-from symctl.pipeline.synthesize import synthesize_subsystem
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem
-from symctl.use.assignments import parse_assignments
-from symctl.use.controller import load_controller
-from symctl.use.export import Exported, check_export, export
-from symctl.use.plot import PlotInfo, picture_path, plot_domain, plot_trajectories
-from symctl.use.simulate import (
-    TRAJECTORY_SUFFIXES,
-    SimulationResult,
-    check_simulation,
-    initial_states,
-    read_trajectories,
-    simulate,
-    trajectory_meta,
-    trajectory_path,
-    violations_path,
-    write_trajectories,
-)
+
+if TYPE_CHECKING:  # the jobs import what they use when they run (start-up stays light)
+    from symctl.io.hdf5 import StoredFile
+    from symctl.use.export import Exported
+    from symctl.use.plot import PlotInfo
+    from symctl.use.simulate import SimulationResult
 
 HDF5_SUFFIXES = (".h5", ".hdf5")
 
@@ -152,6 +138,9 @@ def abstract_job(source: Source, names: list[str] | None, out: str | Path | None
                  progress: Progress = no_progress, force: bool = False) -> Written:
     """Build the abstractions of the chosen decompositions and write them (by default to
     ``<problem>.abstraction.h5``)."""
+    from symctl.io import schema as S
+    from symctl.io.hdf5 import write_results
+
     problem = _problem(source, cells, values)
     target = check_output(out if out is not None
                           else default_output(_source_path(source), ".abstraction.h5"))
@@ -168,6 +157,9 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
                    progress: Progress = no_progress, force: bool = False) -> Written:
     """Controllers from a problem file, or from an abstraction file; writes a controller file
     (by default ``<name>.controller.h5``)."""
+    from symctl.io import schema as S
+    from symctl.io.hdf5 import file_kind, read_results, write_results
+
     target = out if out is not None else default_output(_source_path(source), ".controller.h5")
     if not isinstance(source, Problem) and str(source).endswith(HDF5_SUFFIXES):
         if cells is not None or values is not None:
@@ -194,6 +186,8 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
 
 def _synthesize_stored(stored: StoredFile, names: list[str] | None,
                        progress: Progress) -> list[DecompositionResult]:
+    from symctl.pipeline.synthesize import synthesize_subsystem
+
     wanted = select(stored.problem, names) if names else [r.name for r in stored.results]
     results = []
     for res in stored.results:
@@ -281,6 +275,19 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
     Writes the trajectories to `output` (.csv or .json) if given; the runs that leave X
     or dom C_c (a contradiction of Theorem 4) always go to `violations_path`.
     """
+    import numpy as np
+
+    from symctl.use.controller import load_controller
+    from symctl.use.simulate import (
+        check_simulation,
+        initial_states,
+        simulate,
+        trajectory_meta,
+        trajectory_path,
+        violations_path,
+        write_trajectories,
+    )
+
     out = None if output is None else check_output(trajectory_path(output))
     ctl = load_controller(controller, decomposition)
     check_simulation(ctl, steps, policy, disturbance)
@@ -308,6 +315,11 @@ def plot_job(source: str | Path, output: str | Path | None = None, *,
              style: str = "auto", max_runs: int = 200) -> PlotInfo:
     """Draw a controller file's subsystem domain, or a trajectory file (.csv/.json); the
     picture goes to `output` (by default ``<source>.png``)."""
+    from symctl.use.assignments import parse_assignments
+    from symctl.use.controller import load_controller
+    from symctl.use.plot import picture_path, plot_domain, plot_trajectories
+    from symctl.use.simulate import TRAJECTORY_SUFFIXES, read_trajectories
+
     out = check_output(picture_path(output if output is not None
                                     else default_output(source, ".png")))
     if Path(source).suffix.lower() in TRAJECTORY_SUFFIXES:
@@ -322,6 +334,9 @@ def plot_job(source: str | Path, output: str | Path | None = None, *,
 def export_job(controller: str | Path, fmt: str = "c", output: str | Path = ".", *,
                decomposition: str | None = None, name: str = "symctl") -> Exported:
     """Write the composed controller's tables as C99 or JSON into the directory `output`."""
+    from symctl.use.controller import load_controller
+    from symctl.use.export import check_export, export
+
     check_export(fmt, output, name)
     return export(load_controller(controller, decomposition), fmt, output, name)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.markup import escape
@@ -29,8 +30,10 @@ from symctl.bigint import short
 from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
 from symctl.pipeline.run import DecompositionResult
-from symctl.use.export import Exported
-from symctl.use.plot import PlotInfo
+
+if TYPE_CHECKING:
+    from symctl.use.export import Exported
+    from symctl.use.plot import PlotInfo
 
 _WIDTH = None if sys.stdout.isatty() else 160
 out = Console(highlight=False, soft_wrap=True, width=_WIDTH)

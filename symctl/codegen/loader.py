@@ -11,21 +11,18 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import os
 import sys
 from pathlib import Path
 from types import ModuleType
 
-from symctl.files import write_text
+from symctl.files import cache_root, write_text
 
 _LOADED: dict[str, ModuleType] = {}
 
 
 def cache_dir() -> Path:
     """Where generated modules (and Numba's cache of them) live."""
-    root = os.environ.get("SYMCTL_CACHE_DIR")
-    path = Path(root) if root else Path.home() / ".cache" / "symctl"
-    path = path / "generated"
+    path = cache_root() / "generated"
     path.mkdir(parents=True, exist_ok=True)
     return path
 

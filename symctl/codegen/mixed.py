@@ -25,7 +25,8 @@ The constants a, b come from outward-rounded interval arithmetic, so they are so
 outward as well.
 
 Per-box refinement.  For a mixed variable the generated code also evaluates the interval
-extension of the symbolic derivative (sympy, turned back into a tree by `sympy_to_ast`)
+extension of the symbolic derivative (sympy, turned back into a tree by
+`symctl.codegen.refine.sympy_to_ast`)
 over the current box and intersects it with [a, b]; the end and the correction are then
 chosen at run time by the same rule, so a box on which the derivative has one sign gets
 no correction at all.  This is what makes the method tighter than `interval` on, e.g.,
@@ -37,9 +38,6 @@ from __future__ import annotations
 
 import ast
 from collections.abc import Mapping
-from fractions import Fraction
-
-import sympy
 
 from symctl.codegen.interval import Emitter, Val, float_literal, slot_env
 from symctl.codegen.monotone import (
@@ -49,10 +47,8 @@ from symctl.codegen.monotone import (
 )
 from symctl.codegen.slots import slot
 from symctl.model.expr import to_source
+from symctl.model.plan import Partial
 from symctl.model.problem import Problem
-from symctl.proofs import interval as iv
-from symctl.proofs.enclose import Box, DomainProblem, enclose
-from symctl.proofs.monotone import Partial, sympy_call, to_sympy
 
 
 def choices(partials: Mapping[str, Partial], *, upper: bool
@@ -107,10 +103,11 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
     """
     box = problem.plan.domain
     env = slot_env(x_slot, u_slot)
-    f = to_sympy(expr)
+    from symctl.codegen import refine  # sympy: only rows with mixed partials need it
+
+    f = refine.to_sympy(expr)
     lines: list[str] = []
-    rnd_dn = "_dn" if outward else ""
-    rnd_up = "_up" if outward else ""
+    rnd_dn, rnd_up = ("_dn", "_up") if outward else ("", "")
     low: dict[str, str] = {}
     high: dict[str, str] = {}
     pen_lo: list[str] = []
@@ -118,7 +115,7 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
     for m, v in enumerate(mixed):
         p = partials[v]
         a_c, b_c = f"a{r}_{m}", f"b{r}_{m}"
-        refined = _derivative_enclosure(f, v, box, env, outward, f"d{r}_{m}_")
+        refined = refine.derivative_enclosure(f, v, box, env, outward, f"d{r}_{m}_")
         if refined is None:
             lines += [f"{a_c} = {float_literal(p.lo)}", f"{b_c} = {float_literal(p.hi)}"]
         else:
@@ -177,76 +174,3 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
         acc_hi = f"_up({acc_hi} + {ph})"
     lines.append(f"{slot('rlo', r)}, {slot('rhi', r)} = _fin({acc_lo}, {acc_hi})")
     return lines
-
-
-def _derivative_enclosure(f: sympy.Expr, v: str, box: Box, env: Mapping[str, Val],
-                          outward: bool, prefix: str) -> tuple[list[str], Val] | None:
-    """Lines computing the interval extension of df/dv over the local box, or None when
-    the derivative has no interval extension usable on the whole domain."""
-    d = sympy.diff(f, sympy.Symbol(v, real=True))
-    try:
-        tree = sympy_to_ast(d)
-        enc = enclose(tree, box)
-    except (NotImplementedError, DomainProblem, KeyError):
-        return None
-    em = Emitter(outward, prefix=prefix, enclosures=enc)
-    val = em.emit(tree, env)
-    return em.lines, val
-
-
-def sympy_to_ast(e: sympy.Basic) -> ast.expr:
-    """A canonical-style tree of a sympy derivative, for `Emitter` and `enclose`.
-
-    Rationals stay exact (``ast.Constant(Fraction)``, emitted as an enclosing interval when
-    they are not floats), pi and E become enclosing intervals; Abs, Min, Max, sign and
-    Heaviside map to the piecewise helpers.  Raises NotImplementedError otherwise."""
-    if isinstance(e, sympy.Symbol):
-        return ast.Name(e.name, ast.Load())
-    number = _sympy_number(e)
-    if number is not None:
-        return number
-    if isinstance(e, sympy.Add | sympy.Mul):
-        op: ast.operator = ast.Add() if isinstance(e, sympy.Add) else ast.Mult()
-        args = [sympy_to_ast(a) for a in e.args]
-        out = args[0]
-        for a in args[1:]:
-            out = ast.BinOp(out, op, a)
-        return out
-    if isinstance(e, sympy.Pow):
-        base, ex = e.args
-        b = sympy_to_ast(base)
-        if isinstance(ex, sympy.Integer):
-            return ast.BinOp(b, ast.Pow(), ast.Constant(int(ex)))
-        if isinstance(ex, sympy.Rational) and ex.q == 2:
-            root = ast.Call(ast.Name("sqrt", ast.Load()), [b], [])
-            return ast.BinOp(root, ast.Pow(), ast.Constant(int(ex.p)))
-        return ast.BinOp(b, ast.Pow(), sympy_to_ast(ex))
-    call = sympy_call(e)
-    if call is None:
-        raise NotImplementedError(f"no interval extension for {type(e).__name__}")
-    fn, fn_args = call
-    return ast.Call(ast.Name(fn.name, ast.Load()), [sympy_to_ast(a) for a in fn_args], [])
-
-
-def _sympy_number(e: sympy.Basic) -> ast.expr | None:
-    """The constant node of a sympy number (exact), or None if `e` is not a number."""
-    if isinstance(e, sympy.Integer):
-        return ast.Constant(int(e))
-    if isinstance(e, sympy.Rational):
-        return _constant(Fraction(int(e.p), int(e.q)))
-    if isinstance(e, sympy.Float):
-        q = sympy.Rational(e)
-        return _constant(Fraction(int(q.p), int(q.q)))
-    if e is sympy.pi:
-        return _constant(iv.PI)
-    if e is sympy.E:
-        return _constant(iv.E)
-    return None
-
-
-def _constant(value: Fraction | iv.Interval) -> ast.expr:
-    """A constant node holding an exact rational or an enclosing interval (the canonical
-    trees only hold int/float; `Emitter` and `enclose` accept these too)."""
-    node = ast.Constant(0)
-    node.value = value  # type: ignore[assignment]
-    return node

@@ -38,9 +38,12 @@ from typing import Any, NamedTuple
 
 from symctl.codegen.loader import load_generated
 from symctl.codegen.slots import Stepped
+from symctl.errors import BadInput
+from symctl.files import cache_root, write_text
 from symctl.model.expr import disturbance_var, input_var, state_var
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
+from symctl.proofs.cache import plan_key
 
 GENERATOR_VERSION = "2"
 _HELPER_CALL = re.compile(r"\b_[a-z]+\(|\bNAN\b")
@@ -82,7 +85,43 @@ def slot_maps(problem: Problem, layout: ReachLayout) -> tuple[dict[str, int], di
 
 
 def reach_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
-    """Python/Numba source of the reach function of `sub` for the problem's method."""
+    """Python/Numba source of the reach function of `sub` for the problem's method.
+
+    A source generated before for the same problem, layout and generator is read back from
+    the cache directory (`source_key`): generating the mixed-monotone refinement of a row
+    takes sympy, which a warm run then never imports."""
+    path = cache_root() / "sources" / f"{source_key(problem, sub, layout)}.py"
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, ValueError):
+        pass
+    source = _generate(problem, sub, layout)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_text(path, source)
+    except (OSError, BadInput):
+        pass
+    return source
+
+
+@cache
+def generator_hash() -> str:
+    """Hash of the sources of the code generators (`symctl.codegen`)."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def source_key(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
+    """What a reach source depends on: the problem (as its plan is keyed, which covers the
+    plan itself), the subsystem's layout and controlled states, and the generators."""
+    what = repr((plan_key(problem), layout, sub.controlled, generator_hash(), runtime_hash()))
+    return hashlib.sha256(what.encode()).hexdigest()[:32]
+
+
+def _generate(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str:
     from symctl.codegen import interval as reach_interval
     from symctl.codegen import mixed as reach_mixed
     from symctl.codegen import monotone as reach_monotone

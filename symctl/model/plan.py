@@ -10,7 +10,7 @@ variables each row's bound depends on).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 RowSignature = tuple[str, tuple[tuple[float, float], ...]]
 """A row up to renaming: its source over v0, v1, ... and the ranges of those variables."""
@@ -68,3 +68,66 @@ class ReachPlan:
     signatures: tuple[tuple[RowSignature, tuple[str, ...]], ...] = ()
     substeps: int = 0
     value_partials: tuple[tuple[ValuePartials, ...], ...] = ()
+
+
+PLAN_FORMAT = 1
+"""Version of `plan_to_data`'s layout (a stored plan of another version is ignored)."""
+
+
+def _partials_data(row: dict[str, Partial]) -> dict[str, list[Any]]:
+    return {v: [p.sign, p.lo, p.hi] for v, p in row.items()}
+
+
+def _partials_from(row: dict[str, list[Any]]) -> dict[str, Partial]:
+    return {v: Partial(None if s is None else int(s), float(lo), float(hi))
+            for v, (s, lo, hi) in row.items()}
+
+
+def plan_to_data(plan: ReachPlan) -> dict[str, Any]:
+    """The plan as JSON-ready data (floats exact through `json`'s repr; +-inf as Infinity).
+    Repeated row facts (a family's rows) are written once and referred to by index."""
+    table: list[Any] = []
+    seen: dict[str, int] = {}
+
+    def ref(item: Any) -> int:
+        key = repr(item)
+        if key not in seen:
+            seen[key] = len(table)
+            table.append(item)
+        return seen[key]
+
+    return {
+        "format": PLAN_FORMAT, "method": plan.method, "reason": plan.reason,
+        "domain": {v: list(b) for v, b in plan.domain.items()},
+        "reads": [sorted(r) for r in plan.reads],
+        "signs": [ref(s) for s in plan.signs],
+        "partials": [ref(_partials_data(p)) for p in plan.partials],
+        "signatures": [[ref([sig[0], [list(b) for b in sig[1]]]), list(order)]
+                       for sig, order in plan.signatures],
+        "substeps": plan.substeps,
+        "value_partials": [[[vp.variable, vp.value, _partials_data(vp.partials)] for vp in row]
+                           for row in plan.value_partials],
+        "table": table,
+    }
+
+
+def plan_from_data(data: dict[str, Any]) -> ReachPlan:
+    """The inverse of `plan_to_data` (KeyError, TypeError or ValueError if malformed)."""
+    if data["format"] != PLAN_FORMAT:
+        raise ValueError(f"plan format {data['format']!r}")
+    table = data["table"]
+    signatures = []
+    for k, order in data["signatures"]:
+        source, boxes = table[k]
+        signatures.append(((str(source), tuple((float(a), float(b)) for a, b in boxes)),
+                           tuple(str(v) for v in order)))
+    return ReachPlan(
+        method=str(data["method"]), reason=str(data["reason"]),
+        domain={str(v): (float(a), float(b)) for v, (a, b) in data["domain"].items()},
+        reads=tuple(frozenset(str(v) for v in r) for r in data["reads"]),
+        signs=tuple({str(v): int(s) for v, s in table[k].items()} for k in data["signs"]),
+        partials=tuple(_partials_from(table[k]) for k in data["partials"]),
+        signatures=tuple(signatures),
+        substeps=int(data["substeps"]),
+        value_partials=tuple(tuple(ValuePartials(str(v), float(x), _partials_from(p))
+                                   for v, x, p in row) for row in data["value_partials"]))

@@ -59,7 +59,7 @@ def test_abstraction_files_fix_their_grid(ring3_file, tmp_path, monkeypatch):
     abs_file = tmp_path / "abs.h5"
     written = jobs.abstract_job(ring3_file, ["local"], abs_file)
     assert written.path == abs_file and written.kind == S.KIND_ABSTRACTION
-    monkeypatch.setattr("symctl.app.jobs.read_results", _never("read_results"))
+    monkeypatch.setattr("symctl.io.hdf5.read_results", _never("read_results"))
     for overrides in ({"cells": 3}, {"values": 2}, {"cells": 3, "values": 2}):
         with pytest.raises(BadInput, match=re.escape("--cells/--values apply to problem files; "
                                                      "an abstraction file already fixes")):
@@ -93,7 +93,7 @@ def test_check_sizes_are_exact_products(ring3):
 # --- simulate ----------------------------------------------------------------------------------
 
 def test_simulate_job_checks_the_output_before_loading(case1_ctl, tmp_path, monkeypatch):
-    monkeypatch.setattr("symctl.app.jobs.load_controller", _never("load_controller"))
+    monkeypatch.setattr("symctl.use.controller.load_controller", _never("load_controller"))
     out = tmp_path / "t.txt"
     with pytest.raises(BadInput, match=re.escape(f"--output {out}: the trajectory file must "
                                                  "end in .csv or .json")):
@@ -112,9 +112,9 @@ def test_simulate_job_checks_the_output_before_loading(case1_ctl, tmp_path, monk
 ])
 def test_simulate_job_checks_the_settings_before_drawing(case1_ctl, monkeypatch, settings,
                                                          message):
-    monkeypatch.setattr("symctl.app.jobs.simulate", _never("simulate"))
+    monkeypatch.setattr("symctl.use.simulate.simulate", _never("simulate"))
     if "decomposition" not in settings:
-        monkeypatch.setattr("symctl.app.jobs.initial_states", _never("initial_states"))
+        monkeypatch.setattr("symctl.use.simulate.initial_states", _never("initial_states"))
     with pytest.raises(BadInput, match=re.escape(message)):
         jobs.simulate_job(case1_ctl, **{"decomposition": "centralized", **settings})
 
@@ -132,7 +132,7 @@ def test_simulate_job_returns_the_runs(case1_ctl, tmp_path):
 # --- export ------------------------------------------------------------------------------------
 
 def test_export_job_checks_before_loading(case1_ctl, tmp_path, monkeypatch):
-    monkeypatch.setattr("symctl.app.jobs.load_controller", _never("load_controller"))
+    monkeypatch.setattr("symctl.use.controller.load_controller", _never("load_controller"))
     blocker = tmp_path / "file"
     blocker.write_text("")
     for kwargs, message in (({"fmt": "rust"}, "--format 'rust': choose from c, json"),

@@ -150,8 +150,8 @@ def test_plot_job_checks_before_loading(files, tmp_path, monkeypatch):
     def not_yet(*args, **kwargs):
         raise AssertionError("loaded before the options were checked")
 
-    monkeypatch.setattr("symctl.app.jobs.load_controller", not_yet)
-    monkeypatch.setattr("symctl.app.jobs.read_trajectories", not_yet)
+    monkeypatch.setattr("symctl.use.controller.load_controller", not_yet)
+    monkeypatch.setattr("symctl.use.simulate.read_trajectories", not_yet)
     for kwargs, message in (
             ({"output": tmp_path / "x.gif"}, "the picture must end in .png, .svg or .pdf"),
             ({"output": tmp_path}, f"--output {tmp_path}: the picture must end in"),
