@@ -47,7 +47,7 @@ from symctl.kernels.checks import (
     offsets,
 )
 from symctl.kernels.digits import c_strides, cell_offsets
-from symctl.kernels.threads import threads_for
+from symctl.kernels.threads import run_split, split, threads_for
 
 
 class Grid(NamedTuple):
@@ -227,9 +227,11 @@ def _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, b
             t_out[base + i] = o
 
 
-@njit(cache=True, parallel=True)
-def _row_tables_parallel(reach, work, rows, starts, dep_x, dep_u, radix, grid, t_lo, t_hi,
-                         t_out):
+@njit(cache=True, nogil=True)
+def _row_tables_range(lo, hi, reach, work, rows, starts, dep_x, dep_u, radix, grid, t_lo, t_hi,
+                      t_out):
+    """Chunks lo .. hi - 1 of the row tables of `rows` (see `_row_chunk`), serially and
+    without the GIL: `symctl.kernels.threads.run_split` runs ranges of chunks in parallel."""
     # The record is unpacked once here: the per-chunk call takes plain arrays (passing it
     # the record was measured 10-15% slower).
     shape, bnd, bnd_off, inv_w = grid.shape, grid.bounds, grid.bound_off, grid.inv_width
@@ -238,7 +240,7 @@ def _row_tables_parallel(reach, work, rows, starts, dep_x, dep_u, radix, grid, t
     size = np.int64(1)
     for a in range(radix.size):
         size *= radix[a]
-    for ch in prange((size + BATCH - 1) // BATCH):
+    for ch in range(lo, hi):
         _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, bnd_off,
                    inv_w, controlled, x_lo0, x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, size,
                    t_lo, t_hi, t_out)
@@ -360,11 +362,11 @@ def row_tables(reach: Any, grid: Grid, reads: Sequence[Reads], *, dtype: npt.DTy
     for r, rows in groups.items():
         radix = np.array([grid.shape[p] for p in r.states] + [grid.in_shape[j] for j in r.inputs],
                          dtype=np.int64)
-        with threads_for(sizes[rows[0]], parallel):
-            _row_tables_parallel(reach, work, np.array(rows, dtype=np.int64), tab_off[rows],
-                                 np.array(r.states, dtype=np.int64),
-                                 np.array(r.inputs, dtype=np.int64), radix, grid, t_lo, t_hi,
-                                 t_out)
+        chunks = (sizes[rows[0]] + BATCH - 1) // BATCH
+        run_split(_row_tables_range, split(chunks, parallel, work=sizes[rows[0]]), reach, work,
+                  np.array(rows, dtype=np.int64), tab_off[rows],
+                  np.array(r.states, dtype=np.int64), np.array(r.inputs, dtype=np.int64), radix,
+                  grid, t_lo, t_hi, t_out)
     n_inputs = int(np.prod(grid.in_shape, dtype=np.int64))
     digits = np.stack(np.unravel_index(np.arange(n_inputs), tuple(grid.in_shape)), axis=1) \
         if q else np.zeros((n_inputs, 0), dtype=np.int64)

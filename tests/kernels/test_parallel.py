@@ -29,3 +29,28 @@ def test_parallel_and_serial_paths_agree(problem, name):
         np.testing.assert_array_equal(c_par.allowed, c_ser.allowed)
         np.testing.assert_array_equal(c_par.domain, c_ser.domain)
         assert c_par.sweeps == c_ser.sweeps
+
+
+def test_split_covers_the_work_and_run_split_raises_in_the_caller():
+    import numba
+
+    from symctl.kernels.threads import run_split, split
+
+    for n in (0, 1, 7, 1000):
+        for parallel in (True, False, None):
+            ranges = split(n, parallel)
+            assert [i for lo, hi in ranges for i in range(lo, hi)] == list(range(n))
+            assert len(ranges) <= (numba.get_num_threads() if parallel is not False else 1)
+    seen = []
+
+    def kernel(lo, hi, tag):
+        seen.append((lo, hi, tag))
+        if lo > 0:
+            raise ValueError("boom")
+
+    ranges = split(10, True)
+    if len(ranges) > 1:
+        with pytest.raises(ValueError, match="boom"):
+            run_split(kernel, ranges, "t")
+    run_split(kernel, [(0, 10)], "s")
+    assert (0, 10, "s") in seen
