@@ -6,8 +6,9 @@ hash of *this file's source* is written into every generated source, so editing 
 changes the generated file names and no stale Numba cache is ever used (Numba's cache
 does not track functions called from another module).
 
-Rounding.  The ``out`` flag of a helper is a compile-time constant of the generated
-module (``OUT``): with ``out`` true every bound is moved outward:
+Rounding.  The ``out`` flag of a helper is written into each call of the generated code
+as the literal ``True`` or ``False`` (`symctl.codegen.interval.Emitter`), so Numba
+compiles the rounding away when it is off; with ``out`` true every bound is moved outward:
 
 * +, -, *, / and sqrt are correctly rounded in IEEE 754, so one `nextafter` step in the
   outward direction bounds the exact result (one ulp per operation);
