@@ -19,17 +19,18 @@ transition once:
 
 A pair alive at the end has no Out and no successor ever removed: it is in C*_sigma
 w.r.t. the final safe set, the greatest fixed point.  Time is O(pairs + transitions)
-instead of O(sweeps * pairs), but the CSR holds one entry per transition: SCOTS's
-DC-DC grid (799^2 cells, 58 sweeps) takes 0.04 s instead of 1.05 s (2 threads); case 1 at
-lambda_T = 20 (2 sweeps, 236M transitions, a 0.9 GB CSR) takes 2.7 s instead of 0.6 s.
+instead of O(sweeps * pairs), but the CSR holds one entry per transition, ~35 ns each to
+build and walk (mostly cache and page faults): SCOTS's DC-DC grid (799^2 cells, 58 sweeps)
+takes 0.11 s instead of 1.4 s (one thread); case 1 at lambda_T = 20 (2 sweeps, 236M
+transitions, a 0.9 GB CSR) takes 5.2 s instead of 1.0 s.
 
-Hence `safety_game`, the default: a few sweeps first (they finish the problems that
-converge fast, and each one shrinks the safe set), then the work list *seeded* with
-their safe set.  Seeding is sound: the safety operator F is monotone and F(S) is a
-subset of S, so the greatest fixed point inside any superset of it is the same; and
-a seeded work list only needs the pairs of seed cells whose whole box is in the seed,
-a CSR much smaller than the full one.  When even that CSR does not fit `max_bytes`,
-the sweeps go on (no extra memory).
+Hence `safety_game`, the default: a sweep first (it finishes, with the full pass, the
+problems that converge fast), then the work list *seeded* with the swept safe set.
+Seeding is sound: the safety operator F is monotone and F(S) is a subset of S, so the
+greatest fixed point inside any superset of it is the same; and a seeded work list only
+needs the pairs of seed cells whose whole box is in the seed, a smaller CSR (on DC-DC
+only ~1% smaller: its sweeps remove thin layers).  When even that CSR does not fit
+`max_bytes`, the sweeps go on (no extra memory).
 
 The CSR builder (`_alive_pairs`, `_predecessors`) also serves the reach attractor
 (`symctl.kernels.attractor`).
@@ -62,15 +63,20 @@ Mask = npt.NDArray[np.bool_]
 
 SWEEPS_FIRST = 1
 """Plain sweeps `safety_game` runs before its full pass (which is the next application of
-the safety operator), see there.  Measured: TODO"""
+the safety operator), see there.  Measured on one thread: paper case 1 (lambda_T = 20, 30)
+converges in 2 applications, so 1 sweep + the full pass finishes it without a CSR (1.0 s
+and 5.5 s, as the sweeps; the unseeded work list takes 5.2 s and 57 s, with a 0.9 GB and
+a 5 GB CSR); SCOTS's DC-DC grid (58 sweeps, 1.4 s) then finishes on the seeded work list
+in 0.16 s (the unseeded one: 0.11 s).  0 plain sweeps would send case 1 to its full CSR;
+each further sweep costs DC-DC ~25 ms and saves it ~1% of the CSR."""
 
 
 class GameInfo(NamedTuple):
     """How `safety_game` got its result."""
 
-    method: str       # "sweeps", "worklist" (no sweep first) or "sweeps+worklist"
-    sweeps: int       # applications of the safety operator by full sweeps
-    removed: int      # cells the work list removed from its seed (0 without work list)
+    method: str       # "sweeps", "worklist" (no plain sweep first) or "sweeps+worklist"
+    sweeps: int       # applications of the operator by passes over the cells (the full one too)
+    removed: int      # cells of the work list's seed not in the result (0 without work list)
     entries: int      # entries of the seeded CSR: built, or refused by max_bytes; 0 if never counted
 
 
@@ -179,10 +185,11 @@ def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count
 
 
 @njit(cache=True, parallel=True)
-def _scatter(shape, cstr, tables, alive, cells, rows, pre, fill):
+def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
     """For every alive pair p and cell r of its box in `cells` (every cell if empty):
     rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
-    the chunk of cells, one per thread."""
+    the chunk of cells, one per thread.  count[c] = alive pairs of c: cells with none are
+    skipped at once (a seeded work list has few cells left)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs), n_chunks = shape.size, alive.shape, rows.shape[0]
@@ -191,6 +198,8 @@ def _scatter(shape, cstr, tables, alive, cells, rows, pre, fill):
         coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
         pos = np.empty(d, np.int64)
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            if count[c] == 0:
+                continue
             cell_offsets(c, shape, x_stride, tab_off, coff)
             for v in range(n_inputs):
                 if not alive[c, v]:
@@ -273,6 +282,16 @@ def _prepared(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: n
                                          x_stride=x_stride, in_off=in_off))
 
 
+def count_arg(name: str, value: object, none_ok: bool) -> int | None:
+    """A nonnegative int argument (or None if `none_ok`), or ValueError."""
+    if value is None and none_ok:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise ValueError(f"{name} must be {'None or ' if none_ok else ''}a nonnegative int, "
+                         f"got {value!r}")
+    return int(value)
+
+
 def cell_mask(name: str, a: object, n_cells: int) -> Mask:
     """A bool mask over the cells as the kernels read it, or ValueError."""
     mask = bool_array(name, a, 1)
@@ -326,19 +345,21 @@ def _alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     return alive, count, int(volume.sum())
 
 
-def _predecessors(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask, entries: int,
+def _predecessors(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
+                  count: npt.NDArray[np.int64], entries: int,
                   cells: Mask = _ALL) -> tuple[npt.NDArray[np.int64], np.ndarray]:
-    """The CSR (start, pre) of the alive pairs, listed at the cells of their boxes that are
-    in `cells` (`entries` of them; every cell if empty): count pass, prefix sum, fill pass.
-    `pre` is int32 while the pair numbers fit, else int64 (as `worklist_bytes` counts)."""
+    """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
+    cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
+    count pass, prefix sum, fill pass.  `pre` is int32 while the pair numbers fit, else
+    int64 (as `worklist_bytes` counts)."""
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
     rows = np.zeros((numba.get_num_threads(), n_cells), dtype=np.int64)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > _INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=np.int64)
-    _scatter(shape, cstr, tables, alive, cells, rows, pre, False)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False)
     _prefix(rows, start)
-    _scatter(shape, cstr, tables, alive, cells, rows, pre, True)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True)
     return start, pre
 
 
@@ -423,7 +444,7 @@ def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
             first = np.ones(n_cells, dtype=np.bool_) if start is None else seed
             safe, sweeps, _ = _sweeps(shape, tables, first, None)
             return _allowed(shape, tables, safe), safe, sweeps
-        csr_start, pre = _predecessors(shape, tables, alive, entries)
+        csr_start, pre = _predecessors(shape, tables, alive, count, entries)
     domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
     return alive, domain, int(pops)
 
@@ -450,10 +471,8 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     `sweeps` counts the full pass as one, so with method "sweeps" it is exactly
     `safety_fixed_point`'s count, and `removed` counts the cells of S not in the result.
     """
-    if not isinstance(first_sweeps, int) or first_sweeps < 0:
-        raise ValueError(f"first_sweeps must be a nonnegative int, got {first_sweeps!r}")
-    if max_bytes is not None and (not isinstance(max_bytes, int) or max_bytes < 0):
-        raise ValueError(f"max_bytes must be None or a nonnegative int, got {max_bytes!r}")
+    first_sweeps = int(count_arg("first_sweeps", first_sweeps, False) or 0)
+    max_bytes = count_arg("max_bytes", max_bytes, True)
     shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
     entries = 0
@@ -468,7 +487,7 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
             if (kept == safe).all():
                 return alive, safe, GameInfo("sweeps", sweeps, 0, entries)
             if max_bytes is None or worklist_bytes(n_cells, n_inputs, entries) <= max_bytes:
-                csr_start, pre = _predecessors(shape, tables, alive, entries)
+                csr_start, pre = _predecessors(shape, tables, alive, count, entries)
                 domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
                 method = "sweeps+worklist" if first_sweeps else "worklist"
                 return alive, domain, GameInfo(method, sweeps, int(pops), entries)

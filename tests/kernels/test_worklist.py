@@ -264,3 +264,31 @@ def test_bad_arguments_are_refused() -> None:
     for kwargs in ({"max_bytes": -1}, {"first_sweeps": -1}, {"max_bytes": 1.5}):
         with pytest.raises(ValueError):
             safety_game(*good, **kwargs)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(1, 5), min_size=1, max_size=4), st.integers(0, 2**32 - 1))
+def test_summed_area_table_is_synthesis_s(shape: list[int], seed: int) -> None:
+    """The faster summed-area table of the work list's sweeps holds the same values."""
+    from symctl.kernels.synthesis import _summed_area
+    from symctl.kernels.worklist import summed_area
+
+    grid = np.array(shape, dtype=np.int64)
+    mask = np.random.default_rng(seed).random(int(grid.prod())) < 0.6
+    got, want = summed_area(mask, grid), _summed_area(mask, grid)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+
+
+@settings(max_examples=60, deadline=None)
+@given(factored_tables())
+def test_large_boxes_bounds_every_box(args: Tables) -> None:
+    """When `large_boxes` says no, no usable pair has more than 2^d cells (so the sweeps may
+    skip the summed-area table)."""
+    from symctl.kernels.worklist import _prepared, large_boxes
+
+    shape, tables = _prepared(*args)
+    volumes = [int(np.prod([hi - lo + 1 for lo, hi in box]))
+               for box, out in naive_table_pairs(*args).values() if box is not None and not out]
+    if not large_boxes(shape, tables):
+        assert max(volumes, default=0) <= 1 << shape.size
