@@ -49,19 +49,19 @@ from numba import njit, prange
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import c_strides, cell_offsets
-from symctl.kernels.synthesis import _box_safe_count
+from symctl.kernels.synthesis import box_safe_count
 from symctl.kernels.threads import threads_for
 from symctl.kernels.worklist import (
-    _ALL,
-    _INT32_MAX,
-    _alive_pairs,
-    _box,
-    _inside,
-    _predecessors,
-    _prepared,
+    ALL_CELLS,
+    INT32_MAX,
+    alive_pairs,
+    box_inside,
     cell_mask,
     count_arg,
     large_boxes,
+    pair_box,
+    predecessor_lists,
+    prepared,
     summed_area,
 )
 
@@ -115,7 +115,7 @@ def _counters(shape: Index, cstr: Index, tables: RowTables, alive: Mask, count: 
             if not alive[c, v]:
                 counter[p] = -1
                 continue
-            _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+            pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
             flat, n = 0, 0
             for k in range(d):
                 pos[k] = lo[k]
@@ -232,7 +232,7 @@ def _level(shape: Index, cstr: Index, tables: RowTables, uoff: Index, n_uoff: In
         eflat, eok = np.empty((d, width), np.int64), np.empty((d, width), np.bool_)
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
             hit = False
-            if cand[c] and _box_safe_count(fsat, fstrides, d, hull[c, 0], hull[c, 1]) > 0:
+            if cand[c] and box_safe_count(fsat, fstrides, d, hull[c, 0], hull[c, 1]) > 0:
                 cell_offsets(c, shape, x_stride, tab_off, coff)
                 for k in range(d):
                     for e in range(n_uoff[k]):
@@ -254,7 +254,7 @@ def _level(shape: Index, cstr: Index, tables: RowTables, uoff: Index, n_uoff: In
                             e = vidx[v, k]
                             lo[k], hi[k] = elo[k, e], ehi[k, e]
                             volume *= hi[k] - lo[k] + 1
-                        ok = _inside(win, sat, strides, cstr, d, lo, hi, pos, volume)
+                        ok = box_inside(win, sat, strides, cstr, d, lo, hi, pos, volume)
                     else:
                         ok = False
                     allowed[c, v] = ok
@@ -268,8 +268,8 @@ def attractor_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | No
     counts, volumes and queue, a counter (int32 while n_cells fits) and an alive flag per
     pair."""
     threads = numba.get_num_threads() if threads is None else threads
-    item = 4 if n_cells * n_inputs <= _INT32_MAX else 8
-    counter = 4 if n_cells <= _INT32_MAX else 8
+    item = 4 if n_cells * n_inputs <= INT32_MAX else 8
+    counter = 4 if n_cells <= INT32_MAX else 8
     return entries * item + n_cells * n_inputs * (counter + 1) + 8 * n_cells * (threads + 4)
 
 
@@ -351,9 +351,9 @@ class _Levels:
 
     def counters(self, alive: Mask, count: Index) -> tuple[np.ndarray, int]:
         """(counter per pair, CSR entries) of the work list from W_level over the `alive`
-        pairs (`_alive_pairs` of the candidates, count[c] at cell c): their box cells not in
+        pairs (`alive_pairs` of the candidates, count[c] at cell c): their box cells not in
         W_level."""
-        counter = np.empty(alive.size, dtype=np.int32 if self.win.size <= _INT32_MAX else np.int64)
+        counter = np.empty(alive.size, dtype=np.int32 if self.win.size <= INT32_MAX else np.int64)
         per_cell = np.empty(self.win.size, dtype=np.int64)
         _counters(self.shape, c_strides(self.shape), self.tables, alive, count, self.win,
                   counter, per_cell)
@@ -362,7 +362,7 @@ class _Levels:
     def finish_by_worklist(self, alive: Mask, count: Index, counter: np.ndarray,
                            entries: int) -> None:
         """The work list from W_level, with `counters`' results."""
-        start, pre = _predecessors(self.shape, self.tables, alive, count, entries, ~self.win)
+        start, pre = predecessor_lists(self.shape, self.tables, alive, count, entries, ~self.win)
         _attract(start, pre, counter, count, self.value, self.allowed.reshape(-1), self.level,
                  self.horizon)
         self.done = True
@@ -386,18 +386,18 @@ def reach_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: 
     horizon = count_arg("horizon", horizon, True)
     max_bytes = count_arg("max_bytes", max_bytes, True)
     first_levels = int(count_arg("first_levels", first_levels, False) or 0)
-    grid, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    grid, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells, n_inputs = int(np.prod(grid)), tables.in_off.shape[0]
     safe_ = cell_mask("safe", safe, n_cells)
     w0 = safe_ & cell_mask("target", target, n_cells)
-    state = _Levels(grid, tables, safe_, w0, _INT32_MAX if horizon is None else horizon)
+    state = _Levels(grid, tables, safe_, w0, INT32_MAX if horizon is None else horizon)
     entries, method = 0, "sweeps"
     with threads_for(n_cells * n_inputs, parallel):
         state.run(first_levels)
         if not state.done and (max_bytes is None
                                or attractor_bytes(n_cells, n_inputs, 0) <= max_bytes):
-            inside = _ALL if safe_.all() else safe_  # every box is inside X: no test
-            alive, count, _ = _alive_pairs(grid, tables, state.cand, inside)
+            inside = ALL_CELLS if safe_.all() else safe_  # every box is inside X: no test
+            alive, count, _ = alive_pairs(grid, tables, state.cand, inside)
             counter, entries = state.counters(alive, count)
             if max_bytes is None or attractor_bytes(n_cells, n_inputs, entries) <= max_bytes:
                 state.finish_by_worklist(alive, count, counter, entries)

@@ -41,27 +41,40 @@ class FixedPoint(NamedTuple):
 
 
 @njit(cache=True)
-def _summed_area(safe, shape):
-    """Prefix sums of the safe indicator over a grid padded by one zero layer per axis."""
+def summed_area_table(mask, shape):
+    """(sat, strides): prefix sums of `mask` over the grid padded by one zero layer per axis,
+    filled by an odometer and summed axis by axis in contiguous runs (no division per
+    element).  The box test reads 2^d of its entries; every sweep and attractor level
+    builds one."""
     d = shape.size
     pshape = shape + 1
     strides = c_strides(pshape)
-    total = strides[0] * pshape[0]
+    total = np.int64(1)
+    for k in range(d):
+        total *= pshape[k]
     sat = np.zeros(total, dtype=np.int64)
     idx = np.zeros(d, dtype=np.int64)
-    for c in range(safe.size):
-        rem = c
-        flat = 0
-        for k in range(d - 1, -1, -1):
-            idx[k] = rem % shape[k]
-            rem //= shape[k]
-            flat += (idx[k] + 1) * strides[k]
-        sat[flat] = 1 if safe[c] else 0
+    flat = np.int64(0)
+    for k in range(d):
+        flat += strides[k]
+    for c in range(mask.size):
+        if mask[c]:
+            sat[flat] = 1
+        k = d - 1
+        while k >= 0:  # the next cell in C order
+            idx[k] += 1
+            flat += strides[k]
+            if idx[k] < shape[k]:
+                break
+            flat -= idx[k] * strides[k]
+            idx[k] = 0
+            k -= 1
     for k in range(d):
         s = strides[k]
-        for flat in range(total):
-            if (flat // s) % pshape[k] != 0:
-                sat[flat] += sat[flat - s]
+        block = s * pshape[k]
+        for base in range(0, total, block):
+            for i in range(base + s, base + block):
+                sat[i] += sat[i - s]
     return sat, strides
 
 
@@ -82,7 +95,7 @@ def _pair_box(coff, in_off_v, t_lo, t_hi, t_out, d, lo, hi):
 
 
 @njit(cache=True, inline="always")
-def _box_scanned_safe(safe, cstr, d, lo, hi, pos):
+def box_scanned_safe(safe, cstr, d, lo, hi, pos):
     """Every cell of the box lo..hi is safe, by a scan of the mask with an early exit."""
     flat = 0
     for k in range(d):
@@ -105,7 +118,7 @@ def _box_scanned_safe(safe, cstr, d, lo, hi, pos):
 
 
 @njit(cache=True, inline="always")
-def _box_safe_count(sat, strides, d, lo, hi):
+def box_safe_count(sat, strides, d, lo, hi):
     """Safe cells in the box lo..hi: 2^d lookups in the summed-area table."""
     count = 0
     for corner in range(1 << d):
@@ -135,8 +148,8 @@ def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo,
     if volume == 0:
         return False
     if volume <= (1 << d):
-        return _box_scanned_safe(safe, cstr, d, lo, hi, pos)
-    return _box_safe_count(sat, strides, d, lo, hi) == volume
+        return box_scanned_safe(safe, cstr, d, lo, hi, pos)
+    return box_safe_count(sat, strides, d, lo, hi) == volume
 
 
 @njit(cache=True, inline="always")
@@ -171,7 +184,7 @@ def _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, 
 
 
 @njit(cache=True, parallel=True)
-def _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep):
+def sweep_pass(shape, cstr, tables, safe, sat, strides, keep):
     """keep[c]: cell c is safe and keeps a good input (one application of the operator)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
@@ -181,7 +194,7 @@ def _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep):
 
 
 @njit(cache=True, parallel=True)
-def _allowed_parallel(shape, cstr, tables, safe, sat, strides, allowed):
+def allowed_pass(shape, cstr, tables, safe, sat, strides, allowed):
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     for c in prange(safe.size):
@@ -207,15 +220,15 @@ def safety_controller(shape: Shape, tables: RowTables, *,
         sweeps = 0
         while True:
             sweeps += 1
-            sat, strides = _summed_area(safe, shape)
-            _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep)
+            sat, strides = summed_area_table(safe, shape)
+            sweep_pass(shape, cstr, tables, safe, sat, strides, keep)
             changed = bool((keep != safe).any())
             safe, keep = keep, safe
             if not changed:
                 break
-        sat, strides = _summed_area(safe, shape)
+        sat, strides = summed_area_table(safe, shape)
         allowed = np.empty((n_cells, tables.in_off.shape[0]), dtype=np.bool_)
-        _allowed_parallel(shape, cstr, tables, safe, sat, strides, allowed)
+        allowed_pass(shape, cstr, tables, safe, sat, strides, allowed)
     return FixedPoint(allowed, safe, sweeps)
 
 

@@ -32,7 +32,7 @@ needs the pairs of seed cells whose whole box is in the seed, a smaller CSR (on 
 only ~1% smaller: its sweeps remove thin layers).  When even that CSR does not fit
 `max_bytes`, the sweeps go on (no extra memory).
 
-The CSR builder (`_alive_pairs`, `_predecessors`) also serves the reach attractor
+The CSR builder (`alive_pairs`, `predecessor_lists`) also serves the reach attractor
 (`symctl.kernels.attractor`).
 """
 
@@ -49,14 +49,15 @@ from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape
 from symctl.kernels.digits import c_strides, cell_offsets
 from symctl.kernels.synthesis import (
-    _allowed_parallel,
-    _box_safe_count,
-    _box_scanned_safe,
-    _sweep_parallel,
+    allowed_pass,
+    box_safe_count,
+    box_scanned_safe,
+    summed_area_table,
+    sweep_pass,
 )
 from symctl.kernels.threads import threads_for
 
-_INT32_MAX = np.iinfo(np.int32).max
+INT32_MAX = np.iinfo(np.int32).max
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
 Tables = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 Mask = npt.NDArray[np.bool_]
@@ -81,7 +82,7 @@ class GameInfo(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi):
+def pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi):
     """Box of pair (c, v) into lo, hi (coff from `cell_offsets` of c); returns its volume,
     0 if the pair is not structurally usable (some Out or an empty range).  The ranges are
     inside the grid (`check_tables`)."""
@@ -97,7 +98,7 @@ def _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi):
 
 
 @njit(cache=True, inline="always")
-def _inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
+def box_inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
     """Every cell of the box lo..hi (of `volume` cells) is in `mask` (always, if `mask` is
     empty): small boxes by a scan with an early exit, others by the summed-area table `sat`
     of `mask` (2^d lookups), as the sweeps of `symctl.kernels.synthesis` decide; but first
@@ -106,51 +107,13 @@ def _inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
     if mask.size == 0:
         return True
     if volume <= (1 << d):
-        return _box_scanned_safe(mask, cstr, d, lo, hi, pos)
+        return box_scanned_safe(mask, cstr, d, lo, hi, pos)
     corner = 0
     for k in range(d):
         corner += lo[k] * cstr[k]
     if not mask[corner]:
         return False
-    return _box_safe_count(sat, strides, d, lo, hi) == volume
-
-
-@njit(cache=True)
-def _summed_area_table(mask, shape):
-    """(sat, strides): prefix sums of `mask` over the grid padded by one zero layer per axis,
-    in the layout of `symctl.kernels.synthesis`'s summed-area table (the same values), but
-    filled by an odometer and summed axis by axis in contiguous runs: no division per
-    element, several times faster.  Every sweep and attractor level builds one."""
-    d = shape.size
-    pshape = shape + 1
-    strides = c_strides(pshape)
-    total = np.int64(1)
-    for k in range(d):
-        total *= pshape[k]
-    sat = np.zeros(total, dtype=np.int64)
-    idx = np.zeros(d, dtype=np.int64)
-    flat = np.int64(0)
-    for k in range(d):
-        flat += strides[k]
-    for c in range(mask.size):
-        if mask[c]:
-            sat[flat] = 1
-        k = d - 1
-        while k >= 0:  # the next cell in C order
-            idx[k] += 1
-            flat += strides[k]
-            if idx[k] < shape[k]:
-                break
-            flat -= idx[k] * strides[k]
-            idx[k] = 0
-            k -= 1
-    for k in range(d):
-        s = strides[k]
-        block = s * pshape[k]
-        for base in range(0, total, block):
-            for i in range(base + s, base + block):
-                sat[i] += sat[i - s]
-    return sat, strides
+    return box_safe_count(sat, strides, d, lo, hi) == volume
 
 
 @njit(cache=True, parallel=True)
@@ -171,8 +134,8 @@ def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count
             if owner.size == 0 or owner[c]:
                 cell_offsets(c, shape, x_stride, tab_off, coff)
                 for v in range(n_inputs):
-                    w = _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
-                    ok = w > 0 and _inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
+                    w = pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+                    ok = w > 0 and box_inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
                     alive[c, v] = ok
                     if ok:
                         n += 1
@@ -204,7 +167,7 @@ def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
             for v in range(n_inputs):
                 if not alive[c, v]:
                     continue
-                _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+                pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
                 p = c * n_inputs + v
                 flat = 0
                 for k in range(d):
@@ -274,7 +237,7 @@ def _solve(start, pre, alive, count, seed):
     return safe, pops
 
 
-def _prepared(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
+def prepared(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
               t_lo: np.ndarray, t_hi: np.ndarray,
               t_out: np.ndarray) -> tuple[npt.NDArray[np.int64], RowTables]:
     """The arguments as the kernels read them (`check_tables`), or ValueError."""
@@ -299,19 +262,19 @@ def cell_mask(name: str, a: object, n_cells: int) -> Mask:
     return mask
 
 
-_ALL: Mask = np.zeros(0, dtype=np.bool_)
+ALL_CELLS: Mask = np.zeros(0, dtype=np.bool_)
 """The empty mask: every cell (the kernels test ``mask.size == 0``)."""
 
 
 def summed_area(mask: Mask, shape: npt.NDArray[np.int64],
                 needed: bool = True) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-    """The summed-area table of `mask` for the box tests (`_summed_area_table`), or a dummy
+    """The summed-area table of `mask` for the box tests (`summed_area_table`), or a dummy
     one when not `needed` (no box has more than 2^d cells: they are all scanned)."""
     if not needed:
         return np.zeros(1, dtype=np.int64), np.zeros(shape.size, dtype=np.int64)
     sat: npt.NDArray[np.int64]
     strides: npt.NDArray[np.int64]
-    sat, strides = _summed_area_table(mask, shape)
+    sat, strides = summed_area_table(mask, shape)
     return sat, strides
 
 
@@ -330,7 +293,7 @@ def large_boxes(shape: npt.NDArray[np.int64], tables: RowTables) -> bool:
     return bound > 1 << d
 
 
-def _alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
+def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
                  inside: Mask) -> tuple[Mask, npt.NDArray[np.int64], int]:
     """(alive[c, v], count[c], CSR entries): the structurally usable pairs of the cells of
     `owner` whose box lies in `inside` (empty masks: every cell), their number per cell, and
@@ -345,9 +308,9 @@ def _alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     return alive, count, int(volume.sum())
 
 
-def _predecessors(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
+def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
                   count: npt.NDArray[np.int64], entries: int,
-                  cells: Mask = _ALL) -> tuple[npt.NDArray[np.int64], np.ndarray]:
+                  cells: Mask = ALL_CELLS) -> tuple[npt.NDArray[np.int64], np.ndarray]:
     """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
     cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
     count pass, prefix sum, fill pass.  `pre` is int32 while the pair numbers fit, else
@@ -355,7 +318,7 @@ def _predecessors(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
     rows = np.zeros((numba.get_num_threads(), n_cells), dtype=np.int64)
-    pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > _INT32_MAX else np.int32)
+    pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=np.int64)
     _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False)
     _prefix(rows, start)
@@ -375,7 +338,7 @@ def _sweeps(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
     while limit is None or sweeps < limit:
         sweeps += 1
         sat, strides = summed_area(safe, shape, large)
-        _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep)
+        sweep_pass(shape, cstr, tables, safe, sat, strides, keep)
         changed = bool((keep != safe).any())
         safe, keep = keep, safe
         if not changed:
@@ -387,7 +350,7 @@ def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask) -> Mas
     """C*_sigma w.r.t. the fixed point `safe`: one box test per pair (synthesis's kernel)."""
     sat, strides = summed_area(safe, shape, large_boxes(shape, tables))
     allowed = np.empty((safe.size, tables.in_off.shape[0]), dtype=np.bool_)
-    _allowed_parallel(shape, c_strides(shape), tables, safe, sat, strides, allowed)
+    allowed_pass(shape, c_strides(shape), tables, safe, sat, strides, allowed)
     return allowed
 
 
@@ -398,11 +361,11 @@ def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
     """Entries of the predecessor CSR of `safety_worklist` (arguments as there): the sum of
     the box volumes of the structurally usable pairs, of the cells of `start` with their box
     inside it if given (one pass over the pairs)."""
-    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells = int(np.prod(shape))
-    seed = _ALL if start is None else cell_mask("start", start, n_cells)
+    seed = ALL_CELLS if start is None else cell_mask("start", start, n_cells)
     with threads_for(n_cells * tables.in_off.shape[0], parallel):
-        return _alive_pairs(shape, tables, seed, seed)[2]
+        return alive_pairs(shape, tables, seed, seed)[2]
 
 
 def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
@@ -410,7 +373,7 @@ def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | Non
     n_cells * n_inputs fits, else int64), its starts, the per-thread cursors, counts, volumes,
     stack."""
     threads = numba.get_num_threads() if threads is None else threads
-    item = 4 if n_cells * n_inputs <= _INT32_MAX else 8
+    item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     return entries * item + 8 * n_cells * (threads + 4)
 
 
@@ -434,17 +397,17 @@ def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
     With `max_entries`, when the CSR would hold more entries (`predecessor_entries`) this
     sweeps from `start` instead, and the third value is the number of sweeps.
     """
-    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells = int(np.prod(shape))
-    seed = _ALL if start is None else cell_mask("start", start, n_cells)
+    seed = ALL_CELLS if start is None else cell_mask("start", start, n_cells)
     with threads_for(n_cells * tables.in_off.shape[0], parallel):
-        alive, count, entries = _alive_pairs(shape, tables, seed, seed)
+        alive, count, entries = alive_pairs(shape, tables, seed, seed)
         if max_entries is not None and entries > max_entries:
             del alive, count
             first = np.ones(n_cells, dtype=np.bool_) if start is None else seed
             safe, sweeps, _ = _sweeps(shape, tables, first, None)
             return _allowed(shape, tables, safe), safe, sweeps
-        csr_start, pre = _predecessors(shape, tables, alive, count, entries)
+        csr_start, pre = predecessor_lists(shape, tables, alive, count, entries)
     domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
     return alive, domain, int(pops)
 
@@ -459,7 +422,7 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     1. Up to `first_sweeps` plain sweeps (`SWEEPS_FIRST`, measured); if they converge,
        the allowed table by one pass, as `safety_fixed_point`.
     2. Else one *full* pass over the pairs of the swept safe set S (every input of every
-       cell, with box inside S: `_alive_pairs` seeded with S).  It is the next application
+       cell, with box inside S: `alive_pairs` seeded with S).  It is the next application
        of the safety operator (the cells of S keeping an alive pair) and, at once, the
        allowed table if that changed nothing, and the size of the seeded CSR otherwise.
        So a problem converging in ``first_sweeps + 1`` applications never builds a CSR.
@@ -473,21 +436,21 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     """
     first_sweeps = int(count_arg("first_sweeps", first_sweeps, False) or 0)
     max_bytes = count_arg("max_bytes", max_bytes, True)
-    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
     entries = 0
     with threads_for(n_cells * n_inputs, parallel):
         safe, sweeps, converged = _sweeps(shape, tables, np.ones(n_cells, dtype=np.bool_),
                                           first_sweeps)
         if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):
-            seed = safe if sweeps else _ALL  # unseeded: every box lies in the grid, no test
-            alive, count, entries = _alive_pairs(shape, tables, seed, seed)
+            seed = safe if sweeps else ALL_CELLS  # unseeded: every box lies in the grid, no test
+            alive, count, entries = alive_pairs(shape, tables, seed, seed)
             sweeps += 1
             kept = count > 0
             if (kept == safe).all():
                 return alive, safe, GameInfo("sweeps", sweeps, 0, entries)
             if max_bytes is None or worklist_bytes(n_cells, n_inputs, entries) <= max_bytes:
-                csr_start, pre = _predecessors(shape, tables, alive, count, entries)
+                csr_start, pre = predecessor_lists(shape, tables, alive, count, entries)
                 domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
                 method = "sweeps+worklist" if first_sweeps else "worklist"
                 return alive, domain, GameInfo(method, sweeps, int(pops), entries)

@@ -268,16 +268,19 @@ def test_bad_arguments_are_refused() -> None:
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.integers(1, 5), min_size=1, max_size=4), st.integers(0, 2**32 - 1))
-def test_summed_area_table_is_synthesis_s(shape: list[int], seed: int) -> None:
-    """The faster summed-area table of the work list's sweeps holds the same values."""
-    from symctl.kernels.synthesis import _summed_area
+def test_summed_area_table_is_numpy_s(shape: list[int], seed: int) -> None:
+    """The summed-area table of the sweeps equals numpy's cumulative sums over the grid
+    padded by one zero layer per axis (an independent computation)."""
     from symctl.kernels.worklist import summed_area
 
     grid = np.array(shape, dtype=np.int64)
     mask = np.random.default_rng(seed).random(int(grid.prod())) < 0.6
-    got, want = summed_area(mask, grid), _summed_area(mask, grid)
-    np.testing.assert_array_equal(got[0], want[0])
-    np.testing.assert_array_equal(got[1], want[1])
+    want = np.pad(mask.reshape(shape).astype(np.int64), [(1, 0)] * len(shape))
+    for axis in range(len(shape)):
+        want = np.cumsum(want, axis=axis)
+    sat, strides = summed_area(mask, grid)
+    np.testing.assert_array_equal(sat, want.ravel())
+    np.testing.assert_array_equal(strides, np.array(want.strides) // want.itemsize)
 
 
 @settings(max_examples=60, deadline=None)
@@ -285,9 +288,9 @@ def test_summed_area_table_is_synthesis_s(shape: list[int], seed: int) -> None:
 def test_large_boxes_bounds_every_box(args: Tables) -> None:
     """When `large_boxes` says no, no usable pair has more than 2^d cells (so the sweeps may
     skip the summed-area table)."""
-    from symctl.kernels.worklist import _prepared, large_boxes
+    from symctl.kernels.worklist import large_boxes, prepared
 
-    shape, tables = _prepared(*args)
+    shape, tables = prepared(*args)
     volumes = [int(np.prod([hi - lo + 1 for lo, hi in box]))
                for box, out in naive_table_pairs(*args).values() if box is not None and not out]
     if not large_boxes(shape, tables):
