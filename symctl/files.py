@@ -71,6 +71,19 @@ def check_output(path: str | Path, option: str = "--output") -> Path:
     return check_target(target)
 
 
+def refuse_inputs(target: Path, inputs: list[str | Path], option: str = "--output") -> None:
+    """BadInput if `target` is one of the `inputs` of the command (the same file, whatever
+    the spelling of the path): writing would replace what was read."""
+    for source in inputs:
+        try:
+            same = Path(source).exists() and target.exists() and os.path.samefile(source, target)
+        except OSError:
+            same = False
+        if same:
+            raise BadInput(f"{option} {target}: this is the input file {source}; writing would "
+                           "replace it: choose another output name")
+
+
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path` atomically."""

@@ -10,34 +10,27 @@ error is raised as one of `symctl.errors`.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from symctl.app import api
+from symctl.app.api import CheckReport, CompareReport, Source, SubsystemSize, as_problem, select
 from symctl.app.batch import BatchReport, batch_json, junit_xml, run_batch
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
-from symctl.files import check_output, write_text
+from symctl.files import check_output, refuse_inputs, write_text
 from symctl.io import schema as S
 from symctl.io.hdf5 import StoredFile, file_kind, read_results, write_results
-from symctl.model.grid import count_of
 from symctl.model.problem import Problem
-from symctl.pipeline.compare import Check, compare_all
-from symctl.pipeline.resources import Estimate, estimate, guard
-from symctl.pipeline.run import (
-    DecompositionResult,
-    Progress,
-    composed_domain_size,
-    no_progress,
-    run_decomposition,
-)
+from symctl.pipeline.run import DecompositionResult, Progress, composed_domain_size, no_progress
 from symctl.pipeline.synthesize import synthesize_subsystem
-from symctl.proofs.compile import compile_problem
-from symctl.spec.expand import load_problem
 from symctl.use.assignments import parse_assignments
 from symctl.use.controller import load_controller
 from symctl.use.export import Exported, check_export, export
+from symctl.use.plant import PlantDynamics, load_plant
 from symctl.use.plot import PlotInfo, picture_path, plot_domain, plot_trajectories
 from symctl.use.simulate import (
     TRAJECTORY_SUFFIXES,
@@ -52,87 +45,46 @@ from symctl.use.simulate import (
     write_trajectories,
 )
 
-HDF5_SUFFIXES = (".h5", ".hdf5")
+__all__ = ["CheckReport", "CompareReport", "SubsystemSize", "Written", "load"]
 
-Source = Problem | str | Path
-"""A compiled problem, or the path of a problem file (YAML)."""
+HDF5_SUFFIXES = (".h5", ".hdf5")
 
 
 def load(path: str | Path, *, cells: int | None = None, values: int | None = None) -> Problem:
-    """Read, validate, expand and compile a problem file."""
-    return compile_problem(load_problem(path, cells=cells, values=values))
-
-
-def _problem(source: Source, cells: int | None, values: int | None) -> Problem:
-    if not isinstance(source, Problem):
-        return load(source, cells=cells, values=values)
-    if cells is not None or values is not None:
-        raise BadInput("--cells/--values apply to problem files; this problem is already "
-                       "compiled with its grid")
-    return source
+    """Read, validate, expand and compile a problem file (`symctl.app.api.load_problem`)."""
+    return api.load_problem(path, cells=cells, values=values)
 
 
 def default_output(source: str | Path, suffix: str) -> Path:
-    """``<name>.<suffix>`` in the working directory, <name> the source's name up to its
-    first dot (``case1.ctl.h5`` -> ``case1.png``)."""
+    """``<name><suffix>`` in the working directory, <name> the source's name up to its
+    first dot (``problems/case1.yaml`` -> ``case1.controller.h5``)."""
     return Path(Path(source).name.split(".")[0] + suffix)
 
 
 def _source_path(source: Source) -> str:
-    return source.flat.file if isinstance(source, Problem) else str(source)
+    if isinstance(source, Problem):
+        return source.flat.file
+    if isinstance(source, Mapping):
+        return str(source.get("name", "problem"))
+    return str(source)
 
 
-def select(problem: Problem, names: list[str] | None) -> list[str]:
-    """The decompositions asked for (all, in file order, when none is named)."""
-    if not names:
-        return list(problem.decompositions)
-    unknown = [n for n in names if n not in problem.decompositions]
-    if unknown:
-        known = ", ".join(problem.decompositions)
-        raise ProblemError(problem.flat.file, [Issue("--decomposition", f"unknown decomposition "
-                                                     f"{n!r}", f"choose from: {known}")
-                                               for n in unknown])
-    return list(dict.fromkeys(names))
+def _target(out: str | Path | None, source: Source, suffix: str) -> Path:
+    """The output path (given, or the default for `source`), checked writable and not the
+    source itself."""
+    target = check_output(out if out is not None else default_output(_source_path(source),
+                                                                      suffix))
+    if not isinstance(source, Problem | Mapping):
+        refuse_inputs(target, [source])
+    return target
 
 
 # --- check -----------------------------------------------------------------------------------
 
-@dataclass
-class SubsystemSize:
-    label: str
-    modeled: list[str]
-    controlled: list[str]
-    inputs: list[str]
-    cells: int
-    input_values: int
-
-    @property
-    def pairs(self) -> int:
-        return self.cells * self.input_values
-
-
-@dataclass
-class CheckReport:
-    problem: Problem
-    sizes: dict[str, list[SubsystemSize]] = field(default_factory=dict)
-    estimates: dict[str, Estimate] = field(default_factory=dict)
-
-
 def check_job(source: Source, *, cells: int | None = None,
               values: int | None = None) -> CheckReport:
     """Summary of a validated problem: per decomposition, the subsystems' sizes."""
-    problem = _problem(source, cells, values)
-    report = CheckReport(problem)
-    for name, subs in problem.decompositions.items():
-        report.sizes[name] = [
-            SubsystemSize(sub.label, [problem.state_names[i] for i in sub.modeled],
-                          [problem.state_names[i] for i in sub.controlled_states],
-                          [problem.input_names[j] for j in sub.inputs],
-                          count_of(sub.shape(problem.cells)),
-                          count_of(sub.input_shape(problem.values)))
-            for sub in subs]
-        report.estimates[name] = estimate(problem, name)
-    return report
+    return api.check(source, cells=cells, values=values)
 
 
 # --- abstract, synthesize, compare -----------------------------------------------------------
@@ -152,13 +104,9 @@ def abstract_job(source: Source, names: list[str] | None, out: str | Path | None
                  progress: Progress = no_progress, force: bool = False) -> Written:
     """Build the abstractions of the chosen decompositions and write them (by default to
     ``<problem>.abstraction.h5``)."""
-    problem = _problem(source, cells, values)
-    target = check_output(out if out is not None
-                          else default_output(_source_path(source), ".abstraction.h5"))
-    chosen = select(problem, names)
-    guard(problem, chosen, materialize=True, force=force)
-    results = [run_decomposition(problem, n, synthesize=False, progress=progress)
-               for n in chosen]
+    problem = as_problem(source, cells, values)
+    target = _target(out, source, ".abstraction.h5")
+    results = api.abstract(problem, names, progress=progress, force=force)
     write_results(target, problem, results, kind=S.KIND_ABSTRACTION)
     return Written(target, S.KIND_ABSTRACTION, problem, results)
 
@@ -168,12 +116,11 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
                    progress: Progress = no_progress, force: bool = False) -> Written:
     """Controllers from a problem file, or from an abstraction file; writes a controller file
     (by default ``<name>.controller.h5``)."""
-    target = out if out is not None else default_output(_source_path(source), ".controller.h5")
-    if not isinstance(source, Problem) and str(source).endswith(HDF5_SUFFIXES):
+    if isinstance(source, str | Path) and str(source).endswith(HDF5_SUFFIXES):
         if cells is not None or values is not None:
             raise BadInput("--cells/--values apply to problem files; an abstraction file "
                            "already fixes its grid")
-        target = check_output(target)
+        target = _target(out, source, ".controller.h5")
         kind = file_kind(source)
         if kind is not None and kind != S.KIND_ABSTRACTION:
             raise FormatError(f"{source}: this is a {kind} file, not an abstraction file (write "
@@ -183,11 +130,9 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
         problem = stored.problem
         results = _synthesize_stored(stored, names, progress)
     else:
-        problem = _problem(source, cells, values)
-        target = check_output(target)
-        chosen = select(problem, names)
-        guard(problem, chosen, materialize=False, force=force)
-        results = [run_decomposition(problem, n, progress=progress) for n in chosen]
+        problem = as_problem(source, cells, values)
+        target = _target(out, source, ".controller.h5")
+        results = api.synthesize_all(problem, names, progress=progress, force=force)
     write_results(target, problem, results, kind=S.KIND_CONTROLLER)
     return Written(target, S.KIND_CONTROLLER, problem, results)
 
@@ -210,22 +155,13 @@ def _synthesize_stored(stored: StoredFile, names: list[str] | None,
     return results
 
 
-@dataclass
-class CompareReport:
-    problem: Problem
-    results: list[DecompositionResult]
-    checks: list[Check]
-
-
 def compare_job(source: Source, names: list[str] | None, *, cells: int | None = None,
                 values: int | None = None, progress: Progress = no_progress,
-                force: bool = False) -> CompareReport:
-    """Run every chosen decomposition and the paper's comparison checks between them."""
-    problem = _problem(source, cells, values)
-    chosen = select(problem, names)
-    guard(problem, chosen, materialize=False, force=force)
-    results = [run_decomposition(problem, n, progress=progress) for n in chosen]
-    return CompareReport(problem, results, compare_all(problem, results))
+                force: bool = False, checks: bool = True) -> CompareReport:
+    """Run every chosen decomposition and the paper's comparison checks between them
+    (`symctl.app.api.compare`)."""
+    return api.compare(as_problem(source, cells, values), names, checks=checks,
+                       progress=progress, force=force)
 
 
 def compare_json(report: CompareReport) -> dict[str, object]:
@@ -243,6 +179,7 @@ def compare_json(report: CompareReport) -> dict[str, object]:
         ],
         "checks": [{"name": c.name, "holds": c.holds, "detail": c.detail}
                    for c in report.checks],
+        "seconds": {k: round(v, 6) for k, v in report.seconds.items()},
     }
 
 
@@ -256,7 +193,10 @@ def json_text(data: object) -> str:
 
 @dataclass
 class SimulationRun:
-    """A closed-loop simulation as `symctl simulate` ran it, and the files it wrote."""
+    """A closed-loop simulation as `symctl simulate` ran it, and the files it wrote.
+
+    ``plant`` names the user's model run in place of the problem's dynamics (None: the
+    problem's own); a run leaving X is then a model mismatch, not a fault of the file."""
 
     controller: str
     decomposition: str
@@ -265,6 +205,7 @@ class SimulationRun:
     result: SimulationResult
     written: list[str]
     violations_file: str | None
+    plant: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -275,20 +216,24 @@ class SimulationRun:
 def simulate_job(controller: str | Path, *, decomposition: str | None = None,
                  x0: list[str] | None = None, x0_random: int | None = None, steps: int = 50,
                  policy: str = "first", seed: int = 0, disturbance: str | None = None,
-                 output: str | Path | None = None) -> SimulationRun:
-    """Run the real dynamics in closed loop from the given (or drawn) initial states.
+                 output: str | Path | None = None, plant: str | None = None) -> SimulationRun:
+    """Run the real dynamics (or the user's `plant`, ``module:function``) in closed loop
+    from the given (or drawn) initial states.
 
     Writes the trajectories to `output` (.csv or .json) if given; the runs that leave X
-    or dom C_c (a contradiction of Theorem 4) always go to `violations_path`.
+    or dom C_c always go to `violations_path`.
     """
     out = None if output is None else check_output(trajectory_path(output))
+    plant_fn = None if plant is None else load_plant(plant)
     ctl = load_controller(controller, decomposition)
     check_simulation(ctl, steps, policy, disturbance)
     rng = np.random.default_rng(seed)
     xs = initial_states(ctl, x0, x0_random, rng)
-    result = simulate(ctl, xs, steps, policy, rng, disturbance)
+    dynamics = None if plant_fn is None else PlantDynamics(
+        plant_fn, ctl.n_states, len(ctl.problem.disturbance_names), str(plant))
+    result = simulate(ctl, xs, steps, policy, rng, disturbance, dynamics)
     meta = trajectory_meta(ctl, policy=policy, seed=seed,
-                           disturbance=result.meta.get("disturbance"))
+                           disturbance=result.meta.get("disturbance"), plant=plant)
     written = []
     if out is not None:
         write_trajectories(out, result, meta)
@@ -300,22 +245,42 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
         write_trajectories(vpath, result, meta, runs=bad)
         vfile = str(vpath)
     return SimulationRun(str(controller), ctl.decomposition, policy, seed, result, written,
-                         vfile)
+                         vfile, plant)
+
+
+def picture_default(source: str | Path, decomposition: str | None = None,
+                    subsystem: int = 0) -> Path:
+    """The default picture of `symctl plot`, in the working directory: a trajectory file's
+    name with ``.png`` for its suffix (``traj.csv`` -> ``traj.png``); for a controller file,
+    what is drawn (``case1.ctl.h5``, overlapping, subsystem 3 ->
+    ``case1.overlapping.sub3.png``).  The two never coincide."""
+    name = Path(source).name
+    if decomposition is None:
+        return Path(Path(name).stem + ".png")
+    return Path(f"{name.split('.')[0]}.{decomposition}.sub{subsystem}.png")
 
 
 def plot_job(source: str | Path, output: str | Path | None = None, *,
              decomposition: str | None = None, subsystem: int = 0, slices: str | None = None,
              style: str = "auto", max_runs: int = 200) -> PlotInfo:
     """Draw a controller file's subsystem domain, or a trajectory file (.csv/.json); the
-    picture goes to `output` (by default ``<source>.png``)."""
-    out = check_output(picture_path(output if output is not None
-                                    else default_output(source, ".png")))
-    if Path(source).suffix.lower() in TRAJECTORY_SUFFIXES:
+    picture goes to `output` (by default `picture_default`)."""
+    trajectories = Path(source).suffix.lower() in TRAJECTORY_SUFFIXES
+    out = None
+    if output is not None or trajectories:
+        out = check_output(picture_path(output if output is not None
+                                        else picture_default(source)))
+        refuse_inputs(out, [source])
+    if trajectories:
         if slices or decomposition:
             raise BadInput("--slice and -d apply to controller files, not to trajectories")
+        assert out is not None
         return plot_trajectories(read_trajectories(source), out, max_runs)
     fixed = parse_assignments(slices, "--slice")
     ctl = load_controller(source, decomposition)
+    if out is None:
+        out = check_output(picture_default(source, ctl.decomposition, subsystem))
+        refuse_inputs(out, [source])
     return plot_domain(ctl, subsystem, out, fixed, style)
 
 
@@ -347,3 +312,19 @@ def batch_job(problems: list[str | Path], *, json_out: str | Path | None = None,
         write_text(junit, junit_xml(report))
     return report
 
+
+
+# --- schema, init ------------------------------------------------------------------------------
+
+def schema_job() -> dict[str, object]:
+    """The JSON Schema of problem files (`symctl.spec.schema.problem_json_schema`)."""
+    from symctl.spec.schema import problem_json_schema
+
+    return problem_json_schema()
+
+
+def init_job(name: str, output: str | Path | None = None, *, force: bool = False) -> Path:
+    """Write the commented starter problem (`symctl.app.starter`); returns its path."""
+    from symctl.app.starter import write_starter
+
+    return write_starter(name, output, force=force)

@@ -22,8 +22,6 @@ from symctl.errors import BadInput, FormatError, ProblemError, ResourceError
 
 app = typer.Typer(
     name="symctl",
-    help="Compositional symbolic control with overlapping subsystems.\n\n"
-    "Example: symctl compare problems/paper_case1.yaml",
     no_args_is_help=True,
     add_completion=False,
     rich_markup_mode=None,
@@ -32,13 +30,33 @@ app = typer.Typer(
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)]
+
+def _version(value: bool) -> None:
+    if value:
+        from symctl.version import __version__
+
+        typer.echo(f"symctl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True,
+        help="Print the version and exit.")] = False) -> None:
+    """Compositional symbolic control with overlapping subsystems.
+
+    Example: symctl compare problems/paper_case1.yaml
+    """
+
+ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False,
+                                            metavar="PROBLEM")]
 DecompOpt = Annotated[list[str] | None, typer.Option(
-    "--decomposition", "-d", help="Decomposition to run (repeatable; default: all).")]
+    "--decomposition", "-d", metavar="NAME",
+    help="Decomposition to run (repeatable; default: all).")]
 CellsOpt = Annotated[int | None, typer.Option(
-    "--cells", help="Override every state's number of cells (lambda_T).")]
+    "--cells", metavar="N", help="Override every state's number of cells (lambda_T).")]
 ValuesOpt = Annotated[int | None, typer.Option(
-    "--values", help="Override every input's number of values (lambda_u).")]
+    "--values", metavar="M", help="Override every input's number of values (lambda_u).")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")]
 ForceOpt = Annotated[bool, typer.Option(
     "--force", help="Run even if the memory estimate exceeds the available memory.")]
@@ -75,7 +93,22 @@ def _guard(fn: F) -> F:
     return cast(F, wrapper)
 
 
-@app.command()
+# Each command's line in `symctl --help` (click would cut the docstring at its first stop).
+SUMMARY = {
+    "check": "Validate a problem file; print its sizes per decomposition.",
+    "abstract": "Build the finite abstractions (eqs. 4-6) into an HDF5 file.",
+    "synthesize": "Synthesize the safety controllers; write a controller file.",
+    "compare": "Run decompositions side by side; check Theorem 5, Corollary 6.",
+    "simulate": "Run the closed loop; check that every run stays in X.",
+    "plot": "Draw a subsystem's controller domain, or trajectories.",
+    "batch": "Compare problem files against their `expect:` blocks (CI).",
+    "export": "Export the composed controller as C99, JSON or SCOTS (.scs).",
+    "schema": "Print the JSON Schema of problem files (for editors).",
+    "init": "Write a commented starter problem file that passes `check`.",
+}
+
+
+@app.command(short_help=SUMMARY["check"])
 @_guard
 def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None) -> None:
     """Validate a problem file and print its sizes per decomposition.
@@ -88,11 +121,12 @@ def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None)
     console.show_check(check_job(problem, cells=cells, values=values))
 
 
-@app.command()
+@app.command(short_help=SUMMARY["abstract"])
 @_guard
 def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
-             output: Annotated[Path | None, typer.Option("--output", "-o",
-                               help="Abstraction file (default: <problem>.abstraction.h5).")] = None,
+             output: Annotated[Path | None, typer.Option(
+                 "--output", "-o", metavar="FILE",
+                 help="Abstraction file (default: <problem name>.abstraction.h5).")] = None,
              cells: CellsOpt = None, values: ValuesOpt = None, quiet: QuietOpt = False,
              force: ForceOpt = False) -> None:
     """Build the symbolic subsystems (eqs. 4-6) and write an abstraction file.
@@ -108,13 +142,15 @@ def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
     console.show_written(written)
 
 
-@app.command()
+@app.command(short_help=SUMMARY["synthesize"])
 @_guard
 def synthesize(source: Annotated[Path, typer.Argument(
-                   help="Problem file (YAML) or abstraction file (.h5).", show_default=False)],
+                   help="Problem file (YAML) or abstraction file (.h5).", show_default=False,
+                   metavar="SOURCE")],
                decomposition: DecompOpt = None,
-               output: Annotated[Path | None, typer.Option("--output", "-o",
-                                 help="Controller file (default: <name>.controller.h5).")] = None,
+               output: Annotated[Path | None, typer.Option(
+                   "--output", "-o", metavar="FILE",
+                   help="Controller file (default: <source name>.controller.h5).")] = None,
                cells: CellsOpt = None, values: ValuesOpt = None,
                quiet: QuietOpt = False, force: ForceOpt = False) -> None:
     """Synthesize the maximal safety controllers and the composed domain; write a controller file.
@@ -130,11 +166,14 @@ def synthesize(source: Annotated[Path, typer.Argument(
     console.show_written(written)
 
 
-@app.command()
+@app.command(short_help=SUMMARY["compare"])
 @_guard
 def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOpt = None,
             values: ValuesOpt = None,
             as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+            no_checks: Annotated[bool, typer.Option(
+                "--no-checks", help="Skip the Theorem 5 / Corollary 6 checks (they "
+                "enumerate P x V).")] = False,
             quiet: QuietOpt = False, force: ForceOpt = False) -> None:
     """Run decompositions side by side (paper's Tables 1 and 3) and check Theorem 5 / Corollary 6.
 
@@ -145,7 +184,7 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
 
     with console.progress_bars(quiet or as_json) as bar:
         report = compare_job(problem, decomposition, cells=cells, values=values, progress=bar,
-                             force=force)
+                             force=force, checks=not no_checks)
     if as_json:
         console.show_json(compare_json(report))
     else:
@@ -155,30 +194,40 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
 # --- using the controllers: simulate, plot, batch, export ------------------------------------
 
 ControllerArg = Annotated[Path, typer.Argument(help="Controller file (.h5, from `symctl "
-                                               "synthesize`).", show_default=False)]
+                                               "synthesize`).", show_default=False,
+                                               metavar="CONTROLLER")]
 OneDecompOpt = Annotated[str | None, typer.Option(
-    "--decomposition", "-d", help="Decomposition to use (default: the only one, else the first "
-    "with a non-empty domain).")]
+    "--decomposition", "-d", metavar="NAME", help="Decomposition to use (default: the only "
+    "one, else the first with a non-empty domain).")]
 
 
-@app.command("simulate")
+@app.command("simulate", short_help=SUMMARY["simulate"])
 @_guard
 def simulate_cmd(
     controller: ControllerArg,
     decomposition: OneDecompOpt = None,
     x0: Annotated[list[str] | None, typer.Option(
-        "--x0", help='Initial state, every component named: "T1=20.1,T2=20.5,..." '
-        "(repeatable).")] = None,
+        "--x0", metavar="STATE", help='Initial state, every component named: '
+        '"T1=20.1,T2=20.5,..." (repeatable).')] = None,
     x0_random: Annotated[int | None, typer.Option(
-        "--x0-random", help="Draw N initial states uniformly from dom C_c (default: 1).")] = None,
-    steps: Annotated[int, typer.Option("--steps", help="Steps per run.")] = 50,
+        "--x0-random", metavar="N",
+        help="Draw N initial states uniformly from dom C_c (default: 1).")] = None,
+    steps: Annotated[int, typer.Option("--steps", metavar="K", help="Steps per run.")] = 50,
     policy: Annotated[str, typer.Option(
-        "--policy", help="Which allowed input to apply: first, random or center.")] = "first",
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the random draws.")] = 0,
+        "--policy", metavar="POLICY",
+        help="Which allowed input to apply: first, random or center.")] = "first",
+    seed: Annotated[int, typer.Option("--seed", metavar="SEED",
+                                      help="Seed of the random draws.")] = 0,
     disturbance: Annotated[str | None, typer.Option(
-        "--disturbance", help="random, worst or zero (problems with disturbances only).")] = None,
+        "--disturbance", metavar="MODE",
+        help="random, worst or zero (problems with disturbances only).")] = None,
+    plant: Annotated[str | None, typer.Option(
+        "--plant", metavar="MODULE:FUNCTION",
+        help="Run this Python function plant(x, u) -> x(t+1) instead of the problem's "
+        "dynamics (MODULE or FILE.py); leaving X is then a model mismatch.")] = None,
     output: Annotated[Path | None, typer.Option(
-        "--output", "-o", help="Write the trajectories to a .csv or .json file.")] = None,
+        "--output", "-o", metavar="FILE",
+        help="Write the trajectories to a .csv or .json file.")] = None,
 ) -> None:
     """Run the real dynamics in closed loop with the composed controller; check they stay in X.
 
@@ -192,30 +241,33 @@ def simulate_cmd(
 
     run = simulate_job(controller, decomposition=decomposition, x0=x0, x0_random=x0_random,
                        steps=steps, policy=policy, seed=seed, disturbance=disturbance,
-                       output=output)
+                       output=output, plant=plant)
     console.show_simulation(run)
     if not run.ok:
         raise typer.Exit(1)
 
 
-@app.command("plot")
+@app.command("plot", short_help=SUMMARY["plot"])
 @_guard
 def plot_cmd(
     source: Annotated[Path, typer.Argument(
         help="Controller file (.h5) or trajectory file (.csv/.json from `symctl simulate`).",
-        show_default=False)],
+        show_default=False, metavar="SOURCE")],
     output: Annotated[Path | None, typer.Option(
-        "--output", "-o", help="Picture (.png, .svg or .pdf; default: <source>.png).")] = None,
+        "--output", "-o", metavar="FILE",
+        help="Picture (.png, .svg or .pdf; default: traj.csv -> traj.png, case1.ctl.h5 -> "
+        "case1.<decomposition>.sub<K>.png).")] = None,
     decomposition: OneDecompOpt = None,
     subsystem: Annotated[int, typer.Option(
-        "--subsystem", "-k", help="Subsystem to draw (0-based, file order).")] = 0,
+        "--subsystem", "-k", metavar="K", help="Subsystem to draw (0-based, file order).")] = 0,
     slice_: Annotated[str | None, typer.Option(
-        "--slice", help='Fix modeled states at a value, e.g. "T2=20.5" (for more than 3 '
-        "dimensions).")] = None,
+        "--slice", metavar="NAME=VALUE,...", help='Fix modeled states at a value, e.g. '
+        '"T2=20.5" (for more than 3 dimensions).')] = None,
     style: Annotated[str, typer.Option(
-        "--style", help="3-D only: auto, voxels or scatter.")] = "auto",
+        "--style", metavar="STYLE", help="3-D only: auto, voxels or scatter.")] = "auto",
     max_runs: Annotated[int, typer.Option(
-        "--max-runs", help="Trajectories: draw at most this many safe runs.")] = 200,
+        "--max-runs", metavar="N", help="Trajectories: draw at most this many safe runs.")
+                        ] = 200,
 ) -> None:
     """Draw a subsystem's controller domain (as the paper's Figure 3) or trajectories.
 
@@ -228,16 +280,19 @@ def plot_cmd(
                                slices=slice_, style=style, max_runs=max_runs))
 
 
-@app.command("batch")
+@app.command("batch", short_help=SUMMARY["batch"])
 @_guard
 def batch_cmd(
     problems: Annotated[list[Path], typer.Argument(help="Problem files (YAML).",
-                                                   show_default=False)],
+                                                   show_default=False, metavar="PROBLEM...")],
     json_out: Annotated[Path | None, typer.Option(
-        "--json", help="Write the results as JSON to this file ('-' for stdout).")] = None,
+        "--json", metavar="FILE",
+        help="Write the results as JSON to this file ('-' for stdout).")] = None,
     junit: Annotated[Path | None, typer.Option(
-        "--junit", help="Write JUnit XML (one testcase per problem x decomposition).")] = None,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Problem files run in parallel.")] = 1,
+        "--junit", metavar="FILE",
+        help="Write JUnit XML (one testcase per problem x decomposition).")] = None,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", metavar="N",
+                                      help="Problem files run in parallel.")] = 1,
 ) -> None:
     """Compare every decomposition of many problems and check their `expect:` blocks (for CI).
 
@@ -258,23 +313,26 @@ def batch_cmd(
         raise typer.Exit(1)
 
 
-@app.command("export")
+@app.command("export", short_help=SUMMARY["export"])
 @_guard
 def export_cmd(
     controller: ControllerArg,
-    fmt: Annotated[str, typer.Option("--format", "-f", help="c (C99 source + header) or json.")
-                   ] = "c",
-    output: Annotated[Path, typer.Option("--output", "-o", help="Directory to write into.")
-                      ] = Path("."),
+    fmt: Annotated[str, typer.Option(
+        "--format", "-f", metavar="FORMAT",
+        help="c (C99 source + header), json, or scs (SCOTS v0.2 static controller).")] = "c",
+    output: Annotated[Path, typer.Option("--output", "-o", metavar="DIR",
+                                         help="Directory to write into.")] = Path("."),
     decomposition: OneDecompOpt = None,
     name: Annotated[str, typer.Option(
-        "--name", help="File stem and C prefix (symctl -> symctl.c, symctl_inputs()).")
-                    ] = "symctl",
+        "--name", metavar="NAME",
+        help="File stem and C prefix (symctl -> symctl.c, symctl_inputs()).")] = "symctl",
 ) -> None:
-    """Export the composed controller's tables as C99 (for embedding) or JSON.
+    """Export the composed controller's tables as C99 (for embedding), JSON or SCOTS's .scs.
 
     The C function symctl_inputs(x, idx, count) returns the allowed input indices of
     every subsystem at state x (their product is C_c(H(x))); see the generated header.
+    The .scs file loads in SCOTS v0.2 (read_from_file, its MATLAB tooling) when the grids
+    are SCOTS-style: cell centres and input values on multiples of their spacing.
 
     Example: symctl export case1.ctl.h5 -d overlapping --format c -o build/ctl
     """
@@ -283,6 +341,41 @@ def export_cmd(
 
     console.show_export(export_job(controller, fmt, output, decomposition=decomposition,
                                    name=name), fmt)
+
+
+@app.command("schema", short_help=SUMMARY["schema"])
+@_guard
+def schema_cmd() -> None:
+    """Print the JSON Schema (draft 2020-12) of problem files, from the pydantic models.
+
+    Save it and start a problem file with `# yaml-language-server: $schema=FILE` to
+    let an editor with a YAML language server complete and check it.
+
+    Example: symctl schema > symctl.schema.json
+    """
+    from symctl.app.jobs import schema_job
+    from symctl.cli import console
+
+    console.show_json(schema_job(), indent=True)
+
+
+@app.command("init", short_help=SUMMARY["init"])
+@_guard
+def init_cmd(
+    name: Annotated[str, typer.Argument(help="Problem name (the file is NAME.yaml).",
+                                        show_default=False, metavar="NAME")],
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", metavar="FILE", help="File to write (default: NAME.yaml).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing file.")] = False,
+) -> None:
+    """Write a commented starter problem file (two heated rooms) that passes `symctl check`.
+
+    Example: symctl init rooms && symctl check rooms.yaml
+    """
+    from symctl.app.jobs import init_job
+    from symctl.cli import console
+
+    console.show_init(init_job(name, output, force=force))
 
 
 def main() -> None:

@@ -10,7 +10,9 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
+from rich import box
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import (
@@ -22,13 +24,13 @@ from rich.progress import (
     TimeElapsedColumn,
 )
 from rich.table import Table
+from rich.text import Text
 
 from symctl.app.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
 from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written, json_text
 from symctl.bigint import short
 from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
-from symctl.pipeline.run import DecompositionResult
 from symctl.use.export import Exported
 from symctl.use.plot import PlotInfo
 
@@ -49,9 +51,14 @@ def show_error(message: str) -> None:
     err.print(message, markup=False)
 
 
-def show_json(data: object) -> None:
-    """One line of JSON on stdout, nothing else (for pipes)."""
-    sys.stdout.write(json_text(data))
+def show_json(data: object, indent: bool = False) -> None:
+    """JSON on stdout, nothing else (for pipes): one line, or indented (`indent`)."""
+    if indent:
+        import json
+
+        sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
+    else:
+        sys.stdout.write(json_text(data))
 
 
 @contextmanager
@@ -77,70 +84,118 @@ def _fmt(n: int) -> str:
     return short(n)
 
 
+def _count(n: int) -> str:
+    """An exact count for a table cell: ``8,710``, or ``1.000e+20`` past 11 characters (the
+    JSON output has every digit)."""
+    text = f"{n:,}"
+    return text if len(text) <= 11 else short(n, most=0).split(" ")[0]
+
+
+def _runs(values: list[int], most: int = 4) -> str:
+    """A list of counts folded into runs: ``[1000, 1000, 1000, 871]`` -> ``1000 ×3, 871``;
+    past `most` runs, ``…`` and how many there are in all."""
+    groups: list[list[int]] = []
+    for v in values:
+        if groups and groups[-1][0] == v:
+            groups[-1][1] += 1
+        else:
+            groups.append([v, 1])
+    parts = [_count(v) + (f" ×{k}" if k > 1 else "") for v, k in groups[:most]]
+    if len(groups) > most:
+        parts.append(f"… ({len(values)} in all)")
+    return ", ".join(parts)
+
+
+def _names(names: list[str], most: int = 4) -> str:
+    """Names for a table cell: all of them up to `most`, else the first ones and the count."""
+    if len(names) <= most:
+        return ", ".join(names)
+    return ", ".join(names[:most - 1]) + f", … ({len(names)})"
+
+
+def _table(title: str | None = None) -> Table:
+    """The tables' one style: no vertical rules, no outer padding (80 columns hold them)."""
+    return Table(title=title, show_edge=False, box=box.SIMPLE_HEAD, pad_edge=False,
+                 title_justify="left")
+
+
 def show_check(report: CheckReport) -> None:
     p = report.problem
-    out.print(f"[bold]{p.name}[/]  {p.flat.description}".rstrip())
-    out.print(f"{p.n_states} states, {len(p.input_names)} inputs; |P| = {_fmt(p.total_cells())} "
-              f"cells, |V| = {_fmt(p.total_inputs())} inputs")
+    out.print(f"[bold]{escape(p.name)}[/]  {escape(p.flat.description)}".rstrip())
+    n_in = len(p.input_names)
+    out.print(f"{p.n_states} state{'s' * (p.n_states != 1)}, {n_in} input{'s' * (n_in != 1)}; "
+              f"|P| = {_fmt(p.total_cells())} cells, |V| = {_fmt(p.total_inputs())} inputs",
+              markup=False)
     out.print(f"reach method {p.plan.method}: {p.plan.reason}; {p.reach_status}", markup=False)
-    states = Table(title="states", show_edge=False)
+    states = _table("states")
     for col in ("name", "range", "cells"):
-        states.add_column(col)
+        states.add_column(col, justify="right" if col == "cells" else "left")
     for k, name in enumerate(p.state_names[:12]):
-        states.add_row(name, f"[{p.x_lo[k]:g}, {p.x_hi[k]:g}]", str(p.cells[k]))
+        states.add_row(escape(name), f"[{p.x_lo[k]:g}, {p.x_hi[k]:g}]", _count(int(p.cells[k])))
     if p.n_states > 12:
         states.add_row("…", f"{p.n_states - 12} more", "")
     out.print(states)
     for name, rows in report.sizes.items():
-        t = Table(title=f"decomposition {name}: {len(rows)} subsystems", show_edge=False)
-        for col in ("#", "controlled", "observed", "inputs", "cells", "inputs", "pairs"):
-            t.add_column(col, justify="right" if col in ("#", "cells", "pairs") else "left")
+        n = len(rows)
+        t = _table(f"decomposition {escape(name)}: {n} subsystem{'s' * (n != 1)}")
+        for col in ("σ", "controlled", "observed", "inputs", "|X_σ|", "|U_σ|", "pairs"):
+            t.add_column(col, justify="left" if col in ("controlled", "observed", "inputs")
+                         else "right", overflow="fold")
         for k, r in enumerate(rows[:12]):
             observed = [m for m in r.modeled if m not in r.controlled]
-            t.add_row(str(k), ", ".join(r.controlled), ", ".join(observed), ", ".join(r.inputs),
-                      _fmt(r.cells), _fmt(r.input_values), _fmt(r.pairs))
+            t.add_row(str(k), escape(_names(r.controlled)), escape(_names(observed)),
+                      escape(_names(r.inputs)) or "(none)", _count(r.cells),
+                      _count(r.input_values), _count(r.pairs))
         if len(rows) > 12:
             t.add_row("…", f"{len(rows) - 12} more", "", "", "", "", "")
         out.print(t)
         est = report.estimates.get(name)
         if est is not None:
-            out.print(f"  total state-input pairs: {_fmt(est.pairs)}; memory estimate "
+            out.print(f"  state-input pairs: {_fmt(est.pairs)}; memory estimate "
                       f"{human(est.total(False))} (synthesize, compare), "
-                      f"{human(est.total(True))} (abstract, with successor boxes)")
-
-
-def _domains(r: DecompositionResult) -> str:
-    doms = r.subsystem_domains
-    text = ", ".join(str(d) for d in doms[:8])
-    return text + (f", … ({len(doms)} in all)" if len(doms) > 8 else "")
+                      f"{human(est.total(True))} (abstract)", markup=False, soft_wrap=False)
 
 
 def show_compare(report: CompareReport) -> None:
+    """The paper's Tables 1 and 3 side by side, at most 80 columns; then the checks."""
     p = report.problem
     total = p.total_cells()
-    t = Table(title=f"{p.name}: |P| = {_fmt(total)}, |V| = {_fmt(p.total_inputs())}",
-              show_edge=False)
-    for col in ("decomposition", "subsystems", "|dom C_c|", "fraction", "subsystem domains",
-                "abstract s", "synthesize s", "count s"):
-        t.add_column(col, justify="left" if col in ("decomposition", "subsystem domains")
-                     else "right")
+    t = _table(f"{escape(p.name)}: |P| = {_fmt(total)} cells, |V| = "
+               f"{_fmt(p.total_inputs())} inputs")
+    for col in ("decomposition", "σ", "|dom C_c|", "fraction", "|dom C*_σ|", "seconds"):
+        t.add_column(col, justify="left" if col in ("decomposition", "|dom C*_σ|") else "right",
+                     overflow="fold", no_wrap=col not in ("decomposition", "|dom C*_σ|"))
     for r in report.results:
         assert r.domain is not None
-        t.add_row(r.name, str(len(r.subsystems)), _fmt(r.domain), f"{r.domain / total:.4f}",
-                  _domains(r), f"{r.seconds['abstract']:.3f}", f"{r.seconds['synthesize']:.3f}",
-                  f"{r.seconds['count']:.3f}")
+        t.add_row(escape(r.name), str(len(r.subsystems)), _count(r.domain),
+                  f"{r.domain / total:.4f}", _runs(r.subsystem_domains),
+                  f"{sum(r.seconds.values()):.3f}")
     out.print(t)
+    checks = (f"checks {report.seconds['checks']:.3f} s" if report.checked
+              else "checks skipped (--no-checks)")
+    out.print(f"seconds: abstract + synthesize + count (--json has each); {checks}",
+              markup=False, soft_wrap=False)
+    marks = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
+    grid = Table.grid(padding=(0, 1))
+    grid.add_column(no_wrap=True)
+    grid.add_column(overflow="fold")
     for c in report.checks:
-        mark = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
-        out.print(f"{mark[c.holds]}  {escape(c.name)}: ", end="")
-        out.print(c.detail, markup=False)
+        grid.add_row(marks[c.holds], Text(f"{c.name}: {c.detail}"))
+    if report.checks:
+        out.print(grid, soft_wrap=False)
 
 
 def show_written(written: Written) -> None:
     for r in written.results:
         extra = f", |dom C_c| = {_fmt(r.domain)}" if r.domain is not None else ""
-        out.print(f"{r.name}: {len(r.subsystems)} subsystems{extra}", markup=False)
-    out.print(f"wrote {written.kind} file {written.path}", markup=False)
+        n = len(r.subsystems)
+        out.print(f"{r.name}: {n} subsystem{'s' * (n != 1)}{extra}", markup=False)
+    names = ", ".join(r.name for r in written.results)
+    out.print(f"wrote {written.kind} file {written.path} ({names})", markup=False)
+
+
+def show_init(path: Path) -> None:
+    out.print(f"wrote starter problem {path}; next: symctl check {path}", markup=False)
 
 
 # --- using the controllers: simulate, plot, batch, export ------------------------------------
@@ -150,16 +205,18 @@ def show_simulation(run: SimulationRun) -> None:
     result = run.result
     n, k = result.n_runs, result.steps
     out.print(f"{run.controller}: decomposition {run.decomposition}, {n} run{'s' * (n != 1)} of "
-              f"{k} steps, policy {run.policy}, seed {run.seed}", markup=False)
+              f"{k} steps, policy {run.policy}, seed {run.seed}", markup=False, soft_wrap=False)
+    if run.plant:
+        out.print(f"plant {run.plant} in the loop (not the problem's dynamics)", markup=False)
     bad = [r for r in range(n) if result.fail_step[r] >= 0]
     shown = list(range(n)) if n <= 20 else bad[:20]
     if shown:
-        t = Table(show_edge=False)
+        t = _table()
         for col in ("run", "x(0)", "stayed in X", "detail"):
-            t.add_column(col)
+            t.add_column(col, justify="right" if col == "run" else "left", overflow="fold")
         for r in shown:
-            x0 = ", ".join(f"{v:.6g}" for v in result.states[0, r][:6])
-            x0 += ", …" if result.states.shape[2] > 6 else ""
+            x0 = ", ".join(f"{v:.5g}" for v in result.states[0, r][:4])
+            x0 += ", …" if result.states.shape[2] > 4 else ""
             if result.fail_step[r] < 0:
                 t.add_row(str(r), x0, "[green]yes[/]", f"all {k} steps")
             else:
@@ -173,9 +230,11 @@ def show_simulation(run: SimulationRun) -> None:
     for path in run.written:
         out.print(f"wrote trajectories {path}", markup=False)
     if run.violations_file:
+        why = (f"a model mismatch: the guarantee (Theorem 4) is for the problem's dynamics, and "
+               f"{run.plant} is another model" if run.plant else
+               "this contradicts Theorem 4: the controller file is wrong, please report it")
         out.print(f"wrote the {len(bad)} offending trajectories to {run.violations_file} "
-                  "(this contradicts Theorem 4: the controller file is wrong, please report it)",
-                  markup=False)
+                  f"({why})", markup=False, soft_wrap=False)
 
 
 def show_plot(info: PlotInfo) -> None:
@@ -184,24 +243,23 @@ def show_plot(info: PlotInfo) -> None:
 
 def show_batch(report: BatchReport) -> None:
     """One row per problem x decomposition, then a readable diff for each failure."""
-    t = Table(title=f"symctl batch: {len(report.files)} problem files", show_edge=False)
-    for col in ("problem", "decomposition", "|dom C_c|", "expected", "seconds", "result"):
-        t.add_column(col, justify="right" if col in ("|dom C_c|", "expected", "seconds")
-                     else "left")
+    t = _table(f"symctl batch: {len(report.files)} problem files")
+    for col in ("problem", "decomposition", "|dom C_c|", "seconds", "result"):
+        t.add_column(col, justify="right" if col in ("|dom C_c|", "seconds") else "left",
+                     overflow="fold")
     marks = {PASS: "[green]pass[/]", FAIL: "[bold red]FAIL[/]", ERROR: "[bold red]ERROR[/]",
              UNCHECKED: "[yellow]no expectation[/]"}
     for c in report.cases:
-        exp = "" if not c.expected else _fmt(int(c.expected["domain"]))
         t.add_row(escape(c.problem), escape(c.decomposition),
-                  "" if c.domain is None else _fmt(c.domain), exp, f"{c.seconds:.3f}",
+                  "" if c.domain is None else _count(c.domain), f"{c.seconds:.3f}",
                   marks[c.status])
     out.print(t)
     for c in report.cases:
         if c.status in (FAIL, ERROR):
             out.print(f"[bold red]{c.status}[/] {escape(c.file)}: {escape(c.problem)} / "
-                      f"{escape(c.decomposition)}")
+                      f"{escape(c.decomposition)}", soft_wrap=False)
             for line in c.diffs:
-                out.print(f"  - {line}", markup=False)
+                out.print(f"  - {line}", markup=False, soft_wrap=False)
     n_bad = report.count(FAIL) + report.count(ERROR)
     summary = (f"{report.count(PASS)} passed, {report.count(FAIL)} failed, "
                f"{report.count(ERROR)} errors, {report.count(UNCHECKED)} without expectation "
@@ -212,4 +270,6 @@ def show_batch(report: BatchReport) -> None:
 def show_export(exported: Exported, fmt: str) -> None:
     for path in exported.files:
         out.print(f"wrote {path}", markup=False)
-    out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables", markup=False)
+    if fmt != "scs":
+        out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables",
+                  markup=False)

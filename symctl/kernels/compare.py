@@ -16,7 +16,7 @@ first one's transition or controller is not included in the second one's
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -140,8 +140,9 @@ def _box_included(lo_a, hi_a, lo_b, hi_b):
 
 
 @njit(cache=True, parallel=True)
-def _compare_kernel(p_shape, v_shape, dec_a, dec_b):
-    """Counts (box, out, controller) of pairs where A's transition or controller is not in B's.
+def _compare_kernel(p_shape, v_shape, dec_a, dec_b, c_start, c_stop):
+    """Counts (box, out, controller) of pairs where A's transition or controller is not in B's,
+    over the cells c_start <= c < c_stop of P (C order) and every input.
 
     The records are unpacked once here: the per-pair code reads plain arrays (reading
     the record's fields there was measured 45% slower)."""
@@ -151,14 +152,12 @@ def _compare_kernel(p_shape, v_shape, dec_a, dec_b):
      b_tout, b_allowed, b_albase, b_alw) = _arrays(dec_b)
     n = p_shape.size
     p = v_shape.size
-    n_cells = 1
-    for k in range(n):
-        n_cells *= p_shape[k]
     n_inputs = 1
     for k in range(p):
         n_inputs *= v_shape[k]
-    bad = np.zeros((n_cells, 3), dtype=np.int64)
-    for c in prange(n_cells):
+    bad = np.zeros((c_stop - c_start, 3), dtype=np.int64)
+    for r in prange(c_stop - c_start):
+        c = c_start + r
         cell_dig = np.empty(n, dtype=np.int64)
         rem = np.int64(c)
         for k in range(n - 1, -1, -1):
@@ -185,11 +184,11 @@ def _compare_kernel(p_shape, v_shape, dec_a, dec_b):
                                    b_allowed, b_albase, b_alw, lo_b, hi_b)
             nonempty, inside = _box_included(lo_a, hi_a, lo_b, hi_b)
             if nonempty and not inside:
-                bad[c, 0] += 1
+                bad[r, 0] += 1
             if out_a and not out_b:
-                bad[c, 1] += 1
+                bad[r, 1] += 1
             if ok_b and not ok_a:
-                bad[c, 2] += 1
+                bad[r, 2] += 1
     return bad.sum(axis=0)
 
 
@@ -302,20 +301,34 @@ def _check_packed(name: str, dec: PackedDecomposition, cells: npt.NDArray[np.int
             raise ValueError(f"{name}: subsystem {s}'s tables are read beyond their arrays")
 
 
+CHUNK_PAIRS = 1 << 20
+"""Pairs per kernel call of `count_violations` (progress is reported between calls)."""
+
+
 def count_violations(cells: Shape, values: Shape, coarse: PackedDecomposition,
-                     fine: PackedDecomposition, *, parallel: bool | None = None) -> Violations:
+                     fine: PackedDecomposition, *, parallel: bool | None = None,
+                     progress: Callable[[int, int], None] | None = None) -> Violations:
     """Theorem 5 and Corollary 6, pair by pair over P x V: the number of (s, u) whose
     composed successor set (eqs. 7-8) under `coarse` is nonempty and not inside `fine`'s,
     whose composed Out holds under `coarse` but not `fine`, and with u in C_c(s) (eq. 9)
     for `fine` but not `coarse`.  All zero when the paper's inclusions hold.
 
     `cells` and `values` are the problem's cells per state and values per input (P and V
-    in C order).  `parallel` chooses all threads or one (None: by the number of pairs)."""
+    in C order).  `parallel` chooses all threads or one (None: by the number of pairs).
+    The cells are checked in chunks of about `CHUNK_PAIRS` pairs; after each one,
+    ``progress(cells done, cells in all)`` is called when given."""
     cells = grid_shape("cells", cells)
     values = grid_shape("values", values)
     _check_packed("coarse", coarse, cells, values)
     _check_packed("fine", fine, cells, values)
-    with threads_for(int(np.prod(cells, dtype=np.int64) * np.prod(values, dtype=np.int64)),
-                     parallel):
-        bad = _compare_kernel(cells, values, coarse, fine)
-    return Violations(box=int(bad[0]), out=int(bad[1]), controller=int(bad[2]))
+    n_cells = int(np.prod(cells, dtype=np.int64))
+    n_inputs = int(np.prod(values, dtype=np.int64))
+    step = max(1, CHUNK_PAIRS // max(n_inputs, 1))
+    total = np.zeros(3, dtype=np.int64)
+    with threads_for(n_cells * n_inputs, parallel):
+        for start in range(0, n_cells, step):
+            stop = min(n_cells, start + step)
+            total += _compare_kernel(cells, values, coarse, fine, start, stop)
+            if progress is not None:
+                progress(stop, n_cells)
+    return Violations(box=int(total[0]), out=int(total[1]), controller=int(total[2]))

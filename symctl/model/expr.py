@@ -57,7 +57,15 @@ def disturbance_var(k: int) -> str:
 
 def parse_expression(text: str, symbols: Symbols, binding: Mapping[str, int]) -> ast.expr:
     """Return the canonical tree of `text`, or raise `ExpressionError` saying what to change."""
-    return _Canon(symbols, binding).visit_node(_parse(text))
+    try:
+        return _Canon(symbols, binding).visit_node(_parse(text))
+    except ExpressionError as exc:
+        if str(exc) == _CARET:
+            raise ExpressionError(f"{_CARET}: write `{text.strip().replace('^', '**')}`") from None
+        raise
+
+
+_CARET = "^ is not a power (in Python syntax it is a bitwise xor); use ** for powers"
 
 
 @functools.lru_cache(maxsize=4096)
@@ -120,6 +128,8 @@ class _Canon:
             return ast.UnaryOp(node.op, self.visit_node(node.operand))
         if isinstance(node, ast.Call):
             return self._call(node)
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.BitXor):
+            raise ExpressionError(_CARET)
         raise ExpressionError(f"{_describe(node)} is not allowed: use numbers, names, "
                               f"+ - * / **, parentheses and {_FUNCTION_LIST}")
 

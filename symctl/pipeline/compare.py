@@ -29,7 +29,7 @@ from symctl.kernels.compare import (
 )
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
-from symctl.pipeline.run import DecompositionResult
+from symctl.pipeline.run import DecompositionResult, Progress, no_progress
 
 ENUMERATION_LIMIT = 50_000_000
 """Largest |P| x |V| checked pair by pair."""
@@ -70,9 +70,12 @@ def pack(result: DecompositionResult) -> PackedDecomposition:
     return pack_decomposition(parts)
 
 
-def compare_pair(problem: Problem, coarse: DecompositionResult,
-                 fine: DecompositionResult) -> list[Check]:
-    """Theorem 5 and Corollary 6 for (coarse, fine) when Assumption 2 holds."""
+def compare_pair(problem: Problem, coarse: DecompositionResult, fine: DecompositionResult,
+                 progress: Progress = no_progress) -> list[Check]:
+    """Theorem 5 and Corollary 6 for (coarse, fine) when Assumption 2 holds.
+
+    Both come from one pass over P x V, reported as ``progress("checks <pair>", cells done,
+    cells in all)``."""
     subs_c = [r.subsystem for r in coarse.subsystems]
     subs_f = [r.subsystem for r in fine.subsystems]
     if assumption2_map(subs_f, subs_c) is None:
@@ -81,29 +84,32 @@ def compare_pair(problem: Problem, coarse: DecompositionResult,
     corollary_applies = all(all(s.controlled) for s in subs_c)
     size = problem.total_cells() * problem.total_inputs()
     if size > ENUMERATION_LIMIT:
-        why = f"skipped: |P|x|V| = {size} > {ENUMERATION_LIMIT} pairs to enumerate"
+        why = f"skipped: |P|x|V| = {size:,} > {ENUMERATION_LIMIT:,} pairs to enumerate"
         checks = [Check(f"Theorem 5 ({pair})", None, why)]
         if corollary_applies:
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks
-    bad_box, bad_out, bad_ctrl = count_violations(problem.cells, problem.values, pack(coarse),
-                                                  pack(fine))
+    step = f"checks {coarse.name} ⪯ {fine.name}"
+    bad_box, bad_out, bad_ctrl = count_violations(
+        problem.cells, problem.values, pack(coarse), pack(fine),
+        progress=lambda done, total: progress(step, done, total))
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
-                    f"{size} pairs: {bad_box} successor sets and {bad_out} Out transitions of "
+                    f"{size:,} pairs: {bad_box} successor sets and {bad_out} Out transitions of "
                     f"{coarse.name} missing from {fine.name}")]
     name = f"Corollary 6 (C_c[{fine.name}] ⊆ C_c[{coarse.name}])"
-    detail = f"{size} pairs: {bad_ctrl} (s, u) allowed by {fine.name} but not by {coarse.name}"
+    detail = f"{size:,} pairs: {bad_ctrl} (s, u) allowed by {fine.name} but not by {coarse.name}"
     if not corollary_applies:
         detail += f" (not guaranteed by the paper: {coarse.name} has observed states)"
     checks.append(Check(name, bad_ctrl == 0, detail))
     return checks
 
 
-def compare_all(problem: Problem, results: list[DecompositionResult]) -> list[Check]:
+def compare_all(problem: Problem, results: list[DecompositionResult],
+                progress: Progress = no_progress) -> list[Check]:
     """Every ordered pair of decompositions related by Assumption 2."""
     checks: list[Check] = []
     for a in results:
         for b in results:
             if a is not b and a.domain is not None and b.domain is not None:
-                checks += compare_pair(problem, a, b)
+                checks += compare_pair(problem, a, b, progress)
     return checks

@@ -141,7 +141,14 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
                 done[sig] = exc
         result = done[sig]
         from_template = dict(enumerate(order))
-        if isinstance(result, NotMonotoneError):
+        if isinstance(result, UndefinedOnBoxError):
+            issues.append(Issue(f"dynamics.{row.state}", f"f cannot be enclosed on "
+                                f"{_box_words(problem)}: {result.reason}",
+                                "the monotone reach method needs f defined on the whole box; "
+                                "shrink the ranges or change the model, or use "
+                                "`reach: {method: auto}`"))
+            signs.append({})
+        elif isinstance(result, NotMonotoneError):
             local = {f"v{k}": names.get(v, v) for k, v in from_template.items()}
             var = local.get(result.variable, result.variable)
             issues.append(Issue(f"dynamics.{row.state}",

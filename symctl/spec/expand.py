@@ -22,7 +22,7 @@ from symctl.errors import Issue, ProblemError
 from symctl.spec.models import MAX_COUNT, ExpectSpec, ProblemSpec, SubsystemSpec
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
 from symctl.spec.validation import render_validation_error
-from symctl.spec.yamlload import load_yaml_file, load_yaml_text
+from symctl.spec.yamlload import dump_yaml_text, load_yaml_file, load_yaml_text
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,19 @@ def load_problem_text(text: str, file: str = "<string>", *, cells: int | None = 
                       values: int | None = None) -> FlatProblem:
     """Same as `load_problem` for YAML text already in memory (tests, embedded files)."""
     return expand_problem(load_yaml_text(text, file), text, file, cells=cells, values=values)
+
+
+def load_problem_data(data: Mapping[str, Any], file: str = "<dict>", *,
+                      cells: int | None = None, values: int | None = None) -> FlatProblem:
+    """Same as `load_problem` for a problem given as a mapping (what the YAML would parse to).
+
+    The mapping is written out as YAML text first (`dump_yaml_text`) and that text is
+    parsed, so a problem from a dict embeds, like one from a file, the text it was built
+    from."""
+    if not isinstance(data, Mapping):
+        raise ProblemError(file, [Issue("", f"a problem is a mapping (name:, states:, ...), got "
+                                        f"{type(data).__name__}", "pass a dict or a file path")])
+    return load_problem_text(dump_yaml_text(data), file, cells=cells, values=values)
 
 
 def expand_problem(data: Mapping[str, Any], text: str, file: str, *, cells: int | None = None,

@@ -118,11 +118,14 @@ class IndexSpec(_Strict):
 
 
 class SubsystemSpec(_Strict):
-    """One subsystem sigma: I^c (controlled), I^o (observed), J (inputs); `for` repeats it."""
+    """One subsystem sigma: I^c (controlled), I^o (observed), J (inputs); `for` repeats it.
+
+    J_sigma may be empty (omitted or ``[]``): an unactuated subsystem, as the paper allows;
+    its input alphabet is then the single empty input."""
 
     controlled: Annotated[list[str], Field(min_length=1)]
     observed: list[str] = Field(default_factory=list)
-    inputs: Annotated[list[str], Field(min_length=1)]
+    inputs: list[str] = Field(default_factory=list)
     for_: str | None = Field(default=None, alias="for")
 
 

@@ -38,6 +38,21 @@ _FIXES = {
 }
 
 
+_MAIN_FIELD = {"reach": "method", "time": "sampling"}
+"""Blocks written as a bare value by mistake (`reach: monotone`): the field it belongs to."""
+
+
+def _mapping_fix(loc: tuple[int | str, ...], value: object) -> str | None:
+    """The fix for a bare value where a block is expected, e.g. `reach: monotone`."""
+    if len(loc) == 1 and str(loc[0]) in _MAIN_FIELD and isinstance(value, str | int | float):
+        block, main = str(loc[0]), _MAIN_FIELD[str(loc[0])]
+        text = f"write `{block}: {{{main}: {value}}}`"
+        if block == "reach":
+            text += "; `reach: {method: auto}`, the default, tries monotone first"
+        return text
+    return None
+
+
 def _loc(loc: tuple[int | str, ...]) -> str:
     out = ""
     for part in loc:
@@ -75,6 +90,7 @@ def render_validation_error(exc: ValidationError) -> list[Issue]:
             msg = msg.removeprefix("Value error, ")
         if kind in ("model_type", "model_attributes_type"):
             msg = re.sub(r" or instance of \w+$", "", msg)
+            fix = _mapping_fix(loc, err.get("input")) or fix
         if loc and loc[-1] == "[key]":  # a mapping key of the wrong type: name the key
             loc, msg = loc[:-2], f"key {loc[-2]!r}: {msg}"
         if kind == "extra_forbidden" and loc:

@@ -7,6 +7,7 @@ Only `yaml.SafeLoader` is used: no tags, no objects, nothing executed.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,34 @@ def load_yaml_file(path: str | Path) -> tuple[dict[str, Any], str]:
     except (OSError, UnicodeDecodeError) as exc:
         raise problem_error(str(p), "", f"cannot read the file: {exc}", "check the file") from None
     return load_yaml_text(text, str(p)), text
+
+
+def _plain(value: Any, where: str) -> Any:
+    """`value` as plain YAML data: mappings, lists (tuples too), str, bool, int, float."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v, f"{where}.{k}" if where else str(k)) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v, f"{where}[{k}]") for k, v in enumerate(value)]
+    if value is None or isinstance(value, str | bool | int | float):
+        return value
+    for kind in (int, float):  # numpy scalars and the like
+        try:
+            if kind(value) == value:
+                return kind(value)
+        except (TypeError, ValueError, OverflowError):
+            pass
+    raise problem_error("<dict>", where, f"{type(value).__name__} is not a YAML value",
+                        "use mappings, lists, strings, numbers and booleans")
+
+
+def dump_yaml_text(data: Mapping[str, Any]) -> str:
+    """YAML text of a problem given as a mapping (e.g. `symctl.load_problem(dict)`).
+
+    The text is what a file written by symctl embeds (and what it is recompiled from), so
+    it is parsed back by the same loader: floats are written by their shortest repr, which
+    YAML reads back to the same double."""
+    return yaml.safe_dump(_plain(data, ""), sort_keys=False, allow_unicode=True,
+                          default_flow_style=None)
 
 
 def _raise(file: str, where: str, message: str, fix: str) -> dict[str, Any]:

@@ -102,11 +102,12 @@ class Controller:
     """
 
     def __init__(self, problem: Problem, decomposition: str, subsystems: list[SubsystemTable],
-                 path: str | None = None) -> None:
+                 path: str | None = None, result: DecompositionResult | None = None) -> None:
         self.problem = problem
         self.decomposition = decomposition
         self.subsystems = subsystems
         self.path = path
+        self.result = result
         self._domain_size: int | None = None
 
     # --- construction ---------------------------------------------------------------------
@@ -147,7 +148,31 @@ class Controller:
                                          shape, in_shape, allowed,
                                          np.asarray(r.controller.domain, dtype=bool),
                                          values, digits, strides))
-        return cls(problem, result.name, tables, path)
+        return cls(problem, result.name, tables, path, result)
+
+    def save(self, path: str | Path) -> Path:
+        """Write this controller to a controller file (HDF5, one decomposition), atomically.
+
+        Parameters
+        ----------
+        path : the file to write (e.g. ``case1.ctl.h5``); `load_controller` reads it back.
+
+        Returns
+        -------
+        Path of the file written.  BadInput if the path cannot be written.
+        """
+        from symctl.files import check_output
+        from symctl.io import schema as S
+        from symctl.io.hdf5 import write_results
+
+        if self.result is None:  # pragma: no cover - every constructor in symctl sets it
+            raise BadInput("this controller was built without its synthesis result")
+        target = check_output(path)
+        if self.result.domain is None:
+            self.result.domain = self.domain_size()
+        write_results(target, self.problem, [self.result], kind=S.KIND_CONTROLLER)
+        self.path = str(target)
+        return target
 
     # --- the grid -------------------------------------------------------------------------
 
@@ -461,6 +486,25 @@ def default_decomposition(results: Sequence[DecompositionResult], file: str) -> 
     return results[0].name
 
 
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+PROBLEM_SUFFIXES = (".yaml", ".yml")
+
+
+def refuse_problem_file(path: str | Path) -> None:
+    """BadInput, with the command that makes one, if `path` is a problem file (YAML) where a
+    controller file is expected."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(len(HDF5_SIGNATURE))
+    except OSError:
+        return  # read_results says why it cannot be read
+    if head != HDF5_SIGNATURE and p.suffix.lower() in PROBLEM_SUFFIXES:
+        raise BadInput(f"{p}: this is a problem file (YAML), not a controller file; synthesize "
+                       f"the controller first: `symctl synthesize {p} -o "
+                       f"{p.name.split('.')[0]}.controller.h5`, then pass that file")
+
+
 def load_controller(path: str | Path, decomposition: str | None = None) -> Controller:
     """Open a controller file written by `symctl synthesize`.
 
@@ -484,6 +528,7 @@ def load_controller(path: str | Path, decomposition: str | None = None) -> Contr
     from symctl.io import schema as S
     from symctl.io.hdf5 import read_results
 
+    refuse_problem_file(path)
     stored = read_results(path)
     if stored.kind != S.KIND_CONTROLLER:
         raise BadInput(f"{path}: this is an {stored.kind} file, not a controller file (write "

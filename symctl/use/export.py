@@ -49,7 +49,7 @@ from symctl.model.grid import count_of
 from symctl.use.controller import Controller
 from symctl.version import __version__
 
-FORMATS = ("c", "json")
+FORMATS = ("c", "json", "scs")
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -89,12 +89,13 @@ def check_export(fmt: str, out_dir: str | Path, name: str = "symctl") -> Path:
 
 
 def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl") -> Exported:
-    """Write the controller's tables as C99 (``name.c`` + ``name.h``) or JSON (``name.json``).
+    """Write the controller's tables as C99 (``name.c`` + ``name.h``), JSON (``name.json``) or
+    a SCOTS v0.2 static controller (``name.scs``, `symctl.use.scots`).
 
     Parameters
     ----------
     ctl : the controller.
-    fmt : "c" or "json".
+    fmt : "c", "json" or "scs".
     out_dir : directory to write into (created if needed).
     name : file stem and C identifier prefix.
 
@@ -106,6 +107,10 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
     out.mkdir(parents=True, exist_ok=True)
     packed = _packed(ctl)
     nbytes = int(sum(p.size for p in packed))
+    if fmt == "scs":
+        from symctl.use.scots import export_scs
+
+        return Exported([str(export_scs(ctl, out, name))], nbytes)
     if fmt == "json":
         path = out / f"{name}.json"
         write_text(path, json.dumps(export_json(ctl, packed), indent=1) + "\n")

@@ -29,6 +29,7 @@ import csv
 import itertools
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,6 +82,10 @@ class Dynamics:
         out = np.empty_like(xs)
         self._step(xs, us, ws, out)
         return out
+
+
+Step = Callable[..., np.ndarray]
+"""``step(xs, us, ws=None) -> next states`` over runs: `Dynamics` or a user's plant."""
 
 
 # --- the closed loop -------------------------------------------------------------------------
@@ -146,7 +151,7 @@ def check_simulation(ctl: Controller, steps: int, policy: str = "first",
 
 def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
              rng: np.random.Generator | None = None, disturbance: str | None = None,
-             dynamics: Dynamics | None = None) -> SimulationResult:
+             dynamics: Step | None = None) -> SimulationResult:
     """Run the closed loop x(t+1) = f(x(t), u(t)), u(t) picked from C_c(H(x(t))) by `policy`.
 
     Parameters
@@ -158,7 +163,8 @@ def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
     rng : numpy Generator (the random policy, random disturbances).
     disturbance : "random", "worst" or "zero" for a problem with disturbances; must be
         None for one without.
-    dynamics : a prebuilt `Dynamics` (compiled once and reused across calls).
+    dynamics : a prebuilt `Dynamics` (compiled once and reused across calls), or another
+        model in its place (`symctl.use.plant.PlantDynamics`: the user's own plant).
 
     Returns
     -------
@@ -212,7 +218,7 @@ def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
 
 
 def _draw_disturbance(mode: str, box: tuple[list[str], np.ndarray, np.ndarray], xs: np.ndarray,
-                      us: np.ndarray, dyn: Dynamics, ctl: Controller,
+                      us: np.ndarray, dyn: Step, ctl: Controller,
                       rng: np.random.Generator) -> np.ndarray:
     _, lo, hi = box
     n = len(xs)
@@ -241,18 +247,25 @@ def _draw_disturbance(mode: str, box: tuple[list[str], np.ndarray, np.ndarray], 
 
 # --- initial states --------------------------------------------------------------------------
 
-def initial_states(ctl: Controller, x0: list[str] | None, n_random: int | None,
+def initial_states(ctl: Controller, x0: list[str] | np.ndarray | None, n_random: int | None,
                    rng: np.random.Generator) -> np.ndarray:
-    """Parse ``--x0`` texts or draw ``--x0-random N`` states uniformly from dom C_c.
+    """Parse ``--x0`` texts (or take an array (N, n) of states) or draw ``--x0-random N``
+    states uniformly from dom C_c.
 
     BadInput if dom C_c is empty (there is no state to start from), if both or a count
     below 1 are given, or if a given state is outside X or dom C_c."""
-    if x0 and n_random:
+    given = x0 is not None and len(x0) > 0
+    if given and n_random:
         raise BadInput("give either --x0 or --x0-random, not both")
     ctl.require_domain()
-    if x0:
-        xs = np.stack([ctl.parse_state(text) for text in x0])
-        for text, x in zip(x0, xs, strict=True):
+    if x0 is not None and given:
+        if isinstance(x0, np.ndarray):
+            xs = ctl._matrix(x0)
+            texts = [", ".join(f"{v:g}" for v in x) for x in xs]
+        else:
+            xs = np.stack([ctl.parse_state(text) for text in x0])
+            texts = list(x0)
+        for text, x in zip(texts, xs, strict=True):
             cell = ctl.cell_of(x)
             if cell is None:
                 raise BadInput(f"--x0 {text}: the state is outside the safe set X")

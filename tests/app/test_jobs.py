@@ -45,7 +45,7 @@ def case1_ctl(tmp_path_factory):
 
 @pytest.mark.parametrize("job", [jobs.abstract_job, jobs.synthesize_job])
 def test_unwritable_output_is_refused_before_any_work(job, ring3_file, tmp_path, monkeypatch):
-    monkeypatch.setattr("symctl.app.jobs.run_decomposition", _never("run_decomposition"))
+    monkeypatch.setattr("symctl.app.api.run_decomposition", _never("run_decomposition"))
     with pytest.raises(BadInput, match=re.escape(f"--output {tmp_path}: is a directory")):
         job(ring3_file, None, tmp_path)
     blocker = tmp_path / "file"

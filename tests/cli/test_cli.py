@@ -129,7 +129,8 @@ def test_compare_json_is_one_documented_object(values):
     assert r.stderr == ""
     assert r.stdout.endswith("\n") and r.stdout.count("\n") == 1  # exactly one JSON line
     data = json.loads(r.stdout)
-    assert set(data) == {"problem", "cells", "inputs", "decompositions", "checks"}
+    assert set(data) == {"problem", "cells", "inputs", "decompositions", "checks", "seconds"}
+    assert set(data["seconds"]) == {"checks"} and data["seconds"]["checks"] >= 0
     assert data["problem"] == "paper-case1"
     assert data["cells"] == 5**4
     assert data["inputs"] == int(values or 4) ** 4
@@ -159,7 +160,8 @@ def test_compare_json_with_chosen_decompositions(tiny):
 # --- help ---------------------------------------------------------------------------------------
 
 def test_every_command_is_listed():
-    assert set(ALL_COMMANDS) == {*COMMANDS, "simulate", "plot", "batch", "export"}
+    assert set(ALL_COMMANDS) == {*COMMANDS, "simulate", "plot", "batch", "export", "schema",
+                                 "init"}
 
 
 @pytest.mark.parametrize("command", [*ALL_COMMANDS, None])
@@ -194,6 +196,8 @@ THIN = [
     ("plot_job", ["plot", "c.h5", "-o", "x.gif", "--slice", "T1"]),
     ("batch_job", ["batch", "p.yaml", "--jobs", "0", "--json", "/nonexistent/dir/o.json"]),
     ("export_job", ["export", "c.h5", "--format", "rust", "--name", "9lives"]),
+    ("init_job", ["init", "bad name!"]),
+    ("schema_job", ["schema"]),
 ]
 
 
@@ -257,7 +261,7 @@ def _boom(*args, **kwargs):
 @pytest.mark.parametrize("command", ["abstract", "synthesize", "compare"])
 def test_internal_error_exits_1_without_traceback(command, tiny, tmp_path, monkeypatch):
     monkeypatch.delenv("SYMCTL_DEBUG", raising=False)
-    monkeypatch.setattr("symctl.app.jobs.run_decomposition", _boom)
+    monkeypatch.setattr("symctl.app.api.run_decomposition", _boom)
     out = tmp_path / "out.h5"
     args = [command, tiny["ring3"]] + (["-o", out] if command != "compare" else [])
     r = run(*args)
@@ -278,7 +282,7 @@ def test_failure_while_writing_leaves_no_file(tiny, tmp_path, monkeypatch):
 
 def test_debug_variable_lets_the_exception_through(tiny, tmp_path, monkeypatch):
     monkeypatch.setenv("SYMCTL_DEBUG", "1")
-    monkeypatch.setattr("symctl.app.jobs.run_decomposition", _boom)
+    monkeypatch.setattr("symctl.app.api.run_decomposition", _boom)
     r = runner.invoke(app, ["compare", str(tiny["ring3"])])
     assert isinstance(r.exception, RuntimeError)
 

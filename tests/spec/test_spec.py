@@ -125,7 +125,8 @@ CASES: dict[str, tuple[str, str]] = {
     "expr_ifexp.yaml": ("dynamics.x2", "(IfExp) is not allowed"),
     "expr_floordiv.yaml": ("dynamics.x2", "`x1 // 2` (BinOp) is not allowed"),
     "expr_modulo.yaml": ("dynamics.x2", "`x1 % 2` (BinOp) is not allowed"),
-    "expr_bitwise.yaml": ("dynamics.x2", "(BinOp) is not allowed"),
+    "expr_bitwise.yaml": ("dynamics.x2", "use ** for powers: write `a*x2 ** x1 + u2`"),
+    "expr_caret_power.yaml": ("dynamics.x1", "use ** for powers: write `0.5*x1**2 + u1`"),
     "expr_walrus.yaml": ("dynamics.x2", "(NamedExpr) is not allowed"),
     "expr_string.yaml": ("dynamics.x2", "is not a number"),
     "expr_bool.yaml": ("dynamics.x2", "True is not a number"),
@@ -135,6 +136,10 @@ CASES: dict[str, tuple[str, str]] = {
     "expr_too_deep.yaml": ("dynamics.x2", "nested more than 100 levels"),
     # reach method monotone: names f_i (the field) and the variable
     "not_monotone.yaml": ("dynamics.x1", "not monotone in x2"),
+    "monotone_undefined.yaml": ("dynamics.x1", "f cannot be enclosed on the safe box x input "
+                                "box: sqrt of"),
+    "reach_bare_method.yaml": ("reach", "write `reach: {method: monotone}`; `reach: {method: "
+                               "auto}`, the default"),
     # index families
     "family_no_wrap_dynamics.yaml": ("dynamics.T[i] (for T[3])", "T[4] is outside T[1]..T[3]"),
     "family_controlled_out_of_range.yaml": ("decompositions.ring[0] (i=3).controlled",
