@@ -9,7 +9,9 @@ clients of the same functions and only add files and option texts around them::
     ctl = symctl.synthesize(prob, "overlapping")  # the composed controller C_c (eq. 9)
     ctl.save("case1.ctl.h5"); ctl.inputs([20.1, 20.5, 21.2, 21.0])
 
-Every user error is raised as one of `symctl.errors` (a `ProblemError` names the file and
+Also here: `load_controller` (a controller file), `export` (C99, JSON, SCOTS .scs),
+`plot` (a domain or trajectory picture) and `batch` (problem files against their
+`expect:` blocks).  Every user error is raised as one of `symctl.errors` (a `ProblemError` names the file and
 the field); nothing here prints.  A `problem` argument is a compiled `Problem`, a path of
 a problem file (YAML) or a mapping with a problem's contents.
 """
@@ -24,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from symctl.app.batch import BatchReport, run_batch
 from symctl.errors import BadInput, Issue, ProblemError
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
@@ -34,21 +37,26 @@ from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem as _load_flat
 from symctl.spec.expand import load_problem_data
 from symctl.use.controller import HDF5_SIGNATURE, Controller, load_controller
+from symctl.use.export import export
 from symctl.use.plant import Plant, PlantDynamics, load_plant
 from symctl.use.simulate import SimulationResult, check_simulation, initial_states
 from symctl.use.simulate import simulate as _simulate
 
 __all__ = [
+    "BatchReport",
     "CheckReport",
     "CompareReport",
     "Controller",
     "Source",
     "abstract",
     "as_problem",
+    "batch",
     "check",
     "compare",
+    "export",
     "load_controller",
     "load_problem",
+    "plot",
     "select",
     "simulate",
     "synthesize",
@@ -310,3 +318,26 @@ def simulate(controller: Controller, x0: Any = None, *, runs: int | None = None,
         dynamics = PlantDynamics(fn, controller.n_states, len(controller.problem.disturbance_names),
                                  name)
     return _simulate(controller, xs, steps, policy, rng, mode, dynamics)
+
+
+# --- plot, batch -----------------------------------------------------------------------------
+
+def plot(source: Controller | str | Path, out: str | Path, *, subsystem: int = 0,
+         slices: Mapping[str, float] | None = None, style: str = "auto",
+         max_runs: int = 200) -> Any:
+    """Draw dom C*_sigma of one subsystem of a controller (the paper's Figure 3), or a
+    trajectory file (.csv/.json of `symctl simulate`), to `out` (.png, .svg or .pdf).
+    Needs matplotlib (``pip install 'symctl[plot]'``); returns a `PlotInfo`."""
+    from symctl.use.plot import plot_domain, plot_trajectories
+    from symctl.use.simulate import TRAJECTORY_SUFFIXES, read_trajectories
+
+    if isinstance(source, Controller):
+        return plot_domain(source, subsystem, out, dict(slices or {}), style)
+    if Path(source).suffix.lower() in TRAJECTORY_SUFFIXES:
+        return plot_trajectories(read_trajectories(source), out, max_runs)
+    return plot_domain(load_controller(source), subsystem, out, dict(slices or {}), style)
+
+
+def batch(paths: Sequence[str | Path], jobs: int = 1) -> BatchReport:
+    """`compare` on every problem file and check its `expect:` block (`symctl batch`)."""
+    return run_batch([str(p) for p in paths], jobs)

@@ -35,6 +35,9 @@ from symctl.use.export import Exported
 from symctl.use.plot import PlotInfo
 
 _WIDTH = None if sys.stdout.isatty() else 160
+SIGMA, TIMES = "\u03c3", "\u00d7"
+DOM_SUB = f"|dom C*_{SIGMA}|"
+
 out = Console(highlight=False, soft_wrap=True, width=_WIDTH)
 err = Console(stderr=True, highlight=False, soft_wrap=True, width=_WIDTH)
 
@@ -92,7 +95,8 @@ def _count(n: int) -> str:
 
 
 def _runs(values: list[int], most: int = 4) -> str:
-    """A list of counts folded into runs: ``[1000, 1000, 1000, 871]`` -> ``1000 ×3, 871``;
+    """A list of counts folded into runs: ``[1000, 1000, 1000, 871]`` -> ``1000 x3, 871``
+    (with a multiplication sign);
     past `most` runs, ``…`` and how many there are in all."""
     groups: list[list[int]] = []
     for v in values:
@@ -100,7 +104,7 @@ def _runs(values: list[int], most: int = 4) -> str:
             groups[-1][1] += 1
         else:
             groups.append([v, 1])
-    parts = [_count(v) + (f" ×{k}" if k > 1 else "") for v, k in groups[:most]]
+    parts = [_count(v) + (f" {TIMES}{k}" if k > 1 else "") for v, k in groups[:most]]
     if len(groups) > most:
         parts.append(f"… ({len(values)} in all)")
     return ", ".join(parts)
@@ -138,7 +142,7 @@ def show_check(report: CheckReport) -> None:
     for name, rows in report.sizes.items():
         n = len(rows)
         t = _table(f"decomposition {escape(name)}: {n} subsystem{'s' * (n != 1)}")
-        for col in ("σ", "controlled", "observed", "inputs", "|X_σ|", "|U_σ|", "pairs"):
+        for col in (SIGMA, "controlled", "observed", "inputs", f"|X_{SIGMA}|", f"|U_{SIGMA}|", "pairs"):
             t.add_column(col, justify="left" if col in ("controlled", "observed", "inputs")
                          else "right", overflow="fold")
         for k, r in enumerate(rows[:12]):
@@ -162,9 +166,9 @@ def show_compare(report: CompareReport) -> None:
     total = p.total_cells()
     t = _table(f"{escape(p.name)}: |P| = {_fmt(total)} cells, |V| = "
                f"{_fmt(p.total_inputs())} inputs")
-    for col in ("decomposition", "σ", "|dom C_c|", "fraction", "|dom C*_σ|", "seconds"):
-        t.add_column(col, justify="left" if col in ("decomposition", "|dom C*_σ|") else "right",
-                     overflow="fold", no_wrap=col not in ("decomposition", "|dom C*_σ|"))
+    for col in ("decomposition", SIGMA, "|dom C_c|", "fraction", DOM_SUB, "seconds"):
+        t.add_column(col, justify="left" if col in ("decomposition", DOM_SUB) else "right",
+                     overflow="fold", no_wrap=col not in ("decomposition", DOM_SUB))
     for r in report.results:
         assert r.domain is not None
         t.add_row(escape(r.name), str(len(r.subsystems)), _count(r.domain),

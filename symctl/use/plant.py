@@ -45,7 +45,7 @@ def load_plant(spec: str) -> Plant:
     except Exception as exc:
         raise BadInput(f"--plant {spec}: importing {where} failed: {type(exc).__name__}: "
                        f"{exc}") from None
-    fn = getattr(module, name, None)
+    fn: Plant | None = getattr(module, name, None)
     if not callable(fn):
         raise BadInput(f"--plant {spec}: {where} has no function {name!r}")
     return fn

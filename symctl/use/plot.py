@@ -129,8 +129,12 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
     if style not in STYLES:
         raise BadInput(f"--style {style!r}: choose auto, voxels or scatter")
     n_dom, n_all = int(dom.sum()), int(dom.size)
-    title = (f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: |dom C*| = {n_dom} of "
-             f"{n_all} cells" + (f"\n({'; '.join(notes)})" if notes else ""))
+    whole = f"|dom C*_{subsystem}| = {t.domain_size} of {t.domain.size} cells"
+    if notes:
+        title = (f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: {whole}\n"
+                 f"slice {'; '.join(notes)}: {n_dom} of {n_all} cells of the slice in the domain")
+    else:
+        title = f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: {whole}"
     controlled = {i for i, c in zip(t.modeled, t.controlled, strict=True) if c}
     labels = [f"{n} ({'controlled' if i in controlled else 'observed'})"
               for n, i in zip(names, kept, strict=True)]
@@ -142,7 +146,8 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
         kind = _plot1(dom, counts, bounds, labels, title, out)
     else:
         raise BadInput(f"--slice fixes every state of subsystem {subsystem}: nothing left to draw")
-    return PlotInfo(str(out), kind, f"{n_dom} of {n_all} cells in the domain")
+    detail = (f"{n_dom} of {n_all} cells of the slice in the domain; " if notes else "") + whole
+    return PlotInfo(str(out), kind, detail)
 
 
 def _plot3(dom: np.ndarray, bounds: list[np.ndarray], labels: list[str], title: str,
@@ -177,8 +182,21 @@ def _plot3(dom: np.ndarray, bounds: list[np.ndarray], labels: list[str], title: 
         setter(bounds[a][0], bounds[a][-1])
         (ax.set_xlabel, ax.set_ylabel, ax.set_zlabel)[a](lab)
     ax.set_title(title, fontsize=10)
+    _colour_key(ax, labels)
     _save(fig, out)
     return kind
+
+
+def _colour_key(ax: Any, labels: list[str]) -> None:
+    """A legend saying which axis each RGB component encodes (darker = lower cells)."""
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=c, label=f"{word}: {name}")
+               for c, name, word in zip(("#e41a1c", "#4daf4a", "#377eb8"), labels,
+                                        ("red", "green", "blue"), strict=True)]
+    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.8,
+              title="colour: each component grows\nwith the cell's position along",
+              title_fontsize=7)
 
 
 def _plot2(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels: list[str],
@@ -277,6 +295,7 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
             x = traj.runs[r][:, i]
             ax.plot(np.arange(x.size), x, color="#de2d26", linewidth=1.6)
         ax.set_title(names[i], fontsize=9)
+        ax.set_ylabel(names[i])
         pad = 0.08 * (hi - lo)
         data = [traj.runs[r][:, i] for r in safe_runs + bad_runs]
         finite = np.concatenate(data)[np.isfinite(np.concatenate(data))] if data else np.array([])
@@ -286,10 +305,28 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
         if i // cols == rows - 1 or i + cols >= n:
             ax.set_xlabel("step")
     total = len(traj.runs)
-    fig.suptitle(f"{meta.get('problem', '')}, {meta.get('decomposition', '')}: {total} runs, "
-                 f"{total - len(bad_runs)} stayed in X (policy {meta.get('policy', '?')})",
-                 fontsize=10)
-    _save(fig, out)
     drawn = len(safe_runs) + len(bad_runs)
+    shown = f"all {total} runs drawn" if drawn == total else f"{drawn} of {total} runs drawn"
+    plant = f", plant {meta['plant']}" if meta.get("plant") else ""
+    fig.suptitle(f"{meta.get('problem', '')}, {meta.get('decomposition', '')}: "
+                 f"{total - len(bad_runs)} of {total} runs stayed in X ({shown}; policy "
+                 f"{meta.get('policy', '?')}{plant})", fontsize=10)
+    _trajectory_legend(fig, bool(safe_runs), bool(bad_runs))
+    _save(fig, out)
     return PlotInfo(str(out), "trajectories", f"{drawn} of {total} runs drawn, "
                     f"{len(bad_runs)} violating")
+
+
+def _trajectory_legend(fig: Any, safe: bool, bad: bool) -> None:
+    """One legend for every panel: what the lines and the shading are."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color="#e5f5e0", label="safe interval X_i")]
+    handles.append(Line2D([], [], color="#31a354", linestyle="--", label="bounds of X_i"))
+    if safe:
+        handles.append(Line2D([], [], color="#2b8cbe", label="runs that stayed in X"))
+    if bad:
+        handles.append(Line2D([], [], color="#de2d26", linewidth=1.6,
+                              label="runs that left X or dom C_c"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)

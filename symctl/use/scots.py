@@ -78,10 +78,7 @@ def input_grid(ctl: Controller) -> tuple[list[float], list[float], list[float]]:
     eta, first, last = [], [], []
     for j, name in enumerate(p.input_names):
         v = [float(x) for x in p.input_grid[j]]
-        if len(v) == 1:
-            step = abs(v[0]) or 1.0
-        else:
-            step = (v[-1] - v[0]) / (len(v) - 1)
+        step = (v[-1] - v[0]) / (len(v) - 1) if len(v) > 1 else abs(v[0]) or 1.0
         n0 = _aligned(v[0], step)
         spaced = all(_aligned(x - v[0], step) == k for k, x in enumerate(v))
         if n0 is None or not spaced:
