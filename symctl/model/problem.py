@@ -32,7 +32,7 @@ from symctl.spec.expand import FlatProblem
 from symctl.spec.names import split_family
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Problem:
     """Everything the pipeline needs, as plain arrays and canonical trees.
 
@@ -73,6 +73,11 @@ class Problem:
     @property
     def name(self) -> str:
         return self.flat.name
+
+    def __repr__(self) -> str:
+        return (f"Problem({self.name!r}, {self.n_states} states, {len(self.input_names)} inputs, "
+                f"|P| = {self.total_cells()}, |V| = {self.total_inputs()}, decompositions "
+                f"{', '.join(self.decompositions)})")
 
     @property
     def n_states(self) -> int:

@@ -14,6 +14,11 @@ they are evenly spaced and on multiples of their spacing; anything else is refus
 the range that would fit, never written shifted.  Ids are SCOTS's: the first dimension
 varies fastest (``id = sum_i k_i * prod_{i' < i} n_i'``), for states and inputs alike.
 
+**Rounding.**  SCOTS recomputes its points as ``(n0 + k) * eta`` in floating point; they
+agree with symctl's cell centres and input values V_j to about 1e-9 of eta (in practice
+the last bit or two), not always exactly: the inputs SCOTS applies can differ from V_j
+in the last bits, which a `rounding: outward` certificate does not cover.
+
 **Cells.**  symctl's cells are closed and H picks the lower of two cells on a shared
 boundary; SCOTS's ``xtoi`` picks the upper one.  Both are sound (the abstraction treats
 cells as closed, so Theorem 3 only needs x to lie in the cell used).  SCOTS v0.2's
@@ -78,7 +83,7 @@ def input_grid(ctl: Controller) -> tuple[list[float], list[float], list[float]]:
     eta, first, last = [], [], []
     for j, name in enumerate(p.input_names):
         v = [float(x) for x in p.input_grid[j]]
-        step = (v[-1] - v[0]) / (len(v) - 1) if len(v) > 1 else abs(v[0]) or 1.0
+        step = _best_step(v)
         n0 = _aligned(v[0], step)
         spaced = all(_aligned(x - v[0], step) == k for k, x in enumerate(v))
         if n0 is None or not spaced:
@@ -91,6 +96,21 @@ def input_grid(ctl: Controller) -> tuple[list[float], list[float], list[float]]:
         first.append(n0 * step)
         last.append((n0 + len(v) - 1) * step)
     return eta, first, last
+
+
+def _best_step(v: list[float]) -> float:
+    """The spacing eta whose multiples ``(n0 + k) * eta`` (what SCOTS's ``itox`` computes) come
+    closest to the values V_j: they rarely match every last bit (``linspace(0, 0.6, 4)`` has
+    0.2 and 0.6, and no double eta has both 1 eta = 0.2 and 3 eta = 0.6)."""
+    if len(v) == 1:
+        return abs(v[0]) or 1.0
+    candidates = {(v[-1] - v[0]) / (len(v) - 1), v[1] - v[0], float(f"{v[1] - v[0]:.12g}")}
+
+    def error(eta: float) -> float:
+        n0 = round(v[0] / eta)
+        return max(abs((n0 + k) * eta - x) for k, x in enumerate(v))
+
+    return min(sorted(candidates), key=error)
 
 
 def _strides(sizes: list[int]) -> np.ndarray:
