@@ -119,11 +119,15 @@ def _run_shell(cmd: Command, where: str) -> None:
     if argv and argv[0] == "make":
         assert set(argv[1:]) <= _makefile_targets(), (where, cmd.text)
         return
-    if argv and argv[0] == "symctl" and ">" not in cmd.text:
-        result = CliRunner().invoke(app, argv[1:])
+    if argv and argv[0] == "symctl" and argv.count(">") <= 1:
+        words, redirect = (argv[:argv.index(">")], argv[argv.index(">") + 1]) if ">" in argv \
+            else (argv, None)
+        result = CliRunner().invoke(app, words[1:])
         output = result.output
         code = result.exit_code
         assert "Traceback" not in output, (where, output)
+        if redirect is not None:  # `symctl ... > file`: stdout goes to the file
+            Path(redirect).write_text(result.stdout, encoding="utf-8")
     else:
         env = dict(os.environ, PATH=f"{Path(sys.executable).parent}:{os.environ['PATH']}")
         done = subprocess.run(["bash", "-c", cmd.text], capture_output=True, text=True,
