@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 import sys
 
 import numpy as np
@@ -95,14 +96,84 @@ def test_trajectory_pictures(files, tmp_path, which):
     assert_picture(out)
 
 
-def test_svg_and_default_name(files, tmp_path, monkeypatch):
+def test_svg_and_default_names(files, tmp_path, monkeypatch):
+    """A controller file and a trajectory file of one stem get distinct default pictures,
+    and the command says which file it wrote."""
     monkeypatch.chdir(tmp_path)
-    r = run("plot", files["case1"], "-d", "overlapping", "-k", "3", "--slice", "T3=21")
+    shutil.copy(files["case1"], tmp_path / "lin2.controller.h5")
+    shutil.copy(files["traj"], tmp_path / "lin2.csv")
+    r = run("plot", "lin2.controller.h5", "-d", "overlapping", "-k", "3", "--slice", "T3=21")
     assert r.exit_code == 0, r.output
-    assert (tmp_path / "case1.png").exists()
+    assert "picture lin2.overlapping.sub3.png" in r.output
+    r = run("plot", "lin2.csv")
+    assert r.exit_code == 0, r.output
+    assert "picture lin2.png" in r.output
+    assert {"lin2.overlapping.sub3.png", "lin2.png"} <= {p.name for p in tmp_path.iterdir()}
     r = run("plot", files["traj"], "-o", "t.svg")
     assert r.exit_code == 0, r.output
     assert (tmp_path / "t.svg").read_text().lstrip().startswith("<?xml")
+
+
+def test_no_command_writes_over_its_input(files, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(files["case1"], tmp_path / "c.h5")
+    shutil.copy(PROBLEMS / "paper_case1.yaml", tmp_path / "p.yaml")
+    before = (tmp_path / "p.yaml").read_bytes()
+    for args in (["abstract", "p.yaml", "--cells", "3", "-o", "p.yaml"],
+                 ["synthesize", "p.yaml", "--cells", "3", "-o", "./p.yaml"],
+                 ["synthesize", "c.h5", "-o", "c.h5"]):
+        r = run(*args)
+        assert r.exit_code == 2, (args, r.output)
+        assert "this is the input file" in r.output or "not an abstraction file" in r.output
+    assert (tmp_path / "p.yaml").read_bytes() == before
+    png = tmp_path / "same.png"
+    png.write_bytes(b"not a trajectory")
+    from symctl.files import refuse_inputs
+    with pytest.raises(BadInput, match="this is the input file"):
+        refuse_inputs(png, [tmp_path / "." / "same.png"])
+
+
+def _figures(monkeypatch):
+    """Capture every figure `symctl.use.plot` saves (to read its texts)."""
+    saved = []
+    import symctl.use.plot as plot_module
+
+    real = plot_module._save
+    monkeypatch.setattr(plot_module, "_save", lambda fig, out: (saved.append(fig),
+                                                                 real(fig, out)))
+    return saved
+
+
+def _texts(fig):
+    out = [t.get_text() for t in fig.texts]
+    for ax in fig.axes:
+        out += [ax.get_title(), ax.get_xlabel(), ax.get_ylabel()]
+        out += [getattr(ax, "get_zlabel", lambda: "")()]
+        legend = ax.get_legend()
+        if legend is not None:
+            out += [t.get_text() for t in legend.get_texts()] + [legend.get_title().get_text()]
+    for legend in fig.legends:
+        out += [t.get_text() for t in legend.get_texts()]
+    return "\n".join(out)
+
+
+def test_every_figure_says_what_it_shows(files, tmp_path, monkeypatch):
+    saved = _figures(monkeypatch)
+    ctl = load_controller(files["case1"], "overlapping")
+    plot_domain(ctl, 3, tmp_path / "v.png")
+    text = _texts(saved[-1])
+    assert "|dom C*_3| = 871 of 1000 cells" in text          # the paper's sigma_4
+    assert "red: T1 (observed)" in text and "blue: T4 (controlled)" in text   # RGB key
+    plot_domain(ctl, 3, tmp_path / "h.png", {"T1": 20.1})
+    text = _texts(saved[-1])
+    assert "|dom C*_3| = 871 of 1000 cells" in text           # the whole domain, and
+    assert "slice T1 in [20, 20.5]: 100 of 100 cells of the slice" in text   # the slice's
+    traj = read_trajectories(files["traj"])
+    plot_trajectories(traj, tmp_path / "t.png", max_runs=10)
+    text = _texts(saved[-1])
+    assert "30 of 30 runs stayed in X (10 of 30 runs drawn" in text
+    assert "runs that stayed in X" in text and "safe interval X_i" in text    # a legend
+    assert "step" in text and "T1" in [ax.get_ylabel() for ax in saved[-1].axes]
 
 
 def test_plot_errors(files, tmp_path):
