@@ -319,10 +319,11 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
 
 def _trajectory_legend(fig: Any, safe: bool, bad: bool) -> None:
     """One legend for every panel: what the lines and the shading are."""
+    from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [Patch(color="#e5f5e0", label="safe interval X_i")]
+    handles: list[Artist] = [Patch(color="#e5f5e0", label="safe interval X_i")]
     handles.append(Line2D([], [], color="#31a354", linestyle="--", label="bounds of X_i"))
     if safe:
         handles.append(Line2D([], [], color="#2b8cbe", label="runs that stayed in X"))
