@@ -11,12 +11,14 @@ raises one of `symctl.errors`, turned here into a message.  Exit codes: 0 succes
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
 from typing import Annotated, Any, TypeVar, cast
 
 import typer
+from typer.core import TyperCommand
 
 from symctl.errors import BadInput, FormatError, ProblemError, ResourceError
 
@@ -29,6 +31,19 @@ app = typer.Typer(
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+class _Command(TyperCommand):
+    """A command whose help shows arguments as plain words: ``symctl check PROBLEM`` (typer
+    writes ``{PROBLEM}`` in the usage line and ``PROBLEM <path>`` in the argument list)."""
+
+    def format_help(self, ctx: Any, formatter: Any) -> None:
+        inner = type(formatter)(width=formatter.width)
+        super().format_help(ctx, inner)
+        text = re.sub(r"[{]([A-Z][A-Z.]*)[}]", r"\1", inner.getvalue())
+        text = re.sub(r"^(  [A-Z][A-Z.]*)( <[\w\[\]]+>)", lambda m: m.group(1) + " " * len(m.group(2)),
+                      text, flags=re.M)
+        formatter.write(text)
 
 
 def _version(value: bool) -> None:
@@ -108,7 +123,7 @@ SUMMARY = {
 }
 
 
-@app.command(short_help=SUMMARY["check"])
+@app.command(cls=_Command, short_help=SUMMARY["check"])
 @_guard
 def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None) -> None:
     """Validate a problem file and print its sizes per decomposition.
@@ -121,12 +136,12 @@ def check(problem: ProblemArg, cells: CellsOpt = None, values: ValuesOpt = None)
     console.show_check(check_job(problem, cells=cells, values=values))
 
 
-@app.command(short_help=SUMMARY["abstract"])
+@app.command(cls=_Command, short_help=SUMMARY["abstract"])
 @_guard
 def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
              output: Annotated[Path | None, typer.Option(
                  "--output", "-o", metavar="FILE",
-                 help="Abstraction file (default: <problem name>.abstraction.h5).")] = None,
+                 help="Abstraction file (default: NAME.abstraction.h5, NAME the problem file's).")] = None,
              cells: CellsOpt = None, values: ValuesOpt = None, quiet: QuietOpt = False,
              force: ForceOpt = False) -> None:
     """Build the symbolic subsystems (eqs. 4-6) and write an abstraction file.
@@ -142,7 +157,7 @@ def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
     console.show_written(written)
 
 
-@app.command(short_help=SUMMARY["synthesize"])
+@app.command(cls=_Command, short_help=SUMMARY["synthesize"])
 @_guard
 def synthesize(source: Annotated[Path, typer.Argument(
                    help="Problem file (YAML) or abstraction file (.h5).", show_default=False,
@@ -150,7 +165,7 @@ def synthesize(source: Annotated[Path, typer.Argument(
                decomposition: DecompOpt = None,
                output: Annotated[Path | None, typer.Option(
                    "--output", "-o", metavar="FILE",
-                   help="Controller file (default: <source name>.controller.h5).")] = None,
+                   help="Controller file (default: NAME.controller.h5, NAME the source's).")] = None,
                cells: CellsOpt = None, values: ValuesOpt = None,
                quiet: QuietOpt = False, force: ForceOpt = False) -> None:
     """Synthesize the maximal safety controllers and the composed domain; write a controller file.
@@ -166,7 +181,7 @@ def synthesize(source: Annotated[Path, typer.Argument(
     console.show_written(written)
 
 
-@app.command(short_help=SUMMARY["compare"])
+@app.command(cls=_Command, short_help=SUMMARY["compare"])
 @_guard
 def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOpt = None,
             values: ValuesOpt = None,
@@ -201,7 +216,7 @@ OneDecompOpt = Annotated[str | None, typer.Option(
     "one, else the first with a non-empty domain).")]
 
 
-@app.command("simulate", short_help=SUMMARY["simulate"])
+@app.command("simulate", cls=_Command, short_help=SUMMARY["simulate"])
 @_guard
 def simulate_cmd(
     controller: ControllerArg,
@@ -232,7 +247,7 @@ def simulate_cmd(
     """Run the real dynamics in closed loop with the composed controller; check they stay in X.
 
     Exit 1 if any run leaves X (or dom C_c): that would contradict Theorem 4, and the
-    offending trajectories are saved to <output or controller>.violations.csv.
+    offending trajectories are saved to OUTPUT.violations.csv (or CONTROLLER's).
 
     Example: symctl simulate case1.ctl.h5 -d overlapping --x0-random 1000 --steps 50 --policy random
     """
@@ -247,7 +262,7 @@ def simulate_cmd(
         raise typer.Exit(1)
 
 
-@app.command("plot", short_help=SUMMARY["plot"])
+@app.command("plot", cls=_Command, short_help=SUMMARY["plot"])
 @_guard
 def plot_cmd(
     source: Annotated[Path, typer.Argument(
@@ -256,7 +271,7 @@ def plot_cmd(
     output: Annotated[Path | None, typer.Option(
         "--output", "-o", metavar="FILE",
         help="Picture (.png, .svg or .pdf; default: traj.csv -> traj.png, case1.ctl.h5 -> "
-        "case1.<decomposition>.sub<K>.png).")] = None,
+        "case1.DECOMPOSITION.subK.png).")] = None,
     decomposition: OneDecompOpt = None,
     subsystem: Annotated[int, typer.Option(
         "--subsystem", "-k", metavar="K", help="Subsystem to draw (0-based, file order).")] = 0,
@@ -280,11 +295,11 @@ def plot_cmd(
                                slices=slice_, style=style, max_runs=max_runs))
 
 
-@app.command("batch", short_help=SUMMARY["batch"])
+@app.command("batch", cls=_Command, short_help=SUMMARY["batch"])
 @_guard
 def batch_cmd(
     problems: Annotated[list[Path], typer.Argument(help="Problem files (YAML).",
-                                                   show_default=False, metavar="PROBLEM...")],
+                                                   show_default=False, metavar="PROBLEM")],
     json_out: Annotated[Path | None, typer.Option(
         "--json", metavar="FILE",
         help="Write the results as JSON to this file ('-' for stdout).")] = None,
@@ -313,7 +328,7 @@ def batch_cmd(
         raise typer.Exit(1)
 
 
-@app.command("export", short_help=SUMMARY["export"])
+@app.command("export", cls=_Command, short_help=SUMMARY["export"])
 @_guard
 def export_cmd(
     controller: ControllerArg,
@@ -343,7 +358,7 @@ def export_cmd(
                                    name=name), fmt)
 
 
-@app.command("schema", short_help=SUMMARY["schema"])
+@app.command("schema", cls=_Command, short_help=SUMMARY["schema"])
 @_guard
 def schema_cmd() -> None:
     """Print the JSON Schema (draft 2020-12) of problem files, from the pydantic models.
@@ -359,7 +374,7 @@ def schema_cmd() -> None:
     console.show_json(schema_job(), indent=True)
 
 
-@app.command("init", short_help=SUMMARY["init"])
+@app.command("init", cls=_Command, short_help=SUMMARY["init"])
 @_guard
 def init_cmd(
     name: Annotated[str, typer.Argument(help="Problem name (the file is NAME.yaml).",

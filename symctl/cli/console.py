@@ -128,7 +128,7 @@ def show_check(report: CheckReport) -> None:
     out.print(f"[bold]{escape(p.name)}[/]  {escape(p.flat.description)}".rstrip())
     n_in = len(p.input_names)
     out.print(f"{p.n_states} state{'s' * (p.n_states != 1)}, {n_in} input{'s' * (n_in != 1)}; "
-              f"|P| = {_fmt(p.total_cells())} cells, |V| = {_fmt(p.total_inputs())} inputs",
+              f"|P| = {_count(p.total_cells())} cells, |V| = {_count(p.total_inputs())} inputs",
               markup=False)
     out.print(f"reach method {p.plan.method}: {p.plan.reason}; {p.reach_status}", markup=False)
     states = _table("states")
@@ -164,8 +164,8 @@ def show_compare(report: CompareReport) -> None:
     """The paper's Tables 1 and 3 side by side, at most 80 columns; then the checks."""
     p = report.problem
     total = p.total_cells()
-    t = _table(f"{escape(p.name)}: |P| = {_fmt(total)} cells, |V| = "
-               f"{_fmt(p.total_inputs())} inputs")
+    t = _table(f"{escape(p.name)}: |P| = {_count(total)} cells, |V| = "
+               f"{_count(p.total_inputs())} inputs")
     for col in ("decomposition", SIGMA, "|dom C_c|", "fraction", DOM_SUB, "seconds"):
         t.add_column(col, justify="left" if col in ("decomposition", DOM_SUB) else "right",
                      overflow="fold", no_wrap=col not in ("decomposition", DOM_SUB))
@@ -175,9 +175,9 @@ def show_compare(report: CompareReport) -> None:
                   f"{r.domain / total:.4f}", _runs(r.subsystem_domains),
                   f"{sum(r.seconds.values()):.3f}")
     out.print(t)
-    checks = (f"checks {report.seconds['checks']:.3f} s" if report.checked
+    checks = (f"checks took {report.seconds['checks']:.3f} s" if report.checked
               else "checks skipped (--no-checks)")
-    out.print(f"seconds: abstract + synthesize + count (--json has each); {checks}",
+    out.print(f"seconds: abstract + synthesize + count; {checks}",
               markup=False, soft_wrap=False)
     marks = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
     grid = Table.grid(padding=(0, 1))
