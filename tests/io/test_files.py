@@ -68,3 +68,34 @@ def test_writes_are_whole_or_nothing(tmp_path):
     assert target.read_text() == "one\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]
     assert not list(Path(tmp_path).glob(f"*{TEMP_SUFFIX}"))
+
+
+def test_every_writer_gives_the_umask_permissions(tmp_path):
+    """HDF5, CSV, JSON, PNG, C, SCOTS, YAML: what a plain open() would give (0666 minus the
+    umask), not the 0600 of a temporary file."""
+    import symctl
+    from symctl.app.batch import junit_xml, run_batch
+    from symctl.app.starter import write_starter
+
+    old = os.umask(0o027)
+    try:
+        rooms = write_starter("rooms", tmp_path / "rooms.yaml")
+        prob = symctl.load_problem(rooms)
+        ctl = symctl.synthesize(prob, "overlapping")
+        written = [rooms, ctl.save(tmp_path / "c.h5")]
+        run = symctl.simulate(ctl, runs=2, steps=3)
+        from symctl.use.simulate import trajectory_meta, write_trajectories
+
+        for name in ("t.csv", "t.json"):
+            write_trajectories(tmp_path / name, run, trajectory_meta(ctl))
+            written.append(tmp_path / name)
+        for fmt in ("c", "json", "scs"):
+            written += [Path(p) for p in symctl.export(ctl, fmt, tmp_path / "out").files]
+        written.append(Path(symctl.plot(ctl, tmp_path / "d.png").path))
+        write_text(tmp_path / "j.xml", junit_xml(run_batch([str(rooms)])))
+        written.append(tmp_path / "j.xml")
+    finally:
+        os.umask(old)
+    assert len(written) == 10   # starter, HDF5, CSV, JSON, C + header, JSON, SCOTS, PNG, XML
+    for path in written:
+        assert stat.S_IMODE(path.stat().st_mode) == 0o640, path
