@@ -322,7 +322,7 @@ def _trajectory_legend(fig: Any, safe: bool, bad: bool) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [Patch(color="#e5f5e0", label="safe interval X_i")]
+    handles: list[Any] = [Patch(color="#e5f5e0", label="safe interval X_i")]
     handles.append(Line2D([], [], color="#31a354", linestyle="--", label="bounds of X_i"))
     if safe:
         handles.append(Line2D([], [], color="#2b8cbe", label="runs that stayed in X"))

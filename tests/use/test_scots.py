@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import symctl
-from symctl.errors import BadInput
 from symctl.app.starter import starter_text
+from symctl.errors import BadInput
 from symctl.use.scots import scots_text
 
 from conftest import PROBLEMS
