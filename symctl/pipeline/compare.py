@@ -33,7 +33,7 @@ from symctl.kernels.compare import (
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.factored import FACTOR_LIMIT, violations_by_factors
-from symctl.pipeline.run import DecompositionResult
+from symctl.pipeline.run import DecompositionResult, Progress, no_progress
 
 ENUMERATION_LIMIT = 50_000_000
 """Largest |P| x |V| checked by enumeration (when the factors are too large)."""
@@ -74,9 +74,13 @@ def pack(result: DecompositionResult) -> PackedDecomposition:
     return pack_decomposition(parts)
 
 
-def compare_pair(problem: Problem, coarse: DecompositionResult,
-                 fine: DecompositionResult) -> list[Check]:
-    """Theorem 5 and Corollary 6 for (coarse, fine) when Assumption 2 holds."""
+def compare_pair(problem: Problem, coarse: DecompositionResult, fine: DecompositionResult,
+                 progress: Progress = no_progress) -> list[Check]:
+    """Theorem 5 and Corollary 6 for (coarse, fine) when Assumption 2 holds.
+
+    Both are counted from factors (`symctl.pipeline.factored`); when a factor would be too
+    large, from one pass over P x V, reported as ``progress("checks <pair>", cells done,
+    cells in all)``."""
     subs_c = [r.subsystem for r in coarse.subsystems]
     subs_f = [r.subsystem for r in fine.subsystems]
     if assumption2_map(subs_f, subs_c) is None:
@@ -93,12 +97,13 @@ def compare_pair(problem: Problem, coarse: DecompositionResult,
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks
     if found is None:
-        found = count_violations(problem.cells, problem.values, pack(coarse), pack(fine))
+        step = f"checks {coarse.name} ⪯ {fine.name}"
+        found = count_violations(problem.cells, problem.values, pack(coarse), pack(fine),
+                                 progress=lambda done, total: progress(step, done, total))
     bad_box, bad_out, bad_ctrl = found
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
                     f"{short(size)} pairs: {short(bad_box)} successor sets and {short(bad_out)} "
-                    f"Out transitions of "
-                    f"{coarse.name} missing from {fine.name}")]
+                    f"Out transitions of {coarse.name} missing from {fine.name}")]
     name = f"Corollary 6 (C_c[{fine.name}] ⊆ C_c[{coarse.name}])"
     detail = (f"{short(size)} pairs: {short(bad_ctrl)} (s, u) allowed by {fine.name} but not by "
               f"{coarse.name}")
@@ -108,11 +113,12 @@ def compare_pair(problem: Problem, coarse: DecompositionResult,
     return checks
 
 
-def compare_all(problem: Problem, results: list[DecompositionResult]) -> list[Check]:
+def compare_all(problem: Problem, results: list[DecompositionResult],
+                progress: Progress = no_progress) -> list[Check]:
     """Every ordered pair of decompositions related by Assumption 2."""
     checks: list[Check] = []
     for a in results:
         for b in results:
             if a is not b and a.domain is not None and b.domain is not None:
-                checks += compare_pair(problem, a, b)
+                checks += compare_pair(problem, a, b, progress)
     return checks
