@@ -152,6 +152,59 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
         console.show_compare(report)
 
 
+@app.command()
+@_guard
+def decompose(
+    problem: ProblemArg,
+    overlap: Annotated[str, typer.Option(
+        "--overlap", help="Neighbourhood depths k to try: observed = the states within k "
+        "edges of the controlled ones (comma-separated).")] = "0,1,2",
+    budget: Annotated[str | None, typer.Option(
+        "--budget", help="Most (cell, input) pairs per subsystem, e.g. 5e8 (default 1e8); "
+        "larger candidates are listed as skipped.")] = None,
+    group: Annotated[str, typer.Option(
+        "--group", help="Controlled sets: states (one per state), scc (strongly connected "
+        "components) or groups such as 'T1,T2;T3,T4'.")] = "states",
+    shared_inputs: Annotated[str, typer.Option(
+        "--shared-inputs", help="An input read by rows of several groups: merge the groups, "
+        "or keep it in one and leave it unmodeled in the others (unmodeled).")] = "merge",
+    run_: Annotated[bool, typer.Option(
+        "--run", help="Synthesize every affordable candidate; rank by |dom C_c|, time and "
+        "memory; Pareto front; Theorem 5 / Corollary 6 checks.")] = False,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Candidates run in parallel "
+                                      "processes (with --run).")] = 1,
+    output: Annotated[Path | None, typer.Option(
+        "--output", "-o", help="Write a copy of the problem file with the chosen candidates "
+        "added (the Pareto front, or --pick).")] = None,
+    pick: Annotated[list[str] | None, typer.Option(
+        "--pick", help="Candidate to write with -o (repeatable; default: the Pareto front).")
+                    ] = None,
+    graph: Annotated[bool, typer.Option("--graph", help="Print the coupling graph.")] = False,
+    graph_png: Annotated[Path | None, typer.Option(
+        "--graph-png", help="Draw the coupling graph (.png, .svg or .pdf; needs matplotlib).")
+                         ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    cells: CellsOpt = None, values: ValuesOpt = None, quiet: QuietOpt = False,
+    force: ForceOpt = False,
+) -> None:
+    """Find decompositions from the coupling graph, predict their cost, and (--run) rank them.
+
+    Example: symctl decompose problems/paper_case1.yaml --overlap 0,1,2 --run -o case1.found.yaml
+    """
+    from symctl.app.decompose import decompose_job, decompose_json
+    from symctl.cli import console
+
+    with console.progress_bars(quiet or as_json) as bar:
+        report = decompose_job(problem, overlap=overlap, budget=budget, group=group,
+                               shared_inputs=shared_inputs, run=run_, jobs=jobs, output=output,
+                               pick=pick, show_graph=graph, graph_picture=graph_png,
+                               cells=cells, values=values, force=force, progress=bar)
+    if as_json:
+        console.show_json(decompose_json(report))
+    else:
+        console.show_decompose(report)
+
+
 # --- using the controllers: simulate, plot, batch, export ------------------------------------
 
 ControllerArg = Annotated[Path, typer.Argument(help="Controller file (.h5, from `symctl "

@@ -24,6 +24,7 @@ from rich.progress import (
 from rich.table import Table
 
 from symctl.app.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
+from symctl.app.decompose import DecomposeReport
 from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written, json_text
 from symctl.bigint import short
 from symctl.errors import ProblemError
@@ -134,6 +135,72 @@ def show_compare(report: CompareReport) -> None:
         mark = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
         out.print(f"{mark[c.holds]}  {escape(c.name)}: ", end="")
         out.print(c.detail, markup=False)
+
+
+def show_decompose(report: DecomposeReport) -> None:
+    """The coupling graph (on request), the grouping's notes, the candidates cheapest first
+    with their predicted cost and, after --run, what they gave; the order and the checks."""
+    p, g = report.problem, report.graph
+    edges, inputs = g.edge_count()
+    out.print(f"[bold]{escape(p.name)}[/]: {p.n_states} states, {len(p.input_names)} inputs; "
+              f"|P| = {_fmt(p.total_cells())}, |V| = {_fmt(p.total_inputs())}")
+    out.print(f"coupling graph: {edges} state edges, {inputs} input edges, "
+              f"{len(g.components())} strongly connected component(s); controlled sets: "
+              f"{report.group}, {len(report.grouping.controlled)} groups; shared inputs: "
+              f"{report.shared_inputs}", markup=False)
+    if report.show_graph:
+        t = Table(title="coupling graph: row i reads", show_edge=False)
+        for col in ("state", "reads states", "reads inputs"):
+            t.add_column(col)
+        for i, name in enumerate(g.state_names):
+            t.add_row(escape(name), escape(", ".join(g.state_names[j] for j in g.state_reads[i])),
+                      escape(", ".join(g.input_names[j] for j in g.input_reads[i])))
+        out.print(t)
+    for line in report.grouping.notes:
+        out.print(f"  note: {line}", markup=False)
+    out.print(_candidates_table(report))
+    if report.order:
+        out.print("Assumption 2 (coarse ⪯ fine): " + ", ".join(f"{a} ⪯ {b}" for a, b in
+                                                              report.order), markup=False)
+    for c in report.checks:
+        mark = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
+        out.print(f"{mark[c.holds]}  {escape(c.name)}: ", end="")
+        out.print(c.detail, markup=False)
+    for name, there in report.present.items():
+        out.print(f"{name} is already in the file as {there}: not added", markup=False)
+    if report.written is not None:
+        added = ", ".join(n if n == a else f"{n} (as {a})" for n, a in report.added.items())
+        out.print(f"wrote {report.written} with {added or 'nothing new'} added", markup=False)
+    if report.picture is not None:
+        show_plot(report.picture)
+
+
+def _candidates_table(report: DecomposeReport) -> Table:
+    total = report.problem.total_cells()
+    t = Table(title=f"candidates, cheapest first (budget {report.budget:,} pairs per subsystem)",
+              show_edge=False)
+    cols = ["candidate", "subsystems", "dims", "pairs", "successors ≤", "memory est.", "status"]
+    if report.ran:
+        cols += ["|dom C_c|", "fraction", "seconds", "memory", "Pareto"]
+    for col in [*cols, "note"]:
+        t.add_column(col, justify="left" if col in ("candidate", "status", "note") else "right")
+    for r in report.rows:
+        cost, cand, m = r.cost, r.candidate, r.measured
+        notes = [f"= {r.same_as} in the file"] if r.same_as else []
+        notes += [f"also {', '.join(cand.aliases)}"] if cand.aliases else []
+        cells = [escape(r.name), str(len(cand.subsystems)),
+                 str(max(len(s.modeled) for s in cand.subsystems)), _fmt(cost.pairs),
+                 _fmt(cost.successors), _bytes(cost.memory), r.status]
+        if report.ran:
+            cells += ["", "", "", "", ""] if m is None else [
+                _fmt(m.domain), f"{m.domain / total:.4f}", f"{m.seconds:.3f}",
+                _bytes(m.memory), "[green]★[/]" if r.pareto else ""]
+        t.add_row(*cells, escape("; ".join(notes)))
+    return t
+
+
+def _bytes(n: int) -> str:
+    return human(n) if n < 2**50 else f"{n / 2**40:.3g} TB"
 
 
 def show_written(written: Written) -> None:
