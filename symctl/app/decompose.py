@@ -20,6 +20,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from symctl.bigint import short
 from symctl.errors import BadInput
 from symctl.files import check_output
 from symctl.model.coupling import CouplingGraph, coupling_graph
@@ -110,7 +111,7 @@ class DecomposeReport:
     picture: PlotInfo | None = None
 
 
-def decompose_job(source: Problem | str | Path, *, overlap: str = "0,1,2",
+def find_decompositions(source: Problem | str | Path, *, overlap: str = "0,1,2",
                   budget: str | None = None, group: str = "states",
                   shared_inputs: str = "merge", run: bool = False, jobs: int = 1,
                   output: str | Path | None = None, pick: list[str] | None = None,
@@ -189,9 +190,10 @@ def _rows(problem: Problem, found: list[Candidate], budget: int) -> list[Row]:
     if all(r.status == OVER_BUDGET for r in rows):
         least = min(r.cost.largest for r in rows)
         cheapest = next(r.name for r in rows if r.cost.largest == least)
-        raise BadInput(f"--budget {budget:,}: no candidate fits (the smallest largest subsystem, "
-                       f"{cheapest}'s, has {least:,} (cell, input) pairs); raise it to at least "
-                       f"--budget {least:.3g}, or use a coarser grid (--cells/--values)")
+        raise BadInput(f"--budget {budget:,}: no candidate fits: each has a subsystem with more "
+                       f"(cell, input) pairs (the smallest of them, in {cheapest}, has "
+                       f"{least:,}); raise it to at least --budget {least:.3g}, or use a "
+                       "coarser grid (--cells/--values)")
     return rows
 
 
@@ -410,7 +412,7 @@ def _note(report: DecomposeReport, row: Row) -> str:
     what = ("one subsystem: every state and input" if cand.depth is None else
             f"observed = in-neighbourhood of the controlled states to depth {cand.depth}")
     grid = ", ".join(f"--{k} {v}" for k, v in report.problem.flat.overrides.items())
-    text = f"found by symctl decompose: {what}; {row.cost.pairs:,} (cell, input) pairs"
+    text = f"found by symctl decompose: {what}; {short(row.cost.pairs)} (cell, input) pairs"
     if row.measured is not None:
         text += f"; |dom C_c| = {row.measured.domain}" + (f" at {grid}" if grid else "")
     return text
@@ -432,7 +434,7 @@ def decompose_json(report: DecomposeReport) -> dict[str, object]:
     def row(r: Row) -> dict[str, object]:
         m = r.measured
         run = None if m is None else {
-            "domain": m.domain, "fraction": m.domain / total if total else 0.0,
+            "domain": m.domain, "fraction": m.domain / total,
             "subsystem_domains": m.subsystem_domains, "seconds": round(m.seconds, 6),
             "memory_bytes": m.memory, "held_bytes": m.held_bytes,
             "peak_rss_growth_bytes": m.peak_bytes, "pairs_built": m.pairs_built,

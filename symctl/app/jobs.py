@@ -12,10 +12,12 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from symctl.app.batch import BatchReport, batch_json, junit_xml, run_batch
+from symctl.app.decompose import DecomposeReport, find_decompositions
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
 from symctl.files import check_output, write_text
@@ -347,3 +349,11 @@ def batch_job(problems: list[str | Path], *, json_out: str | Path | None = None,
         write_text(junit, junit_xml(report))
     return report
 
+
+
+# --- decompose -------------------------------------------------------------------------------
+
+def decompose_job(source: Source, **options: Any) -> DecomposeReport:
+    """`symctl decompose`: candidate decompositions, their cost and, with ``run=True``,
+    their results (the options of `symctl.app.decompose.find_decompositions`)."""
+    return find_decompositions(source, **options)

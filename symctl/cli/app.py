@@ -191,7 +191,8 @@ def decompose(
 
     Example: symctl decompose problems/paper_case1.yaml --overlap 0,1,2 --run -o case1.found.yaml
     """
-    from symctl.app.decompose import decompose_job, decompose_json
+    from symctl.app.decompose import decompose_json
+    from symctl.app.jobs import decompose_job
     from symctl.cli import console
 
     with console.progress_bars(quiet or as_json) as bar:

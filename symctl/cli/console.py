@@ -200,7 +200,7 @@ def _candidates_table(report: DecomposeReport) -> Table:
 
 
 def _bytes(n: int) -> str:
-    return human(n) if n < 2**50 else f"{n / 2**40:.3g} TB"
+    return human(n) if n < 2**50 else f"{_fmt(n // 2**40)} TB"
 
 
 def show_written(written: Written) -> None:

@@ -159,7 +159,7 @@ def test_compare_json_with_chosen_decompositions(tiny):
 # --- help ---------------------------------------------------------------------------------------
 
 def test_every_command_is_listed():
-    assert set(ALL_COMMANDS) == {*COMMANDS, "simulate", "plot", "batch", "export"}
+    assert set(ALL_COMMANDS) == {*COMMANDS, "simulate", "plot", "batch", "export", "decompose"}
 
 
 @pytest.mark.parametrize("command", [*ALL_COMMANDS, None])
@@ -194,6 +194,7 @@ THIN = [
     ("plot_job", ["plot", "c.h5", "-o", "x.gif", "--slice", "T1"]),
     ("batch_job", ["batch", "p.yaml", "--jobs", "0", "--json", "/nonexistent/dir/o.json"]),
     ("export_job", ["export", "c.h5", "--format", "rust", "--name", "9lives"]),
+    ("decompose_job", ["decompose", "p.yaml", "--overlap", "-1", "--jobs", "0", "-o", "x.h5"]),
 ]
 
 
