@@ -93,6 +93,9 @@ class Row:
 
 @dataclass
 class DecomposeReport:
+    """What `find_decompositions` found: the rows are cheapest first, or after a run ranked
+    by |dom C_c| (largest first, then the fastest), the ones not run last."""
+
     problem: Problem
     graph: CouplingGraph
     grouping: Grouping
@@ -104,7 +107,7 @@ class DecomposeReport:
     show_graph: bool = False
     ran: bool = False
     checks: list[Check] = field(default_factory=list)
-    order: list[tuple[str, str]] = field(default_factory=list)
+    order: list[tuple[str, str]] = field(default_factory=list)   # Assumption 2's covering pairs
     written: Path | None = None
     added: dict[str, str] = field(default_factory=dict)      # candidate -> name in the copy
     present: dict[str, str] = field(default_factory=dict)    # candidate -> file's name
@@ -112,12 +115,13 @@ class DecomposeReport:
 
 
 def find_decompositions(source: Problem | str | Path, *, overlap: str = "0,1,2",
-                  budget: str | None = None, group: str = "states",
-                  shared_inputs: str = "merge", run: bool = False, jobs: int = 1,
-                  output: str | Path | None = None, pick: list[str] | None = None,
-                  show_graph: bool = False, graph_picture: str | Path | None = None,
-                  cells: int | None = None, values: int | None = None, force: bool = False,
-                  progress: Progress | None = None) -> DecomposeReport:
+                        budget: str | None = None, group: str = "states",
+                        shared_inputs: str = "merge", run: bool = False, jobs: int = 1,
+                        output: str | Path | None = None, pick: list[str] | None = None,
+                        show_graph: bool = False, graph_picture: str | Path | None = None,
+                        cells: int | None = None, values: int | None = None,
+                        force: bool = False, progress: Progress | None = None
+                        ) -> DecomposeReport:
     """Candidates and their cost; with `run` their results; with `output` the copy."""
     depths, pairs_budget = parse_depths(overlap), parse_budget(budget)
     check_choice("--shared-inputs", shared_inputs, SHARED_INPUTS)
@@ -150,6 +154,8 @@ def find_decompositions(source: Problem | str | Path, *, overlap: str = "0,1,2",
 def _check_target(source: Problem | str | Path, output: str | Path | None, run: bool,
                   pick: list[str] | None) -> Path | None:
     if output is None:
+        if pick:
+            raise BadInput(f"--pick {pick[0]}: picks the candidates -o writes; add -o FILE")
         return None
     if not run and not pick:
         raise BadInput(f"-o {output}: without --run there is no Pareto front to write; add "
@@ -190,10 +196,10 @@ def _rows(problem: Problem, found: list[Candidate], budget: int) -> list[Row]:
     if all(r.status == OVER_BUDGET for r in rows):
         least = min(r.cost.largest for r in rows)
         cheapest = next(r.name for r in rows if r.cost.largest == least)
-        raise BadInput(f"--budget {budget:,}: no candidate fits: each has a subsystem with more "
-                       f"(cell, input) pairs (the smallest of them, in {cheapest}, has "
-                       f"{least:,}); raise it to at least --budget {least:.3g}, or use a "
-                       "coarser grid (--cells/--values)")
+        raise BadInput(f"--budget {short(budget)}: no candidate fits: each has a subsystem with "
+                       f"more (cell, input) pairs (the smallest of them, in {cheapest}, has "
+                       f"{short(least)}); raise --budget to at least that, or use a coarser "
+                       "grid (--cells/--values)")
     return rows
 
 
@@ -226,6 +232,8 @@ def _run(report: DecomposeReport, jobs: int, force: bool, progress: Progress | N
                           for r in todo if (m := r.measured) is not None})
     for r in todo:
         r.pareto = r.name in front
+    report.rows.sort(key=lambda r: (r.measured is None, -(r.measured.domain if r.measured else 0),
+                                    r.measured.seconds if r.measured else 0.0, r.cost.pairs))
     found = [(r.name, r.candidate.subsystems) for r in todo]
     report.order = refinement_order(found)
     report.checks = _checks(report.problem, found, report.order,

@@ -144,10 +144,11 @@ def show_decompose(report: DecomposeReport) -> None:
     edges, inputs = g.edge_count()
     out.print(f"[bold]{escape(p.name)}[/]: {p.n_states} states, {len(p.input_names)} inputs; "
               f"|P| = {_fmt(p.total_cells())}, |V| = {_fmt(p.total_inputs())}")
-    out.print(f"coupling graph: {edges} state edges, {inputs} input edges, "
-              f"{len(g.components())} strongly connected component(s); controlled sets: "
-              f"{report.group}, {len(report.grouping.controlled)} groups; shared inputs: "
-              f"{report.shared_inputs}", markup=False)
+    sccs, groups = len(g.components()), len(report.grouping.controlled)
+    out.print(f"coupling graph: {edges} state edges, {inputs} input edges, {sccs} strongly "
+              f"connected component{'s' * (sccs != 1)}; controlled sets: {report.group}, "
+              f"{groups} group{'s' * (groups != 1)}; shared inputs: {report.shared_inputs}",
+              markup=False)
     if report.show_graph:
         t = Table(title="coupling graph: row i reads", show_edge=False)
         for col in ("state", "reads states", "reads inputs"):
@@ -160,8 +161,7 @@ def show_decompose(report: DecomposeReport) -> None:
         out.print(f"  note: {line}", markup=False)
     out.print(_candidates_table(report))
     if report.order:
-        out.print("Assumption 2 (coarse ⪯ fine): " + ", ".join(f"{a} ⪯ {b}" for a, b in
-                                                              report.order), markup=False)
+        out.print("Assumption 2 (coarse ⪯ fine): " + _chains(report.order), markup=False)
     for c in report.checks:
         mark = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
         out.print(f"{mark[c.holds]}  {escape(c.name)}: ", end="")
@@ -177,7 +177,8 @@ def show_decompose(report: DecomposeReport) -> None:
 
 def _candidates_table(report: DecomposeReport) -> Table:
     total = report.problem.total_cells()
-    t = Table(title=f"candidates, cheapest first (budget {report.budget:,} pairs per subsystem)",
+    order = "ranked by |dom C_c|, then time" if report.ran else "cheapest first"
+    t = Table(title=f"candidates, {order} (budget {_fmt(report.budget)} pairs per subsystem)",
               show_edge=False)
     cols = ["candidate", "subsystems", "dims", "pairs", "successors ≤", "memory est.", "status"]
     if report.ran:
@@ -197,6 +198,24 @@ def _candidates_table(report: DecomposeReport) -> Table:
                 _bytes(m.memory), "[green]★[/]" if r.pareto else ""]
         t.add_row(*cells, escape("; ".join(notes)))
     return t
+
+
+def _chains(pairs: list[tuple[str, str]]) -> str:
+    """Covering pairs as chains where they are ones: ``a ⪯ b ⪯ c``; other pairs listed."""
+    succ: dict[str, list[str]] = {}
+    pred: dict[str, list[str]] = {}
+    for a, b in pairs:
+        succ.setdefault(a, []).append(b)
+        pred.setdefault(b, []).append(a)
+    if any(len(v) > 1 for v in (*succ.values(), *pred.values())):
+        return ", ".join(f"{a} ⪯ {b}" for a, b in pairs)
+    chains = []
+    for start in sorted(a for a in succ if a not in pred):
+        chain = [start]
+        while chain[-1] in succ:
+            chain.append(succ[chain[-1]][0])
+        chains.append(" ⪯ ".join(chain))
+    return "; ".join(chains)
 
 
 def _bytes(n: int) -> str:

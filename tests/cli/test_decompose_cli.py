@@ -66,6 +66,7 @@ def test_run_and_write(tmp_path):
     (["-o", "OUT"], "without --run there is no Pareto front"),
     (["--graph-png", "OUT.gif"], "must end in .png, .svg or .pdf"),
     (["--cells", "0"], "--cells: must be between 1"),
+    (["--pick", "depth1"], "--pick depth1: picks the candidates -o writes; add -o FILE"),
 ])
 def test_bad_input_exits_2_naming_the_option_and_the_fix(tmp_path, args, words):
     target = tmp_path / "out.yaml"
