@@ -161,7 +161,7 @@ def test_compare_json_with_chosen_decompositions(tiny):
 
 def test_every_command_is_listed():
     assert set(ALL_COMMANDS) == {*COMMANDS, "simulate", "plot", "batch", "export", "schema",
-                                 "init"}
+                                 "init", "decompose"}
 
 
 @pytest.mark.parametrize("command", [*ALL_COMMANDS, None])
@@ -198,6 +198,7 @@ THIN = [
     ("export_job", ["export", "c.h5", "--format", "rust", "--name", "9lives"]),
     ("init_job", ["init", "bad name!"]),
     ("schema_job", ["schema"]),
+    ("decompose_job", ["decompose", "p.yaml", "--overlap", "-1", "--jobs", "0", "-o", "x.h5"]),
 ]
 
 
