@@ -79,8 +79,8 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
     """Theorem 5 and Corollary 6 for (coarse, fine) when Assumption 2 holds.
 
     Both are counted from factors (`symctl.pipeline.factored`); when a factor would be too
-    large, from one pass over P x V, reported as ``progress("checks <pair>", cells done,
-    cells in all)``."""
+    large, from one pass over P x V; either way reported as ``progress("checks <pair>", cells
+    done, cells in all)`` (the factored count reports its start and its end)."""
     subs_c = [r.subsystem for r in coarse.subsystems]
     subs_f = [r.subsystem for r in fine.subsystems]
     if assumption2_map(subs_f, subs_c) is None:
@@ -88,6 +88,8 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
     pair = f"{coarse.name} ⪯ {fine.name}"
     corollary_applies = all(all(s.controlled) for s in subs_c)
     size = problem.total_cells() * problem.total_inputs()
+    step, cells = f"checks {coarse.name} ⪯ {fine.name}", problem.total_cells()
+    progress(step, 0, cells)
     found = violations_by_factors(problem, coarse, fine)
     if found is None and size > ENUMERATION_LIMIT:
         why = (f"skipped: a factor would exceed {FACTOR_LIMIT:,} entries and |P|x|V| = "
@@ -97,9 +99,9 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks
     if found is None:
-        step = f"checks {coarse.name} ⪯ {fine.name}"
         found = count_violations(problem.cells, problem.values, pack(coarse), pack(fine),
                                  progress=lambda done, total: progress(step, done, total))
+    progress(step, cells, cells)
     bad_box, bad_out, bad_ctrl = found
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
                     f"{short(size)} pairs: {short(bad_box)} successor sets and {short(bad_out)} "
