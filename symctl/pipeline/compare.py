@@ -78,9 +78,9 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
                  progress: Progress = no_progress) -> list[Check]:
     """Theorem 5 and Corollary 6 for (coarse, fine) when Assumption 2 holds.
 
-    Both are counted from factors (`symctl.pipeline.factored`); when a factor would be too
-    large, from one pass over P x V, reported as ``progress("checks <pair>", cells done,
-    cells in all)``."""
+    Both are counted from factors (`symctl.pipeline.factored`), or, when a factor would be
+    too large, in one pass over P x V; either is reported as ``progress("checks <pair>",
+    cells done, cells in all)`` (the factors count every cell at once)."""
     subs_c = [r.subsystem for r in coarse.subsystems]
     subs_f = [r.subsystem for r in fine.subsystems]
     if assumption2_map(subs_f, subs_c) is None:
@@ -88,7 +88,12 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
     pair = f"{coarse.name} ⪯ {fine.name}"
     corollary_applies = all(all(s.controlled) for s in subs_c)
     size = problem.total_cells() * problem.total_inputs()
+    step = f"checks {coarse.name} ⪯ {fine.name}"
+    n_cells = problem.total_cells()
+    progress(step, 0, n_cells)
     found = violations_by_factors(problem, coarse, fine)
+    if found is not None:
+        progress(step, n_cells, n_cells)  # every cell of P is counted at once
     if found is None and size > ENUMERATION_LIMIT:
         why = (f"skipped: a factor would exceed {FACTOR_LIMIT:,} entries and |P|x|V| = "
                f"{short(size)} > {ENUMERATION_LIMIT:,} pairs to enumerate")
@@ -97,7 +102,6 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks
     if found is None:
-        step = f"checks {coarse.name} ⪯ {fine.name}"
         found = count_violations(problem.cells, problem.values, pack(coarse), pack(fine),
                                  progress=lambda done, total: progress(step, done, total))
     bad_box, bad_out, bad_ctrl = found
