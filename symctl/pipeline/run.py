@@ -69,7 +69,8 @@ def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
             shared = controllers.get(id(abstraction.tables))
             if shared is None:
                 shared = controllers[id(abstraction.tables)] = synthesize_subsystem(abstraction)
-            controller = SubsystemController(abstraction, shared.allowed, shared.domain, shared.sweeps)
+            controller = SubsystemController(abstraction, shared.allowed, shared.domain, shared.sweeps,
+                                              shared.method)
         t2 = time.perf_counter()
         t_abs += t1 - t0
         t_syn += t2 - t1

@@ -1,0 +1,60 @@
+"""The pipeline's default synthesis (`safety_game`: sweeps, then a seeded work list) gives
+exactly the controllers of the plain sweeps, on every bundled problem (at a grid that keeps
+the test quick) and every distinct subsystem, whichever way the game went."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from symctl.pipeline.abstract import abstract_subsystem
+from symctl.pipeline.run import run_decomposition
+from symctl.pipeline.synthesize import synthesize_subsystem
+
+from conftest import PROBLEMS, bundled
+
+# file -> the overrides that keep it quick (None: its own grid)
+QUICK = {"paper_case1.yaml": {"cells": 8}, "paper_case1_matrix_order.yaml": {"cells": 8},
+         "paper_case2.yaml": {}, "dcdc_boost.yaml": {}, "pendulum_pair.yaml": {},
+         "roomtemp3.yaml": {}, "traffic3.yaml": {}, "dcdc_scots_grid.yaml": {"cells": 120}}
+
+
+def test_every_bundled_problem_is_covered():
+    assert sorted(QUICK) == sorted(p.name for p in PROBLEMS.glob("*.yaml"))
+
+
+@pytest.mark.parametrize("name", sorted(QUICK))
+def test_game_and_sweeps_give_the_same_controllers(name):
+    problem = bundled(name, **QUICK[name])
+    methods = set()
+    for d, subs in problem.decompositions.items():
+        memo: dict = {}
+        seen = set()
+        for sub in subs:
+            a = abstract_subsystem(problem, sub, memo)
+            if id(a.tables) in seen:
+                continue
+            seen.add(id(a.tables))
+            game = synthesize_subsystem(a)
+            sweeps = synthesize_subsystem(a, method="sweeps")
+            np.testing.assert_array_equal(game.allowed, sweeps.allowed, err_msg=f"{d} {sub}")
+            np.testing.assert_array_equal(game.domain, sweeps.domain, err_msg=f"{d} {sub}")
+            methods.add(game.method)
+        assert run_decomposition(problem, d).domain is not None
+    assert methods <= {"sweeps", "worklist", "sweeps+worklist"}
+
+
+def test_the_work_list_really_runs_on_scots_grid():
+    """SCOTS's converter needs dozens of sweeps: the game finishes on the work list."""
+    problem = bundled("dcdc_scots_grid.yaml", cells=120)
+    a = abstract_subsystem(problem, problem.decompositions["centralized"][0])
+    game, sweeps = synthesize_subsystem(a), synthesize_subsystem(a, method="sweeps")
+    assert game.method == "sweeps+worklist" and sweeps.sweeps > 10
+    np.testing.assert_array_equal(game.allowed, sweeps.allowed)
+
+
+def test_unknown_method_is_refused():
+    problem = bundled("traffic3.yaml")
+    a = abstract_subsystem(problem, problem.decompositions["centralized"][0])
+    with pytest.raises(ValueError, match="method must be one of"):
+        synthesize_subsystem(a, method="bfs")
