@@ -6,6 +6,9 @@ A problem file may carry, per decomposition, the results it must give at its own
       centralized: {domain: 8900, subsystem_domains: [8900], max_seconds: 60}
       overlapping: {domain: 8710}
 
+and, for a reach specification, ``max_steps``: the exact worst-case number of steps to
+the target over the domain (`symctl.pipeline.steps`).
+
 Every problem x decomposition becomes one case: ``pass`` (all expectations met),
 ``fail`` (a mismatch, a decomposition named under ``expect`` that does not exist, or
 a comparison check of the paper that fails), ``error`` (the file does not load or the
@@ -41,6 +44,7 @@ class Case:
     domain: int | None = None
     subsystem_domains: list[int] = field(default_factory=list)
     seconds: float = 0.0
+    steps: int | None = None
     expected: dict[str, Any] | None = None
     diffs: list[str] = field(default_factory=list)
 
@@ -86,11 +90,13 @@ def run_file(path: str) -> list[Case]:
         seconds = sum(r.seconds.values())
         exp = expect.get(r.name)
         case = Case(path, problem.name, r.name, UNCHECKED if exp is None else PASS, r.domain,
-                    list(r.subsystem_domains), seconds,
+                    list(r.subsystem_domains), seconds, r.steps,
                     None if exp is None else exp.model_dump(exclude_none=True))
         if exp is not None:
             case.diffs = _diffs(exp.domain, exp.subsystem_domains, exp.max_seconds, r.domain,
                                 r.subsystem_domains, seconds)
+            if exp.max_steps is not None and exp.max_steps != r.steps:
+                case.diffs.append(f"max_steps: expected {exp.max_steps}, got {r.steps}")
         cases.append(case)
     by_name = {c.decomposition: c for c in cases}
     for check in report.checks:

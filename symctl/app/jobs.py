@@ -32,7 +32,8 @@ from symctl.pipeline.run import (
     no_progress,
     run_decomposition,
 )
-from symctl.pipeline.synthesize import synthesize_subsystem
+from symctl.pipeline.attract import synthesize_for
+from symctl.pipeline.steps import worst_case_steps
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem
 from symctl.use.assignments import parse_assignments
@@ -116,6 +117,35 @@ class CheckReport:
     problem: Problem
     sizes: dict[str, list[SubsystemSize]] = field(default_factory=dict)
     estimates: dict[str, Estimate] = field(default_factory=dict)
+    specification: str = ""
+
+
+def specification_summary(problem: Problem) -> str:
+    """One paragraph on what the controllers will achieve (for `symctl check`)."""
+    spec, names = problem.specification, problem.state_names
+    if not spec.declared:
+        return "specification: safety of X (the file has no `specification:` block)"
+
+    def box(b: object) -> str:
+        from symctl.model.specification import Box
+
+        assert isinstance(b, Box)
+        return " x ".join(f"{names[i]} in [{b.lo[m]:g}, {b.hi[m]:g}]"
+                          for m, i in enumerate(b.states)) or "all of X"
+
+    text = f"specification {spec.kind}"
+    if spec.target is not None:
+        text += f": target {box(spec.target)}"
+    if spec.obstacles:
+        text += f"; {len(spec.obstacles)} obstacle{'s' * (len(spec.obstacles) > 1)} avoided"
+    if spec.horizon is not None:
+        text += f"; horizon {spec.horizon} steps"
+    several = [n for n, subs in problem.decompositions.items() if len(subs) > 1]
+    if spec.is_reach and spec.kind != "reach_and_stay" and several:
+        text += (f"; decompositions with several subsystems ({', '.join(several)}) solve it "
+                 "as reach_and_stay, the compositional construction (sound for "
+                 f"{spec.kind}, possibly a smaller domain)")
+    return text
 
 
 def check_job(source: Source, *, cells: int | None = None,
@@ -132,6 +162,7 @@ def check_job(source: Source, *, cells: int | None = None,
                           count_of(sub.input_shape(problem.values)))
             for sub in subs]
         report.estimates[name] = estimate(problem, name)
+    report.specification = specification_summary(problem)
     return report
 
 
@@ -203,9 +234,11 @@ def _synthesize_stored(stored: StoredFile, names: list[str] | None,
             if r.abstraction is None:
                 raise ProblemError(str(stored.problem.flat.file), [Issue(
                     res.name, "the file holds no abstraction", "pass an abstraction file")])
-            r.controller = synthesize_subsystem(r.abstraction)
+            r.controller = synthesize_for(stored.problem, r.subsystem, r.abstraction,
+                                          len(res.subsystems))
             progress(res.name, k + 1, len(res.subsystems))
         res.domain = composed_domain_size(stored.problem, res)
+        res.steps = worst_case_steps(stored.problem, res)
         results.append(res)
     return results
 
@@ -235,9 +268,10 @@ def compare_json(report: CompareReport) -> dict[str, object]:
         "problem": p.name,
         "cells": p.total_cells(),
         "inputs": p.total_inputs(),
+        "specification": p.specification.kind,
         "decompositions": [
             {"name": r.name, "subsystems": len(r.subsystems), "domain": r.domain,
-             "subsystem_domains": r.subsystem_domains,
+             "subsystem_domains": r.subsystem_domains, "steps": r.steps,
              "seconds": {k: round(v, 6) for k, v in r.seconds.items()}}
             for r in report.results
         ],
@@ -265,10 +299,12 @@ class SimulationRun:
     result: SimulationResult
     written: list[str]
     violations_file: str | None
+    stays: bool = False     # the controller keeps the target once reached
 
     @property
     def ok(self) -> bool:
-        """Did every run stay in X (and in dom C_c)?"""
+        """Did every run stay in X (and in dom C_c), and, for reach specifications, off the
+        obstacles and into the target within its bound (and, if kept, in it)?"""
         return bool(self.result.safe.all())
 
 
@@ -300,7 +336,7 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
         write_trajectories(vpath, result, meta, runs=bad)
         vfile = str(vpath)
     return SimulationRun(str(controller), ctl.decomposition, policy, seed, result, written,
-                         vfile)
+                         vfile, ctl.stays)
 
 
 def plot_job(source: str | Path, output: str | Path | None = None, *,

@@ -83,6 +83,7 @@ def show_check(report: CheckReport) -> None:
     out.print(f"{p.n_states} states, {len(p.input_names)} inputs; |P| = {_fmt(p.total_cells())} "
               f"cells, |V| = {_fmt(p.total_inputs())} inputs")
     out.print(f"reach method {p.plan.method}: {p.plan.reason}; {p.reach_status}", markup=False)
+    out.print(report.specification, markup=False)
     states = Table(title="states", show_edge=False)
     for col in ("name", "range", "cells"):
         states.add_column(col)
@@ -120,16 +121,23 @@ def show_compare(report: CompareReport) -> None:
     total = p.total_cells()
     t = Table(title=f"{p.name}: |P| = {_fmt(total)}, |V| = {_fmt(p.total_inputs())}",
               show_edge=False)
-    for col in ("decomposition", "subsystems", "|dom C_c|", "fraction", "subsystem domains",
-                "abstract s", "synthesize s", "count s"):
+    reach = p.specification.is_reach
+    cols = ["decomposition", "subsystems", "|dom C_c|", "fraction", "subsystem domains"]
+    cols += ["worst-case steps"] if reach else []
+    for col in (*cols, "abstract s", "synthesize s", "count s"):
         t.add_column(col, justify="left" if col in ("decomposition", "subsystem domains")
                      else "right")
     for r in report.results:
         assert r.domain is not None
+        steps = ["–" if r.steps is None else str(r.steps)] if reach else []
         t.add_row(r.name, str(len(r.subsystems)), _fmt(r.domain), f"{r.domain / total:.4f}",
-                  _domains(r), f"{r.seconds['abstract']:.3f}", f"{r.seconds['synthesize']:.3f}",
-                  f"{r.seconds['count']:.3f}")
+                  _domains(r), *steps, f"{r.seconds['abstract']:.3f}",
+                  f"{r.seconds['synthesize']:.3f}", f"{r.seconds['count']:.3f}")
     out.print(t)
+    if reach:
+        out.print(f"specification {p.specification.kind}: |dom C_c| counts the cells from which "
+                  "the target is reached, target cells included; worst-case steps is the "
+                  "largest number of steps to the target over the domain", markup=False)
     for c in report.checks:
         mark = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
         out.print(f"{mark[c.holds]}  {escape(c.name)}: ", end="")
@@ -139,6 +147,7 @@ def show_compare(report: CompareReport) -> None:
 def show_written(written: Written) -> None:
     for r in written.results:
         extra = f", |dom C_c| = {_fmt(r.domain)}" if r.domain is not None else ""
+        extra += f", worst-case steps {r.steps}" if r.steps is not None else ""
         out.print(f"{r.name}: {len(r.subsystems)} subsystems{extra}", markup=False)
     out.print(f"wrote {written.kind} file {written.path}", markup=False)
 
@@ -146,30 +155,48 @@ def show_written(written: Written) -> None:
 # --- using the controllers: simulate, plot, batch, export ------------------------------------
 
 def show_simulation(run: SimulationRun) -> None:
-    """Per-run status (every run up to 20, else the violations) and the count that stayed in X."""
+    """Per-run status (every run up to 20, else the violations) and the count that stayed in X
+    (and, for reach specifications, reached the target within the bound)."""
     result = run.result
     n, k = result.n_runs, result.steps
+    reach = result.bound is not None and result.entered is not None
     out.print(f"{run.controller}: decomposition {run.decomposition}, {n} run{'s' * (n != 1)} of "
               f"{k} steps, policy {run.policy}, seed {run.seed}", markup=False)
     bad = [r for r in range(n) if result.fail_step[r] >= 0]
     shown = list(range(n)) if n <= 20 else bad[:20]
     if shown:
         t = Table(show_edge=False)
-        for col in ("run", "x(0)", "stayed in X", "detail"):
+        for col in ("run", "x(0)", "ok", *(("bound", "entered T") if reach else ()), "detail"):
             t.add_column(col)
         for r in shown:
             x0 = ", ".join(f"{v:.6g}" for v in result.states[0, r][:6])
             x0 += ", …" if result.states.shape[2] > 6 else ""
+            extra = []
+            if reach:
+                assert result.bound is not None and result.entered is not None
+                e = int(result.entered[r])
+                extra = [str(int(result.bound[r])), "–" if e < 0 else f"step {e}"]
             if result.fail_step[r] < 0:
-                t.add_row(str(r), x0, "[green]yes[/]", f"all {k} steps")
+                detail = (f"reached T at step {int(result.done_step[r])}"
+                          if result.done_step is not None and result.done_step[r] >= 0
+                          else f"all {k} steps")
+                t.add_row(str(r), x0, "[green]yes[/]", *extra, detail)
             else:
-                t.add_row(str(r), x0, "[bold red]NO[/]",
+                t.add_row(str(r), x0, "[bold red]NO[/]", *extra,
                           f"{escape(result.reason[r])} at step {int(result.fail_step[r])}")
         out.print(t)
     if len(bad) > len(shown):
         out.print(f"… and {len(bad) - len(shown)} more violating runs", markup=False)
     mark = "[green]safe[/]" if not bad else "[bold red]VIOLATION[/]"
-    out.print(f"{mark}  {n - len(bad)}/{n} runs stayed in X (and in dom C_c) for {k} steps")
+    what = f"stayed in X (and in dom C_c) for {k} steps"
+    if reach:
+        what = ("stayed in X and off the obstacles, and entered T within their bound"
+                + (" and stayed in it" if run.stays else ""))
+        if result.entered is not None and n:
+            entered = result.entered[result.entered >= 0]
+            if entered.size:
+                what += f" (entered T at step {int(entered.min())}..{int(entered.max())})"
+    out.print(f"{mark}  {n - len(bad)}/{n} runs {what}")
     for path in run.written:
         out.print(f"wrote trajectories {path}", markup=False)
     if run.violations_file:

@@ -18,6 +18,7 @@ from symctl.bigint import from_text, to_text
 from symctl.errors import FormatError
 from symctl.files import atomic_path
 from symctl.io import schema as S
+from symctl.kernels.values import value_dtype
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
@@ -50,6 +51,8 @@ def write_results(path: str | Path, problem: Problem, results: list[Decompositio
             g.attrs[S.A_N_SUBSYSTEMS] = len(res.subsystems)
             if kind == S.KIND_CONTROLLER and res.domain is not None:
                 g.attrs[S.A_DOMAIN] = to_text(res.domain)
+            if kind == S.KIND_CONTROLLER and res.steps is not None:
+                g.attrs[S.A_STEPS] = int(res.steps)
             for k, r in enumerate(res.subsystems):
                 _write_subsystem(g.create_group(S.subsystem_key(k)), problem, r, kind)
 
@@ -94,6 +97,10 @@ def _write_subsystem(g: h5py.Group, problem: Problem, r: SubsystemResult, kind: 
         g.create_dataset(S.D_ALLOWED_BITS, data=np.packbits(r.controller.allowed, axis=1),
                          **_GZIP)
         g.create_dataset(S.D_DOMAIN, data=r.controller.domain, **_GZIP)
+        if r.controller.value is not None and r.controller.after is not None:
+            narrow = value_dtype(int(r.controller.value.max(initial=0)))
+            g.create_dataset(S.D_VALUE, data=r.controller.value.astype(narrow), **_GZIP)
+            g.create_dataset(S.D_AFTER, data=r.controller.after.astype(narrow), **_GZIP)
 
 
 @dataclass
@@ -123,9 +130,9 @@ def read_results(path: str | Path) -> StoredFile:
         raise FormatError(f"{path}: not a readable HDF5 file ({exc})") from None
     with fh:
         version = fh.attrs.get(S.A_FORMAT)
-        if version != S.FORMAT_VERSION:
+        if version not in S.READABLE_VERSIONS:
             raise FormatError(f"{path}: format_version {version!r} is not supported "
-                              f"(this symctl reads {S.FORMAT_VERSION})")
+                              f"(this symctl reads {', '.join(map(str, S.READABLE_VERSIONS))})")
         kind = str(fh.attrs[S.A_KIND])
         cells = int(fh.attrs[S.A_OVERRIDE_CELLS]) or None
         values = int(fh.attrs[S.A_OVERRIDE_VALUES]) or None
@@ -133,13 +140,41 @@ def read_results(path: str | Path) -> StoredFile:
                                  cells=cells, values=values)
         problem = compile_problem(flat)
         results = [_read_decomposition(name, g) for name, g in fh[S.G_DECOMPOSITIONS].items()]
+    for res in results:
+        _check_values(path, problem, res)
     return StoredFile(kind, problem, results)
 
 
 def _read_decomposition(name: str, g: h5py.Group) -> DecompositionResult:
     subs = [_read_subsystem(g[S.subsystem_key(k)]) for k in range(int(g.attrs[S.A_N_SUBSYSTEMS]))]
     domain = from_text(str(g.attrs[S.A_DOMAIN])) if S.A_DOMAIN in g.attrs else None
-    return DecompositionResult(name, subs, domain)
+    steps = int(g.attrs[S.A_STEPS]) if S.A_STEPS in g.attrs else None
+    return DecompositionResult(name, subs, domain, steps=steps)
+
+
+def _check_values(path: str | Path, problem: Problem, res: DecompositionResult) -> None:
+    """The value tables fit the specification and the tables (FormatError otherwise): a
+    reach controller has them, a safety controller has none; value is -1 exactly off the
+    domain and after is -1 exactly off the allowed pairs (a file edited or from elsewhere
+    must not steer a controller)."""
+    reach = problem.specification.is_reach
+    for k, r in enumerate(res.subsystems):
+        c = r.controller
+        if c is None:
+            continue
+        where = f"{path}: decomposition {res.name!r}, subsystem {k}"
+        if (c.value is not None) != reach:
+            raise FormatError(f"{where}: the value tables {'are missing' if reach else 'are present'}"
+                              f" but the embedded problem's specification is "
+                              f"{problem.specification.kind}")
+        if c.value is None or c.after is None:
+            continue
+        if c.value.shape != c.domain.shape or c.after.shape != c.allowed.shape:
+            raise FormatError(f"{where}: value tables of shapes {c.value.shape}, {c.after.shape} "
+                              f"do not fit the controller {c.allowed.shape}")
+        if not ((c.value >= 0) == c.domain).all() or not ((c.after >= 0) == c.allowed).all() \
+                or (c.value < -1).any() or (c.after < -1).any():
+            raise FormatError(f"{where}: the value tables disagree with the allowed inputs")
 
 
 def _read_subsystem(g: h5py.Group) -> SubsystemResult:
@@ -156,6 +191,13 @@ def _read_subsystem(g: h5py.Group) -> SubsystemResult:
     if S.D_ALLOWED_BITS in g:
         n_inputs = count_of(in_shape)
         allowed = np.unpackbits(g[S.D_ALLOWED_BITS][()], axis=1, count=n_inputs).astype(bool)
+        value = after = None
+        if S.D_VALUE in g and S.D_AFTER in g:
+            value, after = g[S.D_VALUE][()], g[S.D_AFTER][()]
+            if value.dtype.kind != "i" or after.dtype.kind != "i":
+                raise FormatError(f"{g.file.filename}: {g.name}: value tables must be signed "
+                                  f"integers, got {value.dtype} and {after.dtype}")
         controller = SubsystemController(abstraction, allowed, g[S.D_DOMAIN][()].astype(bool),
-                                         int(g.attrs.get(S.A_SWEEPS, 0)))
+                                         int(g.attrs.get(S.A_SWEEPS, 0)), value=value,
+                                         after=after)
     return SubsystemResult(sub, abstraction, controller)

@@ -1,4 +1,4 @@
-"""Names of the on-disk HDF5 layout, in one place (format_version 1).
+"""Names of the on-disk HDF5 layout, in one place (format_version 2; 1 is still read).
 
 Layout (all plain HDF5: datasets and attributes, no pickles)::
 
@@ -13,20 +13,28 @@ Layout (all plain HDF5: datasets and attributes, no pickles)::
                                   files only), cells_total (|P| as a decimal string),
                                   n_subsystems
       /<k:03d>             one group per subsystem, in file order; attrs: label, domain_size,
-                           sweeps; datasets:
+                           sweeps (iterations of the fixed point); datasets:
                              modeled (I_sigma), controlled (mask of I^c in I_sigma),
                              inputs (J_sigma), shape, input_shape   -- always
                              succ_lo, succ_hi [cells, inputs, dims], out [cells, inputs]
                                                                     -- abstraction (kept)
                              allowed_bits [cells, ceil(inputs/8)] (numpy.packbits, big bit
                              order, along inputs), domain [cells]   -- controller
+                             value [cells], after [cells, inputs]   -- controller of a reach
+                             specification (format 2): steps to go per cell (-1 outside the
+                             domain) and the largest value over each allowed pair's successor
+                             box (-1 for the other pairs), in the narrowest signed integer type
+    /decompositions/<name> attrs (format 2, reach specifications): steps (the worst case over
+                                  the domain of the steps to the target; absent if empty)
 
 Cells are flat C-order indices over `shape` (the modeled states in I_sigma
 order); inputs are flat C-order indices over `input_shape`.  An empty successor
-range along a dimension is stored as lo > hi.
+range along a dimension is stored as lo > hi.  The specification itself is the
+problem text's `specification:` block (format 1 files predate it: safety of X).
 """
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 
 KIND_ABSTRACTION = "abstraction"
 KIND_CONTROLLER = "controller"
@@ -55,6 +63,7 @@ D_GRID = "grid"
 D_GRID_OFFSETS = "grid_offsets"
 
 A_DOMAIN = "domain"
+A_STEPS = "steps"
 A_CELLS_TOTAL = "cells_total"
 A_N_SUBSYSTEMS = "n_subsystems"
 
@@ -71,6 +80,8 @@ D_SUCC_HI = "succ_hi"
 D_OUT = "out"
 D_ALLOWED_BITS = "allowed_bits"
 D_DOMAIN = "domain"
+D_VALUE = "value"
+D_AFTER = "after"
 
 
 def subsystem_key(k: int) -> str:

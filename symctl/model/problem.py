@@ -27,6 +27,7 @@ from symctl.model.expr import (
 from symctl.model.functions import CALLABLE
 from symctl.model.grid import cell_boundaries, input_values
 from symctl.model.plan import ReachPlan
+from symctl.model.specification import Specification, build_specification
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.expand import FlatProblem
 from symctl.spec.names import split_family
@@ -62,6 +63,8 @@ class Problem:
     """Lower bounds of the reach functions' parameter slots: inputs, then disturbances."""
     uw_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
     reach: ReachPlan | None = None
+    specification: Specification = field(default_factory=Specification)
+    """What the controllers achieve: target and unsafe cells (`symctl.model.specification`)."""
 
     @property
     def plan(self) -> ReachPlan:
@@ -166,6 +169,10 @@ def build_problem(flat: FlatProblem) -> Problem:
         except ExpressionError as exc:
             where = row.field + (f" (for {row.state})" if row.binding else "")
             issues.append(Issue(where, str(exc), "fix the expression"))
+    boundaries = tuple(cell_boundaries(s.lo, s.hi, s.count) for s in states)
+    specification, spec_issues = build_specification(flat.specification, s_index, boundaries,
+                                                     [s.name for s in states])
+    issues += spec_issues
     if issues:
         raise ProblemError(flat.file, issues)
     u_lo = np.array([u.lo for u in inputs], dtype=np.float64)
@@ -188,7 +195,7 @@ def build_problem(flat: FlatProblem) -> Problem:
         u_lo=u_lo,
         u_hi=u_hi,
         values=np.array([u.count for u in inputs], dtype=np.int64),
-        boundaries=tuple(cell_boundaries(s.lo, s.hi, s.count) for s in states),
+        boundaries=boundaries,
         input_grid=tuple(np.array(u.points, dtype=np.float64) if u.points is not None
                          else input_values(u.lo, u.hi, u.count) for u in inputs),
         dynamics=tuple(dynamics),
@@ -200,4 +207,5 @@ def build_problem(flat: FlatProblem) -> Problem:
         sampling=flat.sampling,
         uw_lo=np.concatenate([u_lo, w_lo]),
         uw_hi=np.concatenate([u_hi, w_hi]),
+        specification=specification,
     )

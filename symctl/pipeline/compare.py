@@ -11,7 +11,16 @@ I^c_hat), so detection is a check, not a search.  Then
 * Corollary 6 (when the coarse decomposition has I^c = I for every sigma):
   C_hat_c(s) subset C_c(s) for all s,
 
-are checked numerically by enumerating P x V when it is small enough.
+are checked numerically by enumerating P x V when it is small enough.  For a reach
+specification the controllers are not maximal pair by pair (an input allowed at one level
+of the attractor is not at another), so Corollary 6 is replaced by what its argument still
+gives (README, "Specifications"): the finer composed controller is a reach controller of
+the coarse abstraction, so
+
+* dom C_hat_c subset dom C_c (when the coarse decomposition has I^c = I for every sigma),
+
+checked exactly by counting: |dom C_hat_c intersect dom C_c| = |dom C_hat_c|
+(`symctl.pipeline.count`), P never built, at any size.
 The composed successor set of (s, u) is the intersection of the subsystems'
 cylinders, itself an integer box; it is computed in a Numba kernel
 (`symctl.kernels.compare.count_violations`) from the factored tables, never stored.
@@ -29,6 +38,7 @@ from symctl.kernels.compare import (
 )
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
+from symctl.pipeline.count import count_domain
 from symctl.pipeline.run import DecompositionResult
 
 ENUMERATION_LIMIT = 50_000_000
@@ -79,24 +89,49 @@ def compare_pair(problem: Problem, coarse: DecompositionResult,
         return []
     pair = f"{coarse.name} ⪯ {fine.name}"
     corollary_applies = all(all(s.controlled) for s in subs_c)
+    reach = problem.specification.is_reach
     size = problem.total_cells() * problem.total_inputs()
+    domains = [domain_inclusion(problem, coarse, fine)] if reach and corollary_applies else []
     if size > ENUMERATION_LIMIT:
         why = f"skipped: |P|x|V| = {size} > {ENUMERATION_LIMIT} pairs to enumerate"
         checks = [Check(f"Theorem 5 ({pair})", None, why)]
-        if corollary_applies:
+        if corollary_applies and not reach:
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
-        return checks
+        return checks + domains
     bad_box, bad_out, bad_ctrl = count_violations(problem.cells, problem.values, pack(coarse),
                                                   pack(fine))
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
                     f"{size} pairs: {bad_box} successor sets and {bad_out} Out transitions of "
                     f"{coarse.name} missing from {fine.name}")]
+    if reach:
+        return checks + domains
     name = f"Corollary 6 (C_c[{fine.name}] ⊆ C_c[{coarse.name}])"
     detail = f"{size} pairs: {bad_ctrl} (s, u) allowed by {fine.name} but not by {coarse.name}"
     if not corollary_applies:
         detail += f" (not guaranteed by the paper: {coarse.name} has observed states)"
     checks.append(Check(name, bad_ctrl == 0, detail))
     return checks
+
+
+def domain_inclusion(problem: Problem, coarse: DecompositionResult,
+                     fine: DecompositionResult) -> Check:
+    """dom C_c[fine] subset dom C_c[coarse], by exact counts (see the module docstring)."""
+    sizes = problem.cells.tolist()
+
+    def factors(res: DecompositionResult) -> list[tuple[tuple[int, ...], object]]:
+        out = []
+        for r in res.subsystems:
+            assert r.controller is not None
+            out.append((r.subsystem.modeled, r.controller.domain.reshape(
+                r.subsystem.shape(problem.cells))))
+        return out
+
+    both = count_domain(sizes, [*factors(fine), *factors(coarse)])
+    assert fine.domain is not None
+    missing = fine.domain - both
+    return Check(f"domain inclusion (dom C_c[{fine.name}] ⊆ dom C_c[{coarse.name}])",
+                 missing == 0, f"{missing} of the {fine.domain} cells of dom C_c[{fine.name}] "
+                 f"are not in dom C_c[{coarse.name}]")
 
 
 def compare_all(problem: Problem, results: list[DecompositionResult]) -> list[Check]:

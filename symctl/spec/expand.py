@@ -21,6 +21,7 @@ from pydantic import ValidationError
 from symctl.errors import Issue, ProblemError
 from symctl.spec.models import MAX_COUNT, ExpectSpec, ProblemSpec, SubsystemSpec
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
+from symctl.spec.specification import FlatSpecification, expand_specification
 from symctl.spec.validation import render_validation_error
 from symctl.spec.yamlload import load_yaml_file, load_yaml_text
 
@@ -82,6 +83,7 @@ class FlatProblem:
     sampling: float | None = None     # time.sampling: dynamics are dx/dt, period tau
     substeps: int | None = None       # reach.substeps (integration steps per period)
     indices: tuple[str, ...] = ()     # names declared under `index:`
+    specification: FlatSpecification = field(default_factory=FlatSpecification)
 
 
 def load_problem(path: str | Path, *, cells: int | None = None,
@@ -137,13 +139,19 @@ class _Expander:
         decomps = {name: self._decomposition(name, subs, state_names, input_names)
                    for name, subs in spec.decompositions.items()}
         self._raise()
+        specification = expand_specification(
+            spec.specification, {s.name: (s.lo, s.hi) for s in states}, self.families,
+            {name: [sub.controlled + sub.observed for sub in subs]
+             for name, subs in decomps.items()}, self.fail)
+        self._raise()
         overrides = {k: v for k, v in (("cells", cells), ("values", values)) if v is not None}
         return FlatProblem(self.file, self.text, spec.name, spec.description, dict(spec.constants),
                            states, inputs, rows, self.families, decomps, spec.reach.method,
                            overrides, dict(spec.expect),
                            disturbances=disturbances, reach_rounding=spec.reach.rounding,
                            sampling=spec.time.sampling if spec.time is not None else None,
-                           substeps=spec.reach.substeps, indices=tuple(spec.index))
+                           substeps=spec.reach.substeps, indices=tuple(spec.index),
+                           specification=specification)
 
     def _raise(self) -> None:
         if self.issues:

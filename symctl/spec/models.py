@@ -130,12 +130,35 @@ class ExpectSpec(_Strict):
     """Expected results of one decomposition at the file's own grid (`symctl batch` checks them).
 
     ``domain`` is the exact |dom C_c|; ``subsystem_domains`` the |dom C*_sigma| in file order;
-    ``max_seconds`` bounds the decomposition's abstract + synthesize + count time.
+    ``max_seconds`` bounds the decomposition's abstract + synthesize + count time;
+    ``max_steps`` (reach specifications) is the exact worst-case number of steps to the
+    target over the domain, the largest value of the composed controller.
     """
 
     domain: Annotated[int, Field(strict=True, ge=0)]
     subsystem_domains: list[Annotated[int, Field(strict=True, ge=0)]] | None = None
     max_seconds: Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)] | None = None
+    max_steps: Annotated[int, Field(strict=True, ge=0)] | None = None
+
+
+SpecificationKind = Literal["safety", "reach", "reach_avoid", "reach_and_stay"]
+"""`specification.kind` spellings (README, "Specifications")."""
+
+BoxSpec = dict[str, tuple[Number, Number]]
+"""A closed box by state name, ``{x: [lo, hi], ...}``; a state not named ranges over X."""
+
+
+class SpecificationSpec(_Strict):
+    """`specification:` what the controller must achieve (absent: safety of X).
+
+    Cross-field rules (a kind that needs a target, boxes inside X, names that exist,
+    obstacles each seen whole by some subsystem) are checked in `symctl.spec.specification`.
+    """
+
+    kind: SpecificationKind = "safety"
+    target: BoxSpec | None = None
+    avoid: list[BoxSpec] = Field(default_factory=list)
+    horizon: Annotated[int, Field(strict=True, ge=0, le=MAX_COUNT)] | None = None
 
 
 class ProblemSpec(_Strict):
@@ -154,6 +177,7 @@ class ProblemSpec(_Strict):
     decompositions: Annotated[dict[str, Annotated[list[SubsystemSpec], Field(min_length=1)]],
                               Field(min_length=1)]
     expect: dict[str, ExpectSpec] = Field(default_factory=dict)
+    specification: SpecificationSpec | None = None
 
     @field_validator("states", "inputs", "disturbances", "dynamics")
     @classmethod

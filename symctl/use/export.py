@@ -28,6 +28,12 @@ The C interface (``<name>.h``; the default name is ``symctl``)::
            most significant; value index of u_j = (flat / stride_j) % values_j), in the
            order of symctl.use.inputs.InputSet.indices(); writes at most max_out, returns
            the total (saturating at INT64_MAX).  Only generated when |V| < 2**63. */
+    int32_t symctl_value(const double *x);
+        /* reach specifications only: the steps within which the controller forces the
+           target from x, max over the subsystems of their value at H(x) (the tables
+           value_s, in the narrowest integer type); -1 if x is outside X or dom C_c.
+           A centralized reach controller has nothing to do at a target cell:
+           symctl_inputs returns SYMCTL_IN_TARGET (2) there. */
 
 No dynamic memory, no libm, no globals written: the functions are reentrant.
 """
@@ -63,6 +69,17 @@ class Exported:
 
 def _packed(ctl: Controller) -> list[np.ndarray]:
     return [np.packbits(t.allowed, axis=1) for t in ctl.subsystems]
+
+
+def _value_tables(ctl: Controller) -> list[np.ndarray] | None:
+    """The subsystems' value tables in the narrowest signed integer type (reach only)."""
+    if not ctl.is_reach:
+        return None
+    from symctl.kernels.values import value_dtype
+
+    tables = [t.value for t in ctl.subsystems if t.value is not None]
+    narrow = value_dtype(max(int(v.max(initial=0)) for v in tables))
+    return [v.astype(narrow) for v in tables]
 
 
 def _flat_strides(values: np.ndarray) -> list[int] | None:
@@ -105,7 +122,8 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
     out = check_export(fmt, out_dir, name)
     out.mkdir(parents=True, exist_ok=True)
     packed = _packed(ctl)
-    nbytes = int(sum(p.size for p in packed))
+    values = _value_tables(ctl)
+    nbytes = int(sum(p.size for p in packed)) + int(sum(v.nbytes for v in values or []))
     if fmt == "json":
         path = out / f"{name}.json"
         write_text(path, json.dumps(export_json(ctl, packed), indent=1) + "\n")
@@ -141,13 +159,20 @@ def export_json(ctl: Controller, packed: list[np.ndarray] | None = None) -> dict
                    for i, n in enumerate(p.state_names)],
         "inputs": [{"name": n, "lo": float(p.u_lo[j]), "hi": float(p.u_hi[j]),
                     "values": p.input_grid[j].tolist()} for j, n in enumerate(p.input_names)],
+        "specification": ctl.specification.kind,
         "subsystems": [
             {"label": t.label, "modeled": list(t.modeled), "controlled": list(t.controlled),
              "inputs": list(t.inputs), "shape": list(t.shape), "input_shape": list(t.input_shape),
              "domain_size": t.domain_size, "row_bytes": int(bits.shape[1]),
-             "allowed_bits_hex": bits.tobytes().hex()}
+             "allowed_bits_hex": bits.tobytes().hex(),
+             **({} if t.value is None else {"value": t.value.astype(int).tolist()})}
             for t, bits in zip(ctl.subsystems, packed, strict=True)
         ],
+        **({"value_rule": "reach specifications: value[c] of a subsystem is the number of "
+                          "steps within which it forces its part of the target from local "
+                          "cell c (-1 outside its domain); the composed controller forces "
+                          "the target within the largest of them at H(x)"}
+           if ctl.is_reach else {}),
     }
 
 
@@ -177,12 +202,34 @@ def c_sources(ctl: Controller, name: str = "symctl",
     flat_decl = (f"int64_t {name}_inputs_flat(const double *x, int64_t *out, int64_t max_out);\n"
                  if gstrides is not None else
                  "/* symctl_inputs_flat is not generated: |V| >= 2**63 */\n")
+    values = _value_tables(ctl)
+    ends = values is not None and not ctl.stays   # a centralized reach: done at the target
+    reach_defs = "" if values is None else (
+        f"#define {up}_HAS_VALUE 1  /* a reach specification ({ctl.specification.kind}): "
+        f"{name}_value() */\n"
+        + (f"#define {up}_IN_TARGET 2  /* H(x) is a target cell: nothing is required */\n"
+           if ends else ""))
+    value_decl = "" if values is None else f"""
+/* Reach specification: the steps within which the controller forces the target from x (the
+ * largest value over the subsystems at H(x)); -1 if x is outside X or dom C_c. */
+int32_t {name}_value(const double *x);
+"""
+    purpose = ("The composed safety controller C_c of eq. (9) (Meyer, Girard, Witrant), refined "
+               "to the\n * concrete system by H (Theorem 3): keep x in dom C_c by applying, at "
+               f"every step, an input\n * from {name}_inputs(x).")
+    if values is not None:
+        purpose = (f"A controller of the {ctl.specification.kind} specification, composed as in "
+                   "eq. (9) and refined by H\n * (Theorem 3): from x in dom C_c, applying an "
+                   f"input from {name}_inputs(x) at every step\n * forces the target within "
+                   f"{name}_value(x) steps" + (", and keeps it there." if ctl.stays else
+                                               " (then nothing more is required)."))
+    in_target_doc = (f" or {up}_IN_TARGET (a target cell: the target is reached, nothing is "
+                     "required)" if ends else "")
     header = f"""/* {origin}
  * Do not edit.
  *
- * The composed safety controller C_c of eq. (9) (Meyer, Girard, Witrant), refined to the
- * concrete system by H (Theorem 3): keep x in dom C_c by applying, at every step, an input
- * from {name}_inputs(x).  States and inputs are in this order:
+ * {purpose}
+ * States and inputs are in this order:
  *   states: {", ".join(p.state_names)}
  *   inputs: {", ".join(p.input_names)}
  *
@@ -205,7 +252,7 @@ extern "C" {{
 #define {up}_OUTSIDE_X (-1)
 #define {up}_NOT_IN_DOMAIN 0
 #define {up}_IN_DOMAIN 1
-
+{reach_defs}
 extern const char *const {name}_state_names[{up}_N_STATES];
 extern const char *const {name}_input_names[{up}_N_INPUTS];
 /* subsystem s's allowed indices start at idx[{name}_index_offset[s]] */
@@ -216,7 +263,7 @@ int {name}_cell_of(const double *x, int32_t *cell);
 
 /* C_c(H(x)), one list of allowed local input indices per subsystem (their product is
  * the allowed set).  idx: {up}_INDEX_BUFFER entries, count: {up}_N_SUBSYSTEMS entries.
- * Returns {up}_IN_DOMAIN, {up}_NOT_IN_DOMAIN or {up}_OUTSIDE_X. */
+ * Returns {up}_IN_DOMAIN, {up}_NOT_IN_DOMAIN or {up}_OUTSIDE_X{in_target_doc}. */
 int {name}_inputs(const double *x, int32_t *idx, int32_t *count);
 
 /* Write u_j, for j in J_s, of local input index `local` of subsystem s into u[j]. */
@@ -228,7 +275,7 @@ int {name}_first_input(const double *x, double *u);
 
 /* C_c(H(x)) as flat indices over V (C order over all inputs, u_0 most significant);
  * writes at most max_out of them, returns how many there are (saturating). */
-{flat_decl}
+{flat_decl}{value_decl}
 #ifdef __cplusplus
 }}
 #endif
@@ -264,6 +311,10 @@ int {name}_first_input(const double *x, double *u);
         parts.append(_array("int32_t", f"inputs_{s}", [str(j) for j in t.inputs]))
         parts.append(_array("int32_t", f"input_shape_{s}", [str(v) for v in t.input_shape]))
         parts.append(_array("uint8_t", f"bits_{s}", [f"0x{b:02x}" for b in bits.ravel()], 16))
+        if values is not None:
+            parts.append(f"/* steps to go per local cell (-1: not in the domain) */\n")
+            parts.append(_array(_CTYPES[values[s].dtype.itemsize], f"value_{s}",
+                                [str(int(v)) for v in values[s]], 16))
         rows.append(f"    {{{len(t.modeled)}, modeled_{s}, strides_{s}, {len(t.inputs)}, "
                     f"inputs_{s}, input_shape_{s}, {t.n_inputs}, {bits.shape[1]}, bits_{s}}}")
     parts.append("""
@@ -287,10 +338,45 @@ struct table {
     parts.append(f"const char *const {name}_input_names[{up}_N_INPUTS] = {{{names_u}}};\n")
     parts.append(f"const int32_t {name}_index_offset[{up}_N_SUBSYSTEMS] = "
                  f"{{{', '.join(str(o) for o in offsets[:-1])}}};\n")
-    parts.append(_C_FUNCTIONS.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
+    functions = _C_FUNCTIONS.replace("/*TARGET*/\n", _C_TARGET if ends else "")
+    if values is not None:
+        ctype = _CTYPES[values[0].dtype.itemsize]
+        parts.append(f"static const {ctype} *const value_tables[{m}] = "
+                     f"{{{', '.join(f'value_{s}' for s in range(m))}}};\n")
+        functions += _C_VALUE
+    parts.append(functions.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
     if gstrides is not None:
         parts.append(_C_FLAT.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
     return header, "".join(parts)
+
+
+_CTYPES = {1: "int8_t", 2: "int16_t", 4: "int32_t", 8: "int64_t"}
+
+_C_TARGET = """    if (status == PFXU_NOT_IN_DOMAIN && PFX_value(x) == 0) {
+        status = PFXU_IN_TARGET;  /* a target cell: the target is reached */
+    }
+"""
+
+_C_VALUE = """
+int32_t PFX_value(const double *x)
+{
+    int32_t cell[PFXU_N_STATES];
+    int32_t s, worst = 0;
+    if (!PFX_cell_of(x, cell)) {
+        return -1;
+    }
+    for (s = 0; s < PFXU_N_SUBSYSTEMS; ++s) {
+        int32_t v = (int32_t)value_tables[s][local_cell(&tables[s], cell)];
+        if (v < 0) {
+            return -1;
+        }
+        if (v > worst) {
+            worst = v;
+        }
+    }
+    return worst;
+}
+"""
 
 
 _C_FUNCTIONS = """
@@ -359,6 +445,7 @@ int PFX_inputs(const double *x, int32_t *idx, int32_t *count)
             status = PFXU_NOT_IN_DOMAIN;
         }
     }
+/*TARGET*/
     return status;
 }
 

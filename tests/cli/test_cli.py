@@ -129,13 +129,17 @@ def test_compare_json_is_one_documented_object(values):
     assert r.stderr == ""
     assert r.stdout.endswith("\n") and r.stdout.count("\n") == 1  # exactly one JSON line
     data = json.loads(r.stdout)
-    assert set(data) == {"problem", "cells", "inputs", "decompositions", "checks"}
+    assert set(data) == {"problem", "cells", "inputs", "specification", "decompositions",
+                         "checks"}
+    assert data["specification"] == "safety"
     assert data["problem"] == "paper-case1"
     assert data["cells"] == 5**4
     assert data["inputs"] == int(values or 4) ** 4
     assert [d["name"] for d in data["decompositions"]] == list(TABLE1_CELLS5)
     for d in data["decompositions"]:
-        assert set(d) == {"name", "subsystems", "domain", "subsystem_domains", "seconds"}
+        assert set(d) == {"name", "subsystems", "domain", "subsystem_domains", "steps",
+                          "seconds"}
+        assert d["steps"] is None  # safety: no steps to the target
         assert set(d["seconds"]) == {"abstract", "synthesize", "count"}
         assert all(isinstance(t, float | int) and t >= 0 for t in d["seconds"].values())
         assert isinstance(d["domain"], int)
