@@ -25,7 +25,8 @@ test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m ''
 
 # the fast bundled problems against their `expect:` blocks (also run by `make test`)
-FAST_PROBLEMS := problems/paper_case1.yaml problems/paper_case1_matrix_order.yaml problems/paper_case2.yaml
+FAST_PROBLEMS := problems/paper_case1.yaml problems/paper_case1_matrix_order.yaml problems/paper_case2.yaml \
+                 problems/toy_reach_avoid.yaml problems/paper_case1_reach.yaml
 batch: $(STAMP)
 	$(BIN)/symctl batch $(FAST_PROBLEMS) --junit batch.xml
 

@@ -23,6 +23,7 @@ from symctl.io import schema as S
 from symctl.io.hdf5 import StoredFile, file_kind, read_results, write_results
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
+from symctl.pipeline.attract import synthesize_for
 from symctl.pipeline.compare import Check, compare_all
 from symctl.pipeline.resources import Estimate, estimate, guard
 from symctl.pipeline.run import (
@@ -32,7 +33,6 @@ from symctl.pipeline.run import (
     no_progress,
     run_decomposition,
 )
-from symctl.pipeline.attract import synthesize_for
 from symctl.pipeline.steps import worst_case_steps
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem

@@ -129,7 +129,7 @@ def show_compare(report: CompareReport) -> None:
                      else "right")
     for r in report.results:
         assert r.domain is not None
-        steps = ["–" if r.steps is None else str(r.steps)] if reach else []
+        steps = ["-" if r.steps is None else str(r.steps)] if reach else []
         t.add_row(r.name, str(len(r.subsystems)), _fmt(r.domain), f"{r.domain / total:.4f}",
                   _domains(r), *steps, f"{r.seconds['abstract']:.3f}",
                   f"{r.seconds['synthesize']:.3f}", f"{r.seconds['count']:.3f}")
@@ -175,7 +175,7 @@ def show_simulation(run: SimulationRun) -> None:
             if reach:
                 assert result.bound is not None and result.entered is not None
                 e = int(result.entered[r])
-                extra = [str(int(result.bound[r])), "–" if e < 0 else f"step {e}"]
+                extra = [str(int(result.bound[r])), "-" if e < 0 else f"step {e}"]
             if result.fail_step[r] < 0:
                 detail = (f"reached T at step {int(result.done_step[r])}"
                           if result.done_step is not None and result.done_step[r] >= 0

@@ -117,7 +117,7 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
     for m, v in enumerate(mixed):
         p = partials[v]
         a_c, b_c = f"a{r}_{m}", f"b{r}_{m}"
-        refined = _derivative_enclosure(f, v, box, env, outward, f"d{r}_{m}_")
+        refined = derivative_enclosure(f, v, box, env, outward, f"d{r}_{m}_")
         if refined is None:
             lines += [f"{a_c} = {float_literal(p.lo)}", f"{b_c} = {float_literal(p.hi)}"]
         else:
@@ -178,7 +178,7 @@ def _refined_row(problem: Problem, r: int, expr: ast.expr, partials: Mapping[str
     return lines
 
 
-def _derivative_enclosure(f: sympy.Expr, v: str, box: Box, env: Mapping[str, Val],
+def derivative_enclosure(f: sympy.Expr, v: str, box: Box, env: Mapping[str, Val],
                           outward: bool, prefix: str) -> tuple[list[str], Val] | None:
     """Lines computing the interval extension of df/dv over the local box, or None when
     the derivative has no interval extension usable on the whole domain."""

@@ -16,7 +16,11 @@ what the modeled rows read; unmodeled ones start in their whole safe interval):
   disturbance at the centre of their boxes; the radius by r' = L r + M rho, where
   L_ii = sup d f_i/d x_i, L_ij = sup |d f_i/d x_j| (a Metzler bound of the Jacobian) and
   M = sup |d f/d (u, w)| for the inputs and disturbances with radius rho.  The box is
-  c(tau) +- r(tau).
+  c(tau) +- r(tau).  With ``reach: {per_input: true}`` L and M are refined at run time to
+  their interval extension over D x the current input box (one input value on the grid),
+  intersected with the proved bounds: SCOTS's radius_post is per input value too, and a
+  bound over all of U can be much coarser (the vehicle's L_x,theta = |v| / cos(alpha) grows
+  with the speed v).
 
 The Jacobian bounds are proved on an a-priori enclosure D of every trajectory of one
 period (`symctl.proofs.reach.a_priori_domain`).  Both ODEs are integrated by RK4
@@ -33,10 +37,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
-from symctl.codegen.interval import float_literal
-from symctl.codegen.mixed import choices
+from symctl.codegen.interval import Val, float_literal
+from symctl.codegen.mixed import choices, derivative_enclosure
 from symctl.model.expr import state_var, to_source, variables
 from symctl.model.problem import Problem
+from symctl.proofs.monotone import to_sympy
 
 if TYPE_CHECKING:  # symctl.codegen.reach imports this module when it generates a body
     from symctl.codegen.reach import ReachLayout
@@ -149,6 +154,10 @@ def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, in
         lines.append(f"pc{m} = 0.5 * (ulo[{m}] + uhi[{m}])")
         lines.append(f"pr{m} = max(uhi[{m}] - pc{m}, pc{m} - ulo[{m}])")
     rhs = {k: _radius_terms(problem, layout.states[k], x_slot, u_slot) for k in range(n)}
+    if problem.plan.per_input:
+        for k in range(n):
+            refined, rhs[k] = _per_input(problem, layout.states[k], k, rhs[k], x_slot, u_slot)
+            lines += refined
     lines.append(f"for _s in range({problem.plan.substeps}):")
     inner: list[str] = []
     for stage, prev, frac in STAGES:
@@ -168,7 +177,7 @@ def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, in
         for k in range(n):
             g = layout.states[k]
             inner.append(f"dc{stage}_{k} = {to_source(problem.dynamics[g], rename)}")
-            src = " + ".join(f"{float_literal(c)} * {t.format(r=rn)}" for t, c in rhs[k]) or "0.0"
+            src = " + ".join(f"{c} * {t.format(r=rn)}" for t, c, _ in rhs[k]) or "0.0"
             inner.append(f"dr{stage}_{k} = {src}")
     sixth = float_literal(h / 6.0)
     for k in range(n):
@@ -180,17 +189,53 @@ def _growth_bound(problem: Problem, layout: ReachLayout, x_slot: Mapping[str, in
 
 
 def _radius_terms(problem: Problem, g: int, x_slot: Mapping[str, int],
-                  u_slot: Mapping[str, int]) -> list[tuple[str, float]]:
-    """The radius right-hand side (L r + M rho) of state g, as (slot template, constant
-    coefficient): L_gg = sup df_g/dx_g, and sup |df_g/dv| for every other variable v."""
+                  u_slot: Mapping[str, int]) -> list[tuple[str, str, str]]:
+    """The radius right-hand side (L r + M rho) of state g, as (slot template, coefficient
+    source, variable): L_gg = sup df_g/dx_g, and sup |df_g/dv| for every other variable v,
+    as proved on D x U x W (constants)."""
     own = state_var(g)
     terms = []
     for v, p in problem.plan.partials[g].items():
         coef = p.hi if v == own else max(abs(p.lo), abs(p.hi))
         if coef == 0.0:
             continue
-        terms.append((f"{{r}}{x_slot[v]}" if v in x_slot else f"pr{u_slot[v]}", coef))
+        terms.append((f"{{r}}{x_slot[v]}" if v in x_slot else f"pr{u_slot[v]}",
+                      float_literal(coef), v))
     return terms
+
+
+def _per_input(problem: Problem, g: int, k: int, terms: list[tuple[str, str, str]],
+               x_slot: Mapping[str, int],
+               u_slot: Mapping[str, int]) -> tuple[list[str], list[tuple[str, str, str]]]:
+    """(lines, terms) with every coefficient of state g's radius refined on D x the current
+    input box: the outward-rounded interval extension of the derivative with the states
+    over D and the inputs and disturbances over their slots, intersected with the proved
+    constant (a NaN, or a derivative without an interval extension, keeps the constant).
+    Both enclose the Jacobian wherever the period's trajectories from the cell go (inside D:
+    `bad` flags a box that leaves it), so the smaller one is a valid growth bound."""
+    domain = problem.plan.domain
+    env = {v: Val(float_literal(domain[v][0]), float_literal(domain[v][1])) for v in x_slot}
+    env.update({v: Val(f"ulo[{m}]", f"uhi[{m}]") for v, m in u_slot.items()})
+    f = to_sympy(problem.dynamics[g])
+    own = state_var(g)
+    lines: list[str] = []
+    out = []
+    for j, (slot, coef, v) in enumerate(terms):
+        found = derivative_enclosure(f, v, domain, env, True, f"g{k}_{j}_")
+        if found is None:
+            out.append((slot, coef, v))
+            continue
+        d_lines, d = found
+        lines += d_lines
+        name = f"L{k}_{j}"
+        if v == own:   # sup of the signed derivative
+            lines.append(f"{name} = {d.hi} if {d.hi} < {coef} else {coef}")
+        else:          # sup of its magnitude
+            lines.append(f"m{name} = (-{d.lo}) if (-{d.lo}) > {d.hi} else {d.hi}")
+            lines.append(f"{name} = m{name} if (m{name} < {coef} and {d.lo} == {d.lo}) "
+                         f"else {coef}")
+        out.append((slot, name, v))
+    return lines, out
 
 
 def _rk4_update(var: str, slope: str, k: int, sixth: str) -> str:

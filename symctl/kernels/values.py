@@ -14,7 +14,6 @@ Public wrapper: `successor_values`.
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 from numba import njit, prange
 
 from symctl.kernels.abstraction import RowTables, check_tables
@@ -47,7 +46,7 @@ def _successor_values(shape, cstr, tables, value, allowed, after):
             while True:  # odometer over the box, in C order
                 w = np.int64(value[flat])
                 if w < 0:
-                    top = -1
+                    top = np.int64(-1)
                     break
                 top = max(top, w)
                 k = d - 1

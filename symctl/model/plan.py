@@ -43,7 +43,9 @@ class ReachPlan:
       the transitive closure);
     * ``signatures[i]``: row i up to renaming with its variables in first-seen order
       (rows of an index family share one: proofs and abstractions are shared by it);
-    * ``substeps``: RK4 steps per sampling period (sampled systems; 0 otherwise).
+    * ``substeps``: RK4 steps per sampling period (sampled systems; 0 otherwise);
+    * ``per_input``: growth_bound refines its Jacobian bounds on D x the current input
+      box at run time (`reach.per_input`).
     """
 
     method: str
@@ -54,3 +56,4 @@ class ReachPlan:
     partials: tuple[dict[str, Partial], ...] = ()
     signatures: tuple[tuple[RowSignature, tuple[str, ...]], ...] = ()
     substeps: int = 0
+    per_input: bool = False

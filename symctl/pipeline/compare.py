@@ -30,6 +30,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from symctl.kernels.compare import (
     DecompositionPart,
     PackedDecomposition,
@@ -118,7 +120,7 @@ def domain_inclusion(problem: Problem, coarse: DecompositionResult,
     """dom C_c[fine] subset dom C_c[coarse], by exact counts (see the module docstring)."""
     sizes = problem.cells.tolist()
 
-    def factors(res: DecompositionResult) -> list[tuple[tuple[int, ...], object]]:
+    def factors(res: DecompositionResult) -> list[tuple[tuple[int, ...], np.ndarray]]:
         out = []
         for r in res.subsystems:
             assert r.controller is not None

@@ -25,7 +25,7 @@ from symctl.pipeline.synthesize import SubsystemController
 Part = tuple[Subsystem, SubsystemController]
 
 
-def worst_case_steps(problem: Problem, parts: Sequence[Part] | object) -> int | None:
+def worst_case_steps(problem: Problem, parts: object) -> int | None:
     """max over dom C_c of max_sigma value_sigma (None for safety or an empty domain).
 
     `parts` is a sequence of (subsystem, controller), or a decomposition result (anything
@@ -69,10 +69,11 @@ def worst_case_steps(problem: Problem, parts: Sequence[Part] | object) -> int | 
     return best
 
 
-def _pairs(parts: Sequence[Part] | object) -> list[Part]:
+def _pairs(parts: object) -> list[Part]:
     subsystems = getattr(parts, "subsystems", None)
     if subsystems is None:
-        return list(parts)  # type: ignore[call-overload]
+        assert isinstance(parts, Sequence)
+        return list(parts)
     out = []
     for r in subsystems:
         if r.controller is None:

@@ -57,6 +57,12 @@ def _box_words(problem: Problem) -> str:
 def plan_reach(problem: Problem) -> ReachPlan:
     """The reach plan of a built problem: the method (``auto`` resolved) and what it needs
     proved, or a ProblemError saying which row fails and what to change."""
+    if problem.flat.per_input and not (problem.sampling is not None
+                                       and problem.flat.reach_method == "growth_bound"):
+        raise ProblemError(problem.flat.file, [Issue(
+            "reach.per_input", "per_input refines the Jacobian bounds of growth_bound, but this "
+            "problem does not use it", "remove `per_input`, or use `method: growth_bound` on a "
+            "sampled system (`time: {sampling: ...}`)")])
     if problem.sampling is not None:
         return _plan_sampled(problem, problem.flat.reach_method)
     return _plan_discrete(problem, problem.flat.reach_method)
@@ -288,9 +294,10 @@ def _plan_sampled(problem: Problem, method: str) -> ReachPlan:
     reason = (("auto: sampled system, so " if method == "auto" else "")
               + f"{what}, integrated by RK4 over tau = {problem.sampling:g} in "
               f"{substeps} substeps; Jacobian bounds proved on D = "
-              f"{dtext}{' ...' if n > 4 else ''}")
+              f"{dtext}{' ...' if n > 4 else ''}"
+              + ("; refined per input value on D x {u}" if problem.flat.per_input else ""))
     return ReachPlan(chosen, reason, domain, closures(problem.dynamics), _signs(partials),
-                     partials, substeps=substeps)
+                     partials, substeps=substeps, per_input=problem.flat.per_input)
 
 
 def a_priori_domain(problem: Problem) -> dict[str, tuple[float, float]]:

@@ -82,6 +82,7 @@ class FlatProblem:
     reach_rounding: str = "nearest"   # "nearest" | "outward"
     sampling: float | None = None     # time.sampling: dynamics are dx/dt, period tau
     substeps: int | None = None       # reach.substeps (integration steps per period)
+    per_input: bool = False           # reach.per_input (growth_bound: L per input value)
     indices: tuple[str, ...] = ()     # names declared under `index:`
     specification: FlatSpecification = field(default_factory=FlatSpecification)
 
@@ -150,7 +151,8 @@ class _Expander:
                            overrides, dict(spec.expect),
                            disturbances=disturbances, reach_rounding=spec.reach.rounding,
                            sampling=spec.time.sampling if spec.time is not None else None,
-                           substeps=spec.reach.substeps, indices=tuple(spec.index),
+                           substeps=spec.reach.substeps, per_input=spec.reach.per_input,
+                           indices=tuple(spec.index),
                            specification=specification)
 
     def _raise(self) -> None:

@@ -102,6 +102,9 @@ class ReachSpec(_Strict):
     method: ReachMethod = "auto"
     rounding: Literal["nearest", "outward"] = "nearest"
     substeps: Annotated[int, Field(strict=True, ge=1, le=MAX_SUBSTEPS)] | None = None
+    per_input: Annotated[bool, Field(strict=True)] = False
+    """growth_bound: bound the Jacobian per input value (as SCOTS's radius_post) instead of
+    over the whole input box (README, "Sampled continuous-time systems")."""
 
 
 class TimeSpec(_Strict):

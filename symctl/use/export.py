@@ -312,7 +312,7 @@ int {name}_first_input(const double *x, double *u);
         parts.append(_array("int32_t", f"input_shape_{s}", [str(v) for v in t.input_shape]))
         parts.append(_array("uint8_t", f"bits_{s}", [f"0x{b:02x}" for b in bits.ravel()], 16))
         if values is not None:
-            parts.append(f"/* steps to go per local cell (-1: not in the domain) */\n")
+            parts.append("/* steps to go per local cell (-1: not in the domain) */\n")
             parts.append(_array(_CTYPES[values[s].dtype.itemsize], f"value_{s}",
                                 [str(int(v)) for v in values[s]], 16))
         rows.append(f"    {{{len(t.modeled)}, modeled_{s}, strides_{s}, {len(t.inputs)}, "

@@ -233,10 +233,13 @@ def _plot2(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels
     bar = fig.colorbar(mesh, ax=ax, label=f"{what} (grey: not in the domain)")
     bar.set_ticks(np.unique(np.linspace(low, top, min(top - low + 1, 10)).round().astype(int)))
     for kind, (x0, x1), (y0, y1) in rects or []:
-        style = ({"fill": False, "edgecolor": "#00a050", "linewidth": 2.0} if kind == "target"
-                 else {"facecolor": "#404040", "edgecolor": "black", "hatch": "///",
-                       "alpha": 0.8, "linewidth": 0.8})
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, **style))
+        if kind == "target":
+            patch = Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="#00a050",
+                              linewidth=2.0)
+        else:
+            patch = Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="#404040", edgecolor="black",
+                              hatch="///", alpha=0.8, linewidth=0.8)
+        ax.add_patch(patch)
     ax.set_xlim(bounds[0][0], bounds[0][-1])
     ax.set_ylim(bounds[1][0], bounds[1][-1])
     ax.set_xlabel(labels[0])
