@@ -20,7 +20,7 @@ from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, integer_array
 from symctl.kernels.digits import c_strides, cell_offsets
 from symctl.kernels.threads import threads_for
-from symctl.kernels.worklist import _box
+from symctl.kernels.worklist import pair_box
 
 
 @njit(cache=True, parallel=True)
@@ -36,7 +36,7 @@ def _successor_values(shape, cstr, tables, value, allowed, after):
         cell_offsets(c, shape, x_stride, tab_off, coff)
         for v in range(n_inputs):
             after[c, v] = -1
-            if not allowed[c, v] or _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) == 0:
+            if not allowed[c, v] or pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) == 0:
                 continue
             flat = 0
             for k in range(d):

@@ -19,19 +19,20 @@ transition once:
 
 A pair alive at the end has no Out and no successor ever removed: it is in C*_sigma
 w.r.t. the final safe set, the greatest fixed point.  Time is O(pairs + transitions)
-instead of O(sweeps * pairs), but the CSR holds one entry per transition: SCOTS's
-DC-DC grid (799^2 cells, 58 sweeps) takes 0.04 s instead of 1.05 s (2 threads); case 1 at
-lambda_T = 20 (2 sweeps, 236M transitions, a 0.9 GB CSR) takes 2.7 s instead of 0.6 s.
+instead of O(sweeps * pairs), but the CSR holds one entry per transition, ~35 ns each to
+build and walk (mostly cache and page faults): SCOTS's DC-DC grid (799^2 cells, 58 sweeps)
+takes 0.11 s instead of 1.4 s (one thread); case 1 at lambda_T = 20 (2 sweeps, 236M
+transitions, a 0.9 GB CSR) takes 5.2 s instead of 1.0 s.
 
-Hence `safety_game`, the default: a few sweeps first (they finish the problems that
-converge fast, and each one shrinks the safe set), then the work list *seeded* with
-their safe set.  Seeding is sound: the safety operator F is monotone and F(S) is a
-subset of S, so the greatest fixed point inside any superset of it is the same; and
-a seeded work list only needs the pairs of seed cells whose whole box is in the seed,
-a CSR much smaller than the full one.  When even that CSR does not fit `max_bytes`,
-the sweeps go on (no extra memory).
+Hence `safety_game`, the default: a sweep first (it finishes, with the full pass, the
+problems that converge fast), then the work list *seeded* with the swept safe set.
+Seeding is sound: the safety operator F is monotone and F(S) is a subset of S, so the
+greatest fixed point inside any superset of it is the same; and a seeded work list only
+needs the pairs of seed cells whose whole box is in the seed, a smaller CSR (on DC-DC
+only ~1% smaller: its sweeps remove thin layers).  When even that CSR does not fit
+`max_bytes`, the sweeps go on (no extra memory).
 
-The CSR builder (`_alive_pairs`, `_predecessors`) also serves the reach attractor
+The CSR builder (`alive_pairs`, `predecessor_lists`) also serves the reach attractor
 (`symctl.kernels.attractor`).
 """
 
@@ -48,34 +49,40 @@ from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape
 from symctl.kernels.digits import c_strides, cell_offsets
 from symctl.kernels.synthesis import (
-    _allowed_parallel,
-    _box_safe_count,
-    _box_scanned_safe,
-    _sweep_parallel,
+    allowed_pass,
+    box_safe_count,
+    box_scanned_safe,
+    summed_area_table,
+    sweep_pass,
 )
 from symctl.kernels.threads import threads_for
 
-_INT32_MAX = np.iinfo(np.int32).max
+INT32_MAX = np.iinfo(np.int32).max
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
 Tables = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 Mask = npt.NDArray[np.bool_]
 
 SWEEPS_FIRST = 1
 """Plain sweeps `safety_game` runs before its full pass (which is the next application of
-the safety operator), see there.  Measured: TODO"""
+the safety operator), see there.  Measured on one thread: paper case 1 (lambda_T = 20, 30)
+converges in 2 applications, so 1 sweep + the full pass finishes it without a CSR (1.0 s
+and 5.5 s, as the sweeps; the unseeded work list takes 5.2 s and 57 s, with a 0.9 GB and
+a 5 GB CSR); SCOTS's DC-DC grid (58 sweeps, 1.4 s) then finishes on the seeded work list
+in 0.16 s (the unseeded one: 0.11 s).  0 plain sweeps would send case 1 to its full CSR;
+each further sweep costs DC-DC ~25 ms and saves it ~1% of the CSR."""
 
 
 class GameInfo(NamedTuple):
     """How `safety_game` got its result."""
 
-    method: str       # "sweeps", "worklist" (no sweep first) or "sweeps+worklist"
-    sweeps: int       # applications of the safety operator by full sweeps
-    removed: int      # cells the work list removed from its seed (0 without work list)
+    method: str       # "sweeps", "worklist" (no plain sweep first) or "sweeps+worklist"
+    sweeps: int       # applications of the operator by passes over the cells (the full one too)
+    removed: int      # cells of the work list's seed not in the result (0 without work list)
     entries: int      # entries of the seeded CSR: built, or refused by max_bytes; 0 if never counted
 
 
 @njit(cache=True, inline="always")
-def _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi):
+def pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi):
     """Box of pair (c, v) into lo, hi (coff from `cell_offsets` of c); returns its volume,
     0 if the pair is not structurally usable (some Out or an empty range).  The ranges are
     inside the grid (`check_tables`)."""
@@ -91,7 +98,7 @@ def _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi):
 
 
 @njit(cache=True, inline="always")
-def _inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
+def box_inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
     """Every cell of the box lo..hi (of `volume` cells) is in `mask` (always, if `mask` is
     empty): small boxes by a scan with an early exit, others by the summed-area table `sat`
     of `mask` (2^d lookups), as the sweeps of `symctl.kernels.synthesis` decide; but first
@@ -100,51 +107,13 @@ def _inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
     if mask.size == 0:
         return True
     if volume <= (1 << d):
-        return _box_scanned_safe(mask, cstr, d, lo, hi, pos)
+        return box_scanned_safe(mask, cstr, d, lo, hi, pos)
     corner = 0
     for k in range(d):
         corner += lo[k] * cstr[k]
     if not mask[corner]:
         return False
-    return _box_safe_count(sat, strides, d, lo, hi) == volume
-
-
-@njit(cache=True)
-def _summed_area_table(mask, shape):
-    """(sat, strides): prefix sums of `mask` over the grid padded by one zero layer per axis,
-    in the layout of `symctl.kernels.synthesis`'s summed-area table (the same values), but
-    filled by an odometer and summed axis by axis in contiguous runs: no division per
-    element, several times faster.  Every sweep and attractor level builds one."""
-    d = shape.size
-    pshape = shape + 1
-    strides = c_strides(pshape)
-    total = np.int64(1)
-    for k in range(d):
-        total *= pshape[k]
-    sat = np.zeros(total, dtype=np.int64)
-    idx = np.zeros(d, dtype=np.int64)
-    flat = np.int64(0)
-    for k in range(d):
-        flat += strides[k]
-    for c in range(mask.size):
-        if mask[c]:
-            sat[flat] = 1
-        k = d - 1
-        while k >= 0:  # the next cell in C order
-            idx[k] += 1
-            flat += strides[k]
-            if idx[k] < shape[k]:
-                break
-            flat -= idx[k] * strides[k]
-            idx[k] = 0
-            k -= 1
-    for k in range(d):
-        s = strides[k]
-        block = s * pshape[k]
-        for base in range(0, total, block):
-            for i in range(base + s, base + block):
-                sat[i] += sat[i - s]
-    return sat, strides
+    return box_safe_count(sat, strides, d, lo, hi) == volume
 
 
 @njit(cache=True, parallel=True)
@@ -165,8 +134,8 @@ def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count
             if owner.size == 0 or owner[c]:
                 cell_offsets(c, shape, x_stride, tab_off, coff)
                 for v in range(n_inputs):
-                    w = _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
-                    ok = w > 0 and _inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
+                    w = pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+                    ok = w > 0 and box_inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
                     alive[c, v] = ok
                     if ok:
                         n += 1
@@ -179,10 +148,11 @@ def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count
 
 
 @njit(cache=True, parallel=True)
-def _scatter(shape, cstr, tables, alive, cells, rows, pre, fill):
+def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
     """For every alive pair p and cell r of its box in `cells` (every cell if empty):
     rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
-    the chunk of cells, one per thread."""
+    the chunk of cells, one per thread.  count[c] = alive pairs of c: cells with none are
+    skipped at once (a seeded work list has few cells left)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs), n_chunks = shape.size, alive.shape, rows.shape[0]
@@ -191,11 +161,13 @@ def _scatter(shape, cstr, tables, alive, cells, rows, pre, fill):
         coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
         pos = np.empty(d, np.int64)
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            if count[c] == 0:
+                continue
             cell_offsets(c, shape, x_stride, tab_off, coff)
             for v in range(n_inputs):
                 if not alive[c, v]:
                     continue
-                _box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+                pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
                 p = c * n_inputs + v
                 flat = 0
                 for k in range(d):
@@ -265,12 +237,22 @@ def _solve(start, pre, alive, count, seed):
     return safe, pops
 
 
-def _prepared(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
+def prepared(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
               t_lo: np.ndarray, t_hi: np.ndarray,
               t_out: np.ndarray) -> tuple[npt.NDArray[np.int64], RowTables]:
     """The arguments as the kernels read them (`check_tables`), or ValueError."""
     return check_tables(shape, RowTables(t_lo=t_lo, t_hi=t_hi, t_out=t_out, tab_off=tab_off,
                                          x_stride=x_stride, in_off=in_off))
+
+
+def count_arg(name: str, value: object, none_ok: bool) -> int | None:
+    """A nonnegative int argument (or None if `none_ok`), or ValueError."""
+    if value is None and none_ok:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise ValueError(f"{name} must be {'None or ' if none_ok else ''}a nonnegative int, "
+                         f"got {value!r}")
+    return int(value)
 
 
 def cell_mask(name: str, a: object, n_cells: int) -> Mask:
@@ -280,19 +262,19 @@ def cell_mask(name: str, a: object, n_cells: int) -> Mask:
     return mask
 
 
-_ALL: Mask = np.zeros(0, dtype=np.bool_)
+ALL_CELLS: Mask = np.zeros(0, dtype=np.bool_)
 """The empty mask: every cell (the kernels test ``mask.size == 0``)."""
 
 
 def summed_area(mask: Mask, shape: npt.NDArray[np.int64],
                 needed: bool = True) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-    """The summed-area table of `mask` for the box tests (`_summed_area_table`), or a dummy
+    """The summed-area table of `mask` for the box tests (`summed_area_table`), or a dummy
     one when not `needed` (no box has more than 2^d cells: they are all scanned)."""
     if not needed:
         return np.zeros(1, dtype=np.int64), np.zeros(shape.size, dtype=np.int64)
     sat: npt.NDArray[np.int64]
     strides: npt.NDArray[np.int64]
-    sat, strides = _summed_area_table(mask, shape)
+    sat, strides = summed_area_table(mask, shape)
     return sat, strides
 
 
@@ -311,7 +293,7 @@ def large_boxes(shape: npt.NDArray[np.int64], tables: RowTables) -> bool:
     return bound > 1 << d
 
 
-def _alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
+def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
                  inside: Mask) -> tuple[Mask, npt.NDArray[np.int64], int]:
     """(alive[c, v], count[c], CSR entries): the structurally usable pairs of the cells of
     `owner` whose box lies in `inside` (empty masks: every cell), their number per cell, and
@@ -326,19 +308,21 @@ def _alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     return alive, count, int(volume.sum())
 
 
-def _predecessors(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask, entries: int,
-                  cells: Mask = _ALL) -> tuple[npt.NDArray[np.int64], np.ndarray]:
-    """The CSR (start, pre) of the alive pairs, listed at the cells of their boxes that are
-    in `cells` (`entries` of them; every cell if empty): count pass, prefix sum, fill pass.
-    `pre` is int32 while the pair numbers fit, else int64 (as `worklist_bytes` counts)."""
+def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
+                  count: npt.NDArray[np.int64], entries: int,
+                  cells: Mask = ALL_CELLS) -> tuple[npt.NDArray[np.int64], np.ndarray]:
+    """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
+    cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
+    count pass, prefix sum, fill pass.  `pre` is int32 while the pair numbers fit, else
+    int64 (as `worklist_bytes` counts)."""
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
     rows = np.zeros((numba.get_num_threads(), n_cells), dtype=np.int64)
-    pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > _INT32_MAX else np.int32)
+    pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=np.int64)
-    _scatter(shape, cstr, tables, alive, cells, rows, pre, False)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False)
     _prefix(rows, start)
-    _scatter(shape, cstr, tables, alive, cells, rows, pre, True)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True)
     return start, pre
 
 
@@ -354,7 +338,7 @@ def _sweeps(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
     while limit is None or sweeps < limit:
         sweeps += 1
         sat, strides = summed_area(safe, shape, large)
-        _sweep_parallel(shape, cstr, tables, safe, sat, strides, keep)
+        sweep_pass(shape, cstr, tables, safe, sat, strides, keep)
         changed = bool((keep != safe).any())
         safe, keep = keep, safe
         if not changed:
@@ -366,7 +350,7 @@ def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask) -> Mas
     """C*_sigma w.r.t. the fixed point `safe`: one box test per pair (synthesis's kernel)."""
     sat, strides = summed_area(safe, shape, large_boxes(shape, tables))
     allowed = np.empty((safe.size, tables.in_off.shape[0]), dtype=np.bool_)
-    _allowed_parallel(shape, c_strides(shape), tables, safe, sat, strides, allowed)
+    allowed_pass(shape, c_strides(shape), tables, safe, sat, strides, allowed)
     return allowed
 
 
@@ -377,11 +361,11 @@ def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
     """Entries of the predecessor CSR of `safety_worklist` (arguments as there): the sum of
     the box volumes of the structurally usable pairs, of the cells of `start` with their box
     inside it if given (one pass over the pairs)."""
-    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells = int(np.prod(shape))
-    seed = _ALL if start is None else cell_mask("start", start, n_cells)
+    seed = ALL_CELLS if start is None else cell_mask("start", start, n_cells)
     with threads_for(n_cells * tables.in_off.shape[0], parallel):
-        return _alive_pairs(shape, tables, seed, seed)[2]
+        return alive_pairs(shape, tables, seed, seed)[2]
 
 
 def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
@@ -389,7 +373,7 @@ def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | Non
     n_cells * n_inputs fits, else int64), its starts, the per-thread cursors, counts, volumes,
     stack."""
     threads = numba.get_num_threads() if threads is None else threads
-    item = 4 if n_cells * n_inputs <= _INT32_MAX else 8
+    item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     return entries * item + 8 * n_cells * (threads + 4)
 
 
@@ -413,17 +397,17 @@ def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
     With `max_entries`, when the CSR would hold more entries (`predecessor_entries`) this
     sweeps from `start` instead, and the third value is the number of sweeps.
     """
-    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells = int(np.prod(shape))
-    seed = _ALL if start is None else cell_mask("start", start, n_cells)
+    seed = ALL_CELLS if start is None else cell_mask("start", start, n_cells)
     with threads_for(n_cells * tables.in_off.shape[0], parallel):
-        alive, count, entries = _alive_pairs(shape, tables, seed, seed)
+        alive, count, entries = alive_pairs(shape, tables, seed, seed)
         if max_entries is not None and entries > max_entries:
             del alive, count
             first = np.ones(n_cells, dtype=np.bool_) if start is None else seed
             safe, sweeps, _ = _sweeps(shape, tables, first, None)
             return _allowed(shape, tables, safe), safe, sweeps
-        csr_start, pre = _predecessors(shape, tables, alive, entries)
+        csr_start, pre = predecessor_lists(shape, tables, alive, count, entries)
     domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
     return alive, domain, int(pops)
 
@@ -438,7 +422,7 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     1. Up to `first_sweeps` plain sweeps (`SWEEPS_FIRST`, measured); if they converge,
        the allowed table by one pass, as `safety_fixed_point`.
     2. Else one *full* pass over the pairs of the swept safe set S (every input of every
-       cell, with box inside S: `_alive_pairs` seeded with S).  It is the next application
+       cell, with box inside S: `alive_pairs` seeded with S).  It is the next application
        of the safety operator (the cells of S keeping an alive pair) and, at once, the
        allowed table if that changed nothing, and the size of the seeded CSR otherwise.
        So a problem converging in ``first_sweeps + 1`` applications never builds a CSR.
@@ -450,25 +434,23 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     `sweeps` counts the full pass as one, so with method "sweeps" it is exactly
     `safety_fixed_point`'s count, and `removed` counts the cells of S not in the result.
     """
-    if not isinstance(first_sweeps, int) or first_sweeps < 0:
-        raise ValueError(f"first_sweeps must be a nonnegative int, got {first_sweeps!r}")
-    if max_bytes is not None and (not isinstance(max_bytes, int) or max_bytes < 0):
-        raise ValueError(f"max_bytes must be None or a nonnegative int, got {max_bytes!r}")
-    shape, tables = _prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    first_sweeps = int(count_arg("first_sweeps", first_sweeps, False) or 0)
+    max_bytes = count_arg("max_bytes", max_bytes, True)
+    shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
     entries = 0
     with threads_for(n_cells * n_inputs, parallel):
         safe, sweeps, converged = _sweeps(shape, tables, np.ones(n_cells, dtype=np.bool_),
                                           first_sweeps)
         if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):
-            seed = safe if sweeps else _ALL  # unseeded: every box lies in the grid, no test
-            alive, count, entries = _alive_pairs(shape, tables, seed, seed)
+            seed = safe if sweeps else ALL_CELLS  # unseeded: every box lies in the grid, no test
+            alive, count, entries = alive_pairs(shape, tables, seed, seed)
             sweeps += 1
             kept = count > 0
             if (kept == safe).all():
                 return alive, safe, GameInfo("sweeps", sweeps, 0, entries)
             if max_bytes is None or worklist_bytes(n_cells, n_inputs, entries) <= max_bytes:
-                csr_start, pre = _predecessors(shape, tables, alive, entries)
+                csr_start, pre = predecessor_lists(shape, tables, alive, count, entries)
                 domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
                 method = "sweeps+worklist" if first_sweeps else "worklist"
                 return alive, domain, GameInfo(method, sweeps, int(pops), entries)
