@@ -178,7 +178,7 @@ def test_compare_prints_domains_and_worst_case_steps():
         "Theorem 5 (centralized ⪯ overlapping)": True,
         "domain inclusion (dom C_c[overlapping] ⊆ dom C_c[centralized])": True}
     r = run("compare", PROBLEMS / "toy_reach_avoid.yaml")
-    assert "worst-case steps" in r.stdout
+    assert "steps: the worst case over the domain of the steps to the target" in r.stdout
 
 
 def test_plot_draws_the_value_map_with_target_and_obstacles(files, tmp_path):
