@@ -59,7 +59,7 @@ dynamics:   # dx/dt
   y: "v*sin(atan(tan(phi)/2) + th)/cos(atan(tan(phi)/2))"
   th: "v*tan(phi)"
 time: {sampling: 0.3}
-reach: {method: growth_bound, substeps: 10, per_input: true}
+reach: {method: growth_bound, substeps: 10}
 decompositions:
   centralized:
     - {controlled: [x, y, th], inputs: [v, phi]}

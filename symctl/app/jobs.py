@@ -13,8 +13,7 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from symctl.app import api
 from symctl.app.api import CheckReport, CompareReport, Source, SubsystemSize, as_problem, select
@@ -22,29 +21,14 @@ from symctl.app.batch import BatchReport, batch_json, junit_xml, run_batch
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
 from symctl.files import check_output, refuse_inputs, write_text
-from symctl.io import schema as S
-from symctl.io.hdf5 import StoredFile, file_kind, read_results, write_results
 from symctl.model.problem import Problem
-from symctl.pipeline.attract import synthesize_for
 from symctl.pipeline.run import DecompositionResult, Progress, composed_domain_size, no_progress
-from symctl.pipeline.steps import worst_case_steps
-from symctl.use.assignments import parse_assignments
-from symctl.use.controller import load_controller
-from symctl.use.export import Exported, check_export, export
-from symctl.use.plant import PlantDynamics, load_plant
-from symctl.use.plot import PlotInfo, picture_path, plot_domain, plot_trajectories
-from symctl.use.simulate import (
-    TRAJECTORY_SUFFIXES,
-    SimulationResult,
-    check_simulation,
-    initial_states,
-    read_trajectories,
-    simulate,
-    trajectory_meta,
-    trajectory_path,
-    violations_path,
-    write_trajectories,
-)
+
+if TYPE_CHECKING:  # the jobs import what they use when they run: start-up stays light
+    from symctl.io.hdf5 import StoredFile
+    from symctl.use.export import Exported
+    from symctl.use.plot import PlotInfo
+    from symctl.use.simulate import SimulationResult
 
 __all__ = ["CheckReport", "CompareReport", "SubsystemSize", "Written", "load"]
 
@@ -105,6 +89,9 @@ def abstract_job(source: Source, names: list[str] | None, out: str | Path | None
                  progress: Progress = no_progress, force: bool = False) -> Written:
     """Build the abstractions of the chosen decompositions and write them (by default to
     ``<problem>.abstraction.h5``)."""
+    from symctl.io import schema as S
+    from symctl.io.hdf5 import write_results
+
     problem = as_problem(source, cells, values)
     target = _target(out, source, ".abstraction.h5")
     results = api.abstract(problem, names, progress=progress, force=force)
@@ -117,6 +104,9 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
                    progress: Progress = no_progress, force: bool = False) -> Written:
     """Controllers from a problem file, or from an abstraction file; writes a controller file
     (by default ``<name>.controller.h5``)."""
+    from symctl.io import schema as S
+    from symctl.io.hdf5 import file_kind, read_results, write_results
+
     if isinstance(source, str | Path) and str(source).endswith(HDF5_SUFFIXES):
         if cells is not None or values is not None:
             raise BadInput("--cells/--values apply to problem files; an abstraction file "
@@ -140,6 +130,9 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
 
 def _synthesize_stored(stored: StoredFile, names: list[str] | None,
                        progress: Progress) -> list[DecompositionResult]:
+    from symctl.pipeline.attract import synthesize_for
+    from symctl.pipeline.steps import worst_case_steps
+
     wanted = select(stored.problem, names) if names else [r.name for r in stored.results]
     results = []
     for res in stored.results:
@@ -229,6 +222,20 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
     Writes the trajectories to `output` (.csv or .json) if given; the runs that leave X
     or dom C_c always go to `violations_path`.
     """
+    import numpy as np
+
+    from symctl.use.controller import load_controller
+    from symctl.use.plant import PlantDynamics, load_plant
+    from symctl.use.simulate import (
+        check_simulation,
+        initial_states,
+        simulate,
+        trajectory_meta,
+        trajectory_path,
+        violations_path,
+        write_trajectories,
+    )
+
     out = None if output is None else check_output(trajectory_path(output))
     plant_fn = None if plant is None else load_plant(plant)
     ctl = load_controller(controller, decomposition)
@@ -271,6 +278,11 @@ def plot_job(source: str | Path, output: str | Path | None = None, *,
              style: str = "auto", max_runs: int = 200) -> PlotInfo:
     """Draw a controller file's subsystem domain, or a trajectory file (.csv/.json); the
     picture goes to `output` (by default `picture_default`)."""
+    from symctl.use.assignments import parse_assignments
+    from symctl.use.controller import load_controller
+    from symctl.use.plot import picture_path, plot_domain, plot_trajectories
+    from symctl.use.simulate import TRAJECTORY_SUFFIXES, read_trajectories
+
     trajectories = Path(source).suffix.lower() in TRAJECTORY_SUFFIXES
     out = None
     if output is not None or trajectories:
@@ -293,6 +305,9 @@ def plot_job(source: str | Path, output: str | Path | None = None, *,
 def export_job(controller: str | Path, fmt: str = "c", output: str | Path = ".", *,
                decomposition: str | None = None, name: str = "symctl") -> Exported:
     """Write the composed controller's tables as C99 or JSON into the directory `output`."""
+    from symctl.use.controller import load_controller
+    from symctl.use.export import check_export, export
+
     check_export(fmt, output, name)
     return export(load_controller(controller, decomposition), fmt, output, name)
 

@@ -11,6 +11,7 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich import box
 from rich.console import Console
@@ -31,8 +32,10 @@ from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written, 
 from symctl.bigint import short
 from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
-from symctl.use.export import Exported
-from symctl.use.plot import PlotInfo
+
+if TYPE_CHECKING:  # only for annotations: the use layer is imported by the jobs that need it
+    from symctl.use.export import Exported
+    from symctl.use.plot import PlotInfo
 
 _WIDTH = None if sys.stdout.isatty() else 160
 SIGMA, TIMES = "\u03c3", "\u00d7"
@@ -128,7 +131,7 @@ def show_check(report: CheckReport) -> None:
     out.print(f"[bold]{escape(p.name)}[/]  {escape(p.flat.description)}".rstrip())
     n_in = len(p.input_names)
     out.print(f"{p.n_states} state{'s' * (p.n_states != 1)}, {n_in} input{'s' * (n_in != 1)}; "
-              f"|P| = {_fmt(p.total_cells())} cells, |V| = {_fmt(p.total_inputs())} inputs",
+              f"|P| = {_count(p.total_cells())} cells, |V| = {_count(p.total_inputs())} inputs",
               markup=False)
     out.print(f"reach method {p.plan.method}: {p.plan.reason}; {p.reach_status}", markup=False)
     out.print(report.specification, markup=False)
@@ -165,8 +168,8 @@ def show_compare(report: CompareReport) -> None:
     """The paper's Tables 1 and 3 side by side, at most 80 columns; then the checks."""
     p = report.problem
     total = p.total_cells()
-    t = _table(f"{escape(p.name)}: |P| = {_fmt(total)} cells, |V| = "
-               f"{_fmt(p.total_inputs())} inputs")
+    t = _table(f"{escape(p.name)}: |P| = {_count(total)} cells, |V| = "
+               f"{_count(p.total_inputs())} inputs")
     reach = p.specification.is_reach
     cols = ("decomposition", SIGMA, "|dom C_c|", "fraction", DOM_SUB,
             *(("steps",) if reach else ()), "seconds")
@@ -180,9 +183,9 @@ def show_compare(report: CompareReport) -> None:
                   f"{r.domain / total:.4f}", _runs(r.subsystem_domains), *steps,
                   f"{sum(r.seconds.values()):.3f}")
     out.print(t)
-    checks = (f"checks {report.seconds['checks']:.3f} s" if report.checked
+    checks = (f"checks took {report.seconds['checks']:.3f} s" if report.checked
               else "checks skipped (--no-checks)")
-    out.print(f"seconds: abstract + synthesize + count (--json has each); {checks}",
+    out.print(f"seconds: abstract + synthesize + count; {checks}",
               markup=False, soft_wrap=False)
     if reach:
         out.print(f"specification {p.specification.kind}: |dom C_c| counts the cells from which "

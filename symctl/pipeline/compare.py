@@ -11,19 +11,22 @@ I^c_hat), so detection is a check, not a search.  Then
 * Corollary 6 (when the coarse decomposition has I^c = I for every sigma):
   C_hat_c(s) subset C_c(s) for all s,
 
-are checked numerically by enumerating P x V when it is small enough.  For a reach
-specification the controllers are not maximal pair by pair (an input allowed at one level
-of the attractor is not at another), so Corollary 6 is replaced by what its argument still
-gives (README, "Specifications"): the finer composed controller is a reach controller of
-the coarse abstraction, so
+are counted exactly, pair by pair over P x V, from small factors over the digits of the
+states and inputs (`symctl.pipeline.factored`), whatever the size of P; when a factor
+would be too large, by enumerating P x V if that is small enough: the composed successor
+set of (s, u), the intersection of the subsystems' cylinders (an integer box), is then
+formed in a Numba kernel (`symctl.kernels.compare.count_violations`) from the factored
+tables, never stored.
+
+For a reach specification the controllers are not maximal pair by pair (an input allowed
+at one level of the attractor is not at another), so Corollary 6 is replaced by what its
+argument still gives (README, "Specifications"): the finer composed controller is a reach
+controller of the coarse abstraction, so
 
 * dom C_hat_c subset dom C_c (when the coarse decomposition has I^c = I for every sigma),
 
 checked exactly by counting: |dom C_hat_c intersect dom C_c| = |dom C_hat_c|
 (`symctl.pipeline.count`), P never built, at any size.
-The composed successor set of (s, u) is the intersection of the subsystems'
-cylinders, itself an integer box; it is computed in a Numba kernel
-(`symctl.kernels.compare.count_violations`) from the factored tables, never stored.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from symctl.bigint import short
 from symctl.kernels.compare import (
     DecompositionPart,
     PackedDecomposition,
@@ -41,10 +45,11 @@ from symctl.kernels.compare import (
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.count import count_domain
+from symctl.pipeline.factored import FACTOR_LIMIT, violations_by_factors
 from symctl.pipeline.run import DecompositionResult, Progress, no_progress
 
 ENUMERATION_LIMIT = 50_000_000
-"""Largest |P| x |V| checked pair by pair."""
+"""Largest |P| x |V| checked by enumeration (when the factors are too large)."""
 
 
 @dataclass
@@ -86,7 +91,8 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
                  progress: Progress = no_progress) -> list[Check]:
     """Theorem 5 and Corollary 6 for (coarse, fine) when Assumption 2 holds.
 
-    Both come from one pass over P x V, reported as ``progress("checks <pair>", cells done,
+    Both are counted from factors (`symctl.pipeline.factored`); when a factor would be too
+    large, from one pass over P x V, reported as ``progress("checks <pair>", cells done,
     cells in all)``."""
     subs_c = [r.subsystem for r in coarse.subsystems]
     subs_f = [r.subsystem for r in fine.subsystems]
@@ -97,23 +103,27 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
     reach = problem.specification.is_reach
     size = problem.total_cells() * problem.total_inputs()
     domains = [domain_inclusion(problem, coarse, fine)] if reach and corollary_applies else []
-    if size > ENUMERATION_LIMIT:
-        why = f"skipped: |P|x|V| = {size:,} > {ENUMERATION_LIMIT:,} pairs to enumerate"
+    found = violations_by_factors(problem, coarse, fine)
+    if found is None and size > ENUMERATION_LIMIT:
+        why = (f"skipped: a factor would exceed {FACTOR_LIMIT:,} entries and |P|x|V| = "
+               f"{short(size)} > {ENUMERATION_LIMIT:,} pairs to enumerate")
         checks = [Check(f"Theorem 5 ({pair})", None, why)]
         if corollary_applies and not reach:
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
         return checks + domains
-    step = f"checks {coarse.name} ⪯ {fine.name}"
-    bad_box, bad_out, bad_ctrl = count_violations(
-        problem.cells, problem.values, pack(coarse), pack(fine),
-        progress=lambda done, total: progress(step, done, total))
+    if found is None:
+        step = f"checks {coarse.name} ⪯ {fine.name}"
+        found = count_violations(problem.cells, problem.values, pack(coarse), pack(fine),
+                                 progress=lambda done, total: progress(step, done, total))
+    bad_box, bad_out, bad_ctrl = found
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
-                    f"{size:,} pairs: {bad_box} successor sets and {bad_out} Out transitions of "
-                    f"{coarse.name} missing from {fine.name}")]
+                    f"{short(size)} pairs: {short(bad_box)} successor sets and {short(bad_out)} "
+                    f"Out transitions of {coarse.name} missing from {fine.name}")]
     if reach:
         return checks + domains
     name = f"Corollary 6 (C_c[{fine.name}] ⊆ C_c[{coarse.name}])"
-    detail = f"{size:,} pairs: {bad_ctrl} (s, u) allowed by {fine.name} but not by {coarse.name}"
+    detail = (f"{short(size)} pairs: {short(bad_ctrl)} (s, u) allowed by {fine.name} but not by "
+              f"{coarse.name}")
     if not corollary_applies:
         detail += f" (not guaranteed by the paper: {coarse.name} has observed states)"
     checks.append(Check(name, bad_ctrl == 0, detail))

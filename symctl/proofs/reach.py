@@ -27,8 +27,8 @@ import ast
 import math
 
 from symctl.errors import Issue, ProblemError
-from symctl.model.expr import rename_variables, row_signature, state_var, variables
-from symctl.model.plan import Partial, ReachPlan, RowSignature
+from symctl.model.expr import input_var, rename_variables, row_signature, state_var, variables
+from symctl.model.plan import Partial, ReachPlan, RowSignature, ValuePartials
 from symctl.model.problem import Problem
 from symctl.proofs.enclose import Box, DomainProblem, enclose, evaluate
 from symctl.proofs.interval import Interval, IntervalDomainError
@@ -45,6 +45,9 @@ DEFAULT_SUBSTEPS = 5
 
 DISCRETE_METHODS = ("monotone", "interval", "mixed_monotone")
 
+VALUE_PROOFS_LIMIT = 64
+"""Inputs with at most this many values get growth-bound Jacobian facts per value."""
+
 _BOX = "the safe box x input box"
 
 Signatures = tuple[tuple[RowSignature, tuple[str, ...]], ...]
@@ -57,12 +60,6 @@ def _box_words(problem: Problem) -> str:
 def plan_reach(problem: Problem) -> ReachPlan:
     """The reach plan of a built problem: the method (``auto`` resolved) and what it needs
     proved, or a ProblemError saying which row fails and what to change."""
-    if problem.flat.per_input and not (problem.sampling is not None
-                                       and problem.flat.reach_method == "growth_bound"):
-        raise ProblemError(problem.flat.file, [Issue(
-            "reach.per_input", "per_input refines the Jacobian bounds of growth_bound, but this "
-            "problem does not use it", "remove `per_input`, or use `method: growth_bound` on a "
-            "sampled system (`time: {sampling: ...}`)")])
     if problem.sampling is not None:
         return _plan_sampled(problem, problem.flat.reach_method)
     return _plan_discrete(problem, problem.flat.reach_method)
@@ -301,10 +298,34 @@ def _plan_sampled(problem: Problem, method: str) -> ReachPlan:
     reason = (("auto: sampled system, so " if method == "auto" else "")
               + f"{what}, integrated by RK4 over tau = {problem.sampling:g} in "
               f"{substeps} substeps; Jacobian bounds proved on D = "
-              f"{dtext}{' ...' if n > 4 else ''}"
-              + ("; refined per input value on D x {u}" if problem.flat.per_input else ""))
+              f"{dtext}{' ...' if n > 4 else ''}")
+    per_value = _value_partials(problem, domain) if chosen == "growth_bound" else ()
     return ReachPlan(chosen, reason, domain, closures(problem.dynamics), _signs(partials),
-                     partials, substeps=substeps, per_input=problem.flat.per_input)
+                     partials, substeps=substeps, value_partials=per_value)
+
+
+def _value_partials(problem: Problem, domain: Box) -> tuple[tuple[ValuePartials, ...], ...]:
+    """Per row, the Jacobian facts on D with one input held at one of its values (SCOTS
+    takes the growth bound's matrix per input value: a switched system's modes then do not
+    lend each other their coupling terms).  Each is proved like the whole-box facts, on the
+    sub-box where that input is the point [value, value], so it holds for every pair whose
+    modeled input has that value.  A failed proof only means no facts for that value."""
+    out = []
+    for expr in problem.dynamics:
+        row: list[ValuePartials] = []
+        used = variables(expr)
+        for j, grid in enumerate(problem.input_grid):
+            v = input_var(j)
+            if v not in used or grid.size > VALUE_PROOFS_LIMIT:
+                continue
+            for value in grid.tolist():
+                try:
+                    facts = partial_bounds(expr, {**domain, v: (value, value)})
+                except (UndefinedOnBoxError, JacobianError):
+                    continue
+                row.append(ValuePartials(v, float(value), facts))
+        out.append(tuple(row))
+    return tuple(out)
 
 
 def a_priori_domain(problem: Problem) -> dict[str, tuple[float, float]]:

@@ -82,7 +82,6 @@ class FlatProblem:
     reach_rounding: str = "nearest"   # "nearest" | "outward"
     sampling: float | None = None     # time.sampling: dynamics are dx/dt, period tau
     substeps: int | None = None       # reach.substeps (integration steps per period)
-    per_input: bool = False           # reach.per_input (growth_bound: L per input value)
     indices: tuple[str, ...] = ()     # names declared under `index:`
     specification: FlatSpecification = field(default_factory=FlatSpecification)
 
@@ -164,7 +163,7 @@ class _Expander:
                            overrides, dict(spec.expect),
                            disturbances=disturbances, reach_rounding=spec.reach.rounding,
                            sampling=spec.time.sampling if spec.time is not None else None,
-                           substeps=spec.reach.substeps, per_input=spec.reach.per_input,
+                           substeps=spec.reach.substeps,
                            indices=tuple(spec.index),
                            specification=specification)
 

@@ -8,7 +8,6 @@ from typer.testing import CliRunner
 
 from symctl.cli.app import app
 from symctl.errors import ProblemError
-from symctl.spec.expand import load_problem_text
 
 from conftest import compile_text
 
@@ -144,11 +143,3 @@ def test_the_cli_exits_2_naming_the_field(tmp_path):
     assert r.exit_code == 2
     assert "specification.target: kind reach_avoid needs a target" in r.output
     assert "Traceback" not in r.output
-
-
-def test_per_input_only_with_growth_bound():
-    with pytest.raises(ProblemError, match=r"reach\.per_input: per_input refines the Jacobian"):
-        compile_text(BASE.replace("decompositions:", "reach: {per_input: true}\ndecompositions:"))
-    flat = load_problem_text(BASE.replace("decompositions:", "reach: {per_input: true}\n"
-                                          "decompositions:"))
-    assert flat.per_input is True
