@@ -21,28 +21,32 @@
 # them: 710 obstacle cells per angle here (24,850), SCOTS 734 (25,690, its obstacles.scs).
 #
 # Growth bound.  SCOTS's radius_post is per input value: r_xy += |v| sqrt(tan(phi)^2/4 + 1)
-# r_th tau.  symctl's growth_bound integrates r' = L r with L a Metzler bound of the Jacobian;
-# `per_input: true` refines L on D x {u} at run time, which here is exactly that factor
-# |v|/cos(alpha).  Without it, L is bounded over all inputs (|v| = 0.9, |phi| = 0.9), every
-# box is wider (0.264 instead of 0.2 + 0.06 |v|/cos(alpha)) and the corridors close:
-# 4,204 cells, 66 steps.
+# r_th tau.  symctl's growth_bound integrates r' = L r with L a Metzler bound of the
+# Jacobian, proved on D with the input held at each value (as SCOTS takes it), which here
+# is exactly that factor |v|/cos(alpha).  It matters: bounded over all inputs at once
+# (|v| = |phi| = 0.9) every box is 0.264 wide instead of 0.2 + 0.06 |v|/cos(alpha), and the
+# corridors close (4,204 cells, 66 steps, measured so while writing this file).
 #
-# Results (`symctl compare problems/vehicle.yaml`, 2 cores, loaded machine):
-#   symctl:  |dom C_c| = 48,968 cells (target cells included), worst case 451 steps; about
-#            7 s for the whole process (about 2 s abstraction, 1.5-3 s attractor);
+# Results (`symctl compare problems/vehicle.yaml`; times: `make bench`, README "Performance"):
+#   symctl:  |dom C_c| = 48,968 cells (target cells included), worst case 451 steps;
 #   SCOTS:   48,018 winning cells + 140 target cells = 48,158 (SCOTS's get_size() does not
 #            count the target), largest value 473 steps (SCOTS's own value function, printed
 #            by a copy of vehicle.cc that passes `value` to solve_reachability_game);
 #            2.06 s whole process (1.91 s abstraction, 0.13 s synthesis, unloaded machine).
-# With SCOTS's obstacle cells (each edge moved out by 1e-9, so that the ties count as
-# touching: 25,690 obstacle cells, as SCOTS), symctl gives 48,228 cells and exactly SCOTS's
-# 473 steps (tests/app/test_vehicle.py, slow).  The 70 cells symctl has beyond SCOTS come from
-# SCOTS's inflation of every post by eta/1e10 on each side (a post touching a cell edge in
-# exact arithmetic reaches one more cell) and its out-of-domain test, which refuses a post
-# that touches the boundary of the grid; the 810 cells of the file as written add the cells
-# beside the 840 obstacle cells above.  `expect:` pins symctl's own result (a regression
-# value; the independent checks are the ones above and the closed loop: every run from the
-# domain reaches the target within its value, never touching an obstacle).
+# The difference is all in the abstraction, not in the game: SCOTS's abstraction,
+# re-implemented operation by operation from its source (tests/scots_vehicle.py) and solved by
+# symctl's attractor, gives exactly SCOTS's 48,158 cells and 473 steps.  With SCOTS's obstacle
+# cells (each edge moved out by 1e-9, so that the ties count as touching: 25,690 obstacle
+# cells), symctl's own abstraction gives 48,228 cells and exactly SCOTS's 473 steps; the
+# remaining 70 cells are the two abstractions' different conventions where a post meets a cell
+# edge or the grid's boundary: SCOTS inflates every post by eta/1e10 on each side (a post
+# touching a cell edge reaches one cell more), counts a post touching the grid's boundary as
+# out of domain, and takes its radius in closed form where symctl integrates it by RK4 in
+# floating point.  The other 740 cells
+# of the file as written are those the 840 tie cells above leave free.  `expect:` pins
+# symctl's own result (a regression value; the independent checks are the ones above,
+# tests/app/test_vehicle.py (slow), and the closed loop: 10^4 runs from the domain reach the
+# target within their value, never touching an obstacle).
 # Sampled system: RK4's truncation error is not bounded (as in SCOTS), so the abstraction is
 # not validated.
 name: vehicle

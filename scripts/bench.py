@@ -5,6 +5,11 @@ run on a warm Numba cache: the decomposition is run once to load or compile
 the kernels, then timed.  The "fresh cache" case times a whole first run with
 empty caches.  Prints a rich table and writes bench/results.json.
 
+The vehicle row (SCOTS's reach-avoid example at SCOTS's grid, problems/vehicle.yaml) times
+the whole job as SCOTS's figure does (load the problem, abstract, synthesize, count), warm,
+and prints SCOTS's measured figures beside it; with SCOTS_DIR pointing at a directory holding
+SCOTS v0.2's `vehicle` binary, SCOTS also runs here, on the same machine and load.
+
     python scripts/bench.py [--quick] [--out bench/results.json] [--only SUBSTRING]
 """
 
@@ -29,6 +34,11 @@ GENERATED = ROOT / "bench" / "problems"
 TABLE3 = {(5, 3): (1.80, 0.17, 0.07), (5, 4): (5.49, 0.20, 0.07), (10, 3): (64, 0.46, 0.06),
           (10, 4): (210, 0.56, 0.06), (20, 3): (6044, 2.87, 0.09), (20, 4): (18339, 3.84, 0.44)}
 CASE2 = {"overlapping": 3.04, "local": 0.12}
+# SCOTS v0.2's examples/vehicle (upstream c2e5cce, g++ -O3, one thread, unloaded 2-core Xeon):
+# the whole process, peak RSS, cells that reach the target (48,018 winning + 140 target) and
+# the largest value of its value function.
+SCOTS_VEHICLE = {"name": "SCOTS v0.2", "seconds": 2.06, "peak_mb": 260, "domain": 48_158,
+                 "steps": 473}
 DECOMPS = ("centralized", "overlapping", "local")
 # performance targets (seconds, peak MB)
 TARGETS = {"case1 λT=20 λu=4 centralized": (2.0, 600), "case1 λT=20 λu=4 overlapping": (0.3, None),
@@ -63,6 +73,11 @@ def cases(quick: bool) -> list[dict]:
         out.append({"case": f"case2 20 rooms {d}", "kind": "run",
                     "file": str(PROBLEMS / "paper_case2.yaml"), "cells": None, "values": None,
                     "decomposition": d, "paper_seconds": paper})
+    if not quick:
+        out.append({"case": "vehicle reach-avoid centralized (SCOTS's grid, whole job)",
+                    "kind": "process", "file": str(PROBLEMS / "vehicle.yaml"), "cells": None,
+                    "values": None, "decomposition": "centralized", "paper_seconds": None,
+                    "peer": SCOTS_VEHICLE})
     out.append({"case": "check case1", "kind": "check",
                 "file": str(PROBLEMS / "paper_case1.yaml")})
     out.append({"case": "fresh cache: compare case1 λT=10", "kind": "fresh",
@@ -88,6 +103,9 @@ def run_one(spec: dict) -> dict:
     from symctl.app.jobs import load
     from symctl.pipeline.run import run_decomposition
 
+    if spec["kind"] == "process":  # warm the caches with one whole job, then time another
+        run_decomposition(load(spec["file"], cells=spec["cells"], values=spec["values"]),
+                          spec["decomposition"])
     t0 = time.perf_counter()
     problem = load(spec["file"], cells=spec["cells"], values=spec["values"])
     t_load = time.perf_counter() - t0
@@ -96,7 +114,7 @@ def run_one(spec: dict) -> dict:
     t1 = time.perf_counter()
     res = run_decomposition(problem, spec["decomposition"])
     t_run = time.perf_counter() - t1
-    total = t_run + (t_load if spec["kind"] == "whole" else 0.0)
+    total = t_run + (t_load if spec["kind"] in ("whole", "process") else 0.0)
     pairs = sum(r.abstraction.n_cells * r.abstraction.n_inputs for r in res.subsystems)
     from symctl.bigint import digits as count_digits
     from symctl.bigint import to_text
@@ -108,7 +126,24 @@ def run_one(spec: dict) -> dict:
             "fraction": res.domain / cells if digits < 300 else _fraction(res.domain, cells),
             "seconds": {"load": t_load, **res.seconds}, "total_seconds": total,
             "pairs": pairs, "pairs_per_second": pairs / max(total, 1e-9),
-            "peak_rss_mb": _rss_mb()}
+            "peak_rss_mb": _rss_mb(), "steps": res.steps}
+
+
+def run_scots(binary: Path) -> dict:
+    """SCOTS's example binary in a scratch directory (it writes .scs files there and exits 1
+    on success): wall time, peak RSS (by /usr/bin/time -v when there is one) and its
+    winning domain."""
+    with tempfile.TemporaryDirectory(prefix="symctl-scots-") as tmp:
+        timer = ["/usr/bin/time", "-v"] if Path("/usr/bin/time").exists() else []
+        t0 = time.perf_counter()
+        proc = subprocess.run([*timer, str(binary)], cwd=tmp, capture_output=True, text=True,
+                              check=False)
+        wall = time.perf_counter() - t0
+    out = proc.stdout.replace("\r", "\n")
+    won = re.search(r"Winning domain size: (\d+)", out)
+    rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
+    return {"seconds": wall, "peak_mb": int(rss.group(1)) / 1024 if rss else None,
+            "winning": int(won.group(1)) if won else None, "exit": proc.returncode}
 
 
 def _fraction(a: int, b: int) -> float:
@@ -193,7 +228,23 @@ def main() -> None:
                       f"{r['total_seconds']:.3f}", f"{r['peak_rss_mb']:.0f}",
                       f"{paper:g}" if paper else "", f"{ratio:,.0f}x" if ratio else "",
                       verdict)
-    Console(width=200).print(table)
+    console = Console(width=200)
+    console.print(table)
+    for r in results:
+        peer = r.get("peer")
+        if not peer or "error" in r:
+            continue
+        console.print(f"{r['case']}: symctl {r['total_seconds']:.2f} s, "
+                      f"{r['peak_rss_mb']:.0f} MB, {int(r['domain']):,} cells, worst case "
+                      f"{r['steps']} steps; {peer['name']} (measured, unloaded machine): "
+                      f"{peer['seconds']:g} s, {peer['peak_mb']} MB, {peer['domain']:,} cells, "
+                      f"{peer['steps']} steps", markup=False)
+        binary = Path(os.environ.get("SCOTS_DIR", "/nonexistent")) / "vehicle"
+        if binary.exists():
+            here = r["scots_here"] = run_scots(binary)
+            mb = f"{here['peak_mb']:.0f} MB" if here["peak_mb"] else "? MB"
+            console.print(f"  {peer['name']} here, now: {here['seconds']:.2f} s, {mb}, "
+                          f"{here['winning']} winning cells (+140 target cells)", markup=False)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2))

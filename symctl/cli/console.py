@@ -307,5 +307,7 @@ def show_export(exported: Exported, fmt: str) -> None:
     for path in exported.files:
         out.print(f"wrote {path}", markup=False)
     if fmt != "scs":
-        out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables",
+        values = (f" and {exported.value_bytes:,} bytes of value tables"
+                  if exported.value_bytes else "")
+        out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables{values}",
                   markup=False)

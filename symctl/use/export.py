@@ -61,10 +61,12 @@ NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 @dataclass
 class Exported:
-    """Files written by an export, and the size of the packed tables."""
+    """Files written by an export, and the size of the tables: the packed allowed inputs,
+    and (reach specifications, C and JSON) the value tables in ``value_bytes``."""
 
     files: list[str]
     table_bytes: int
+    value_bytes: int = 0
 
 
 def _packed(ctl: Controller) -> list[np.ndarray]:
@@ -124,20 +126,21 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
     out.mkdir(parents=True, exist_ok=True)
     packed = _packed(ctl)
     values = _value_tables(ctl)
-    nbytes = int(sum(p.size for p in packed)) + int(sum(v.nbytes for v in values or []))
+    nbytes = int(sum(p.size for p in packed))
+    vbytes = int(sum(v.nbytes for v in values or []))
     if fmt == "scs":
         from symctl.use.scots import export_scs
 
-        return Exported([str(export_scs(ctl, out, name))], int(sum(p.size for p in packed)))
+        return Exported([str(export_scs(ctl, out, name))], nbytes)
     if fmt == "json":
         path = out / f"{name}.json"
         write_text(path, json.dumps(export_json(ctl, packed), indent=1) + "\n")
-        return Exported([str(path)], nbytes)
+        return Exported([str(path)], nbytes, vbytes)
     header, source = c_sources(ctl, name, packed)
     h, c = out / f"{name}.h", out / f"{name}.c"
     write_text(h, header)
     write_text(c, source)
-    return Exported([str(c), str(h)], nbytes)
+    return Exported([str(c), str(h)], nbytes, vbytes)
 
 
 # --- JSON ------------------------------------------------------------------------------------

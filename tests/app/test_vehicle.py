@@ -69,9 +69,3 @@ def test_with_scots_obstacle_cells_symctl_needs_exactly_scots_steps():
     r = run_decomposition(problem, "centralized")
     assert r.steps == SCOTS_STEPS
     assert r.domain == 48_228 and 0 < r.domain - SCOTS_CELLS <= 100
-
-
-def test_without_per_input_the_corridors_close():
-    problem = compile_text(TEXT.replace(", per_input: true", "").split("\nexpect:")[0])
-    r = run_decomposition(problem, "centralized")
-    assert (r.domain, r.steps) == (4_204, 66)
