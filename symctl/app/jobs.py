@@ -131,7 +131,8 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
 
 def _synthesize_stored(stored: StoredFile, names: list[str] | None,
                        progress: Progress) -> list[DecompositionResult]:
-    from symctl.pipeline.synthesize import synthesize_subsystem
+    from symctl.pipeline.attract import synthesize_for
+    from symctl.pipeline.steps import worst_case_steps
 
     wanted = select(stored.problem, names) if names else [r.name for r in stored.results]
     results = []
@@ -142,9 +143,11 @@ def _synthesize_stored(stored: StoredFile, names: list[str] | None,
             if r.abstraction is None:
                 raise ProblemError(str(stored.problem.flat.file), [Issue(
                     res.name, "the file holds no abstraction", "pass an abstraction file")])
-            r.controller = synthesize_subsystem(r.abstraction)
+            r.controller = synthesize_for(stored.problem, r.subsystem, r.abstraction,
+                                          len(res.subsystems))
             progress(res.name, k + 1, len(res.subsystems))
         res.domain = composed_domain_size(stored.problem, res)
+        res.steps = worst_case_steps(stored.problem, res)
         results.append(res)
     return results
 
@@ -165,9 +168,10 @@ def compare_json(report: CompareReport) -> dict[str, object]:
         "problem": p.name,
         "cells": p.total_cells(),
         "inputs": p.total_inputs(),
+        "specification": p.specification.kind,
         "decompositions": [
             {"name": r.name, "subsystems": len(r.subsystems), "domain": r.domain,
-             "subsystem_domains": r.subsystem_domains,
+             "subsystem_domains": r.subsystem_domains, "steps": r.steps,
              "seconds": {k: round(v, 6) for k, v in r.seconds.items()}}
             for r in report.results
         ],
@@ -200,10 +204,12 @@ class SimulationRun:
     written: list[str]
     violations_file: str | None
     plant: str | None = None
+    stays: bool = False     # the controller keeps the target once reached
 
     @property
     def ok(self) -> bool:
-        """Did every run stay in X (and in dom C_c)?"""
+        """Did every run stay in X (and in dom C_c), and, for reach specifications, off the
+        obstacles and into the target within its bound (and, if kept, in it)?"""
         return bool(self.result.safe.all())
 
 
@@ -253,7 +259,7 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
         write_trajectories(vpath, result, meta, runs=bad)
         vfile = str(vpath)
     return SimulationRun(str(controller), ctl.decomposition, policy, seed, result, written,
-                         vfile, plant)
+                         vfile, plant, ctl.stays)
 
 
 def picture_default(source: str | Path, decomposition: str | None = None,
