@@ -120,6 +120,7 @@ SUMMARY = {
     "export": "Export the composed controller as C99, JSON or SCOTS (.scs).",
     "schema": "Print the JSON Schema of problem files (for editors).",
     "init": "Write a commented starter problem file that passes `check`.",
+    "decompose": "Find decompositions from the coupling graph; rank them by cost.",
 }
 
 
@@ -206,36 +207,36 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
         console.show_compare(report)
 
 
-@app.command()
+@app.command(cls=_Command, short_help=SUMMARY["decompose"])
 @_guard
 def decompose(
     problem: ProblemArg,
     overlap: Annotated[str, typer.Option(
-        "--overlap", help="Neighbourhood depths k to try: observed = the states within k "
+        "--overlap", metavar="LIST", help="Neighbourhood depths k to try: observed = the states within k "
         "edges of the controlled ones (comma-separated).")] = "0,1,2",
     budget: Annotated[str | None, typer.Option(
-        "--budget", help="Most (cell, input) pairs per subsystem, e.g. 5e8 (default 1e8); "
+        "--budget", metavar="PAIRS", help="Most (cell, input) pairs per subsystem, e.g. 5e8 (default 1e8); "
         "larger candidates are listed as skipped.")] = None,
     group: Annotated[str, typer.Option(
-        "--group", help="Controlled sets: states (one per state), scc (strongly connected "
+        "--group", metavar="HOW", help="Controlled sets: states (one per state), scc (strongly connected "
         "components) or groups such as 'T1,T2;T3,T4'.")] = "states",
     shared_inputs: Annotated[str, typer.Option(
-        "--shared-inputs", help="An input read by rows of several groups: merge the groups, "
+        "--shared-inputs", metavar="HOW", help="An input read by rows of several groups: merge the groups, "
         "or keep it in one and leave it unmodeled in the others (unmodeled).")] = "merge",
     run_: Annotated[bool, typer.Option(
         "--run", help="Synthesize every affordable candidate; rank by |dom C_c|, time and "
         "memory; Pareto front; Theorem 5 / Corollary 6 checks.")] = False,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", help="Candidates run in parallel "
+    jobs: Annotated[int, typer.Option("--jobs", "-j", metavar="N", help="Candidates run in parallel "
                                       "processes (with --run).")] = 1,
     output: Annotated[Path | None, typer.Option(
-        "--output", "-o", help="Write a copy of the problem file with the chosen candidates "
+        "--output", "-o", metavar="FILE", help="Write a copy of the problem file with the chosen candidates "
         "added (the Pareto front, or --pick).")] = None,
     pick: Annotated[list[str] | None, typer.Option(
-        "--pick", help="Candidate to write with -o (repeatable; default: the Pareto front).")
+        "--pick", metavar="NAME", help="Candidate to write with -o (repeatable; default: the Pareto front).")
                     ] = None,
     graph: Annotated[bool, typer.Option("--graph", help="Print the coupling graph.")] = False,
     graph_png: Annotated[Path | None, typer.Option(
-        "--graph-png", help="Draw the coupling graph (.png, .svg or .pdf; needs matplotlib).")
+        "--graph-png", metavar="FILE", help="Draw the coupling graph (.png, .svg or .pdf; needs matplotlib).")
                          ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cells: CellsOpt = None, values: ValuesOpt = None, quiet: QuietOpt = False,
