@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from symctl.app.batch import BatchReport, batch_json, junit_xml, run_batch
+from symctl.app.batch import BatchReport, batch_json, batch_points, junit_xml, run_batch
+from symctl.app.cluster import SCHEDULER_ENV, choose_cluster
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
 from symctl.files import check_output, write_text
@@ -165,11 +166,23 @@ def abstract_job(source: Source, names: list[str] | None, out: str | Path | None
 
 def synthesize_job(source: Source, names: list[str] | None, out: str | Path | None = None, *,
                    cells: int | None = None, values: int | None = None,
-                   progress: Progress = no_progress, force: bool = False) -> Written:
+                   progress: Progress = no_progress, force: bool = False,
+                   scheduler: str | None = None, workers: int | None = None) -> Written:
     """Controllers from a problem file, or from an abstraction file; writes a controller file
-    (by default ``<name>.controller.h5``)."""
+    (by default ``<name>.controller.h5``).  With `scheduler` or `workers` (or
+    ``SYMCTL_SCHEDULER``), a problem file's subsystems run on a dask cluster."""
     target = out if out is not None else default_output(_source_path(source), ".controller.h5")
-    if not isinstance(source, Problem) and str(source).endswith(HDF5_SUFFIXES):
+    from_file = not isinstance(source, Problem) and str(source).endswith(HDF5_SUFFIXES)
+    cluster = choose_cluster(scheduler, workers)
+    if cluster is not None and from_file and cluster.origin != SCHEDULER_ENV:
+        raise BadInput("--scheduler/--workers apply to problem files: synthesizing from an "
+                       "abstraction file runs here (drop the option, or pass the problem file)")
+    if cluster is not None and not from_file:
+        from symctl.app.distributed import synthesize_on
+
+        return synthesize_on(cluster, source, names, out, cells=cells, values=values,
+                             progress=progress, force=force)
+    if from_file:
         if cells is not None or values is not None:
             raise BadInput("--cells/--values apply to problem files; an abstraction file "
                            "already fixes its grid")
@@ -219,8 +232,16 @@ class CompareReport:
 
 def compare_job(source: Source, names: list[str] | None, *, cells: int | None = None,
                 values: int | None = None, progress: Progress = no_progress,
-                force: bool = False) -> CompareReport:
-    """Run every chosen decomposition and the paper's comparison checks between them."""
+                force: bool = False, scheduler: str | None = None,
+                workers: int | None = None) -> CompareReport:
+    """Run every chosen decomposition and the paper's comparison checks between them (on a
+    dask cluster with `scheduler` or `workers`, or ``SYMCTL_SCHEDULER``)."""
+    cluster = choose_cluster(scheduler, workers)
+    if cluster is not None:
+        from symctl.app.distributed import compare_on
+
+        return compare_on(cluster, source, names, cells=cells, values=values,
+                          progress=progress, force=force)
     problem = _problem(source, cells, values)
     chosen = select(problem, names)
     guard(problem, chosen, materialize=False, force=force)
@@ -333,14 +354,28 @@ STDOUT = "-"
 
 
 def batch_job(problems: list[str | Path], *, json_out: str | Path | None = None,
-              junit: str | Path | None = None, jobs: int = 1) -> BatchReport:
-    """`run_batch` on the problem files, then write its JSON (unless `json_out` is "-", which
-    the caller prints) and its JUnit XML."""
+              junit: str | Path | None = None, jobs: int = 1, sweep: list[str] | None = None,
+              scheduler: str | None = None, workers: int | None = None,
+              progress: Progress = no_progress) -> BatchReport:
+    """`run_batch` on the problem files at every `sweep` point (each file x point a task, in
+    `jobs` local processes or on a dask cluster), then write its JSON (unless `json_out` is
+    "-", which the caller prints) and its JUnit XML."""
     if json_out is not None and str(json_out) != STDOUT:
         check_output(json_out, "--json")
     if junit is not None:
         check_output(junit, "--junit")
-    report = run_batch([str(p) for p in problems], jobs)
+    paths = [str(p) for p in problems]
+    batch_points(paths, sweep)
+    cluster = choose_cluster(scheduler, workers)
+    if cluster is not None and jobs != 1:
+        raise BadInput("--jobs runs local processes, --scheduler/--workers a dask cluster: "
+                       "choose one")
+    if cluster is not None:
+        from symctl.app.distributed import batch_on
+
+        report = batch_on(cluster, paths, sweep, progress=progress)
+    else:
+        report = run_batch(paths, jobs, sweep=sweep, progress=progress)
     if json_out is not None and str(json_out) != STDOUT:
         write_text(json_out, json_text(batch_json(report)))
     if junit is not None:
