@@ -83,3 +83,33 @@ def decreasing2() -> Problem:
 
 def bundled(name: str, **overrides: int | None) -> Problem:
     return compile_problem(load_problem(PROBLEMS / name, **overrides))
+
+
+def heterogeneous_ring(n: int, cells: int = 5, values: int = 3) -> str:
+    """A ring of n rooms with the paper's model, every room with its own range, beta and
+    gamma (so no two subsystems are identical: nothing is shared).  Each room keeps
+    1 - 2 alpha - beta - 0.6 gamma >= 0, so the rows stay monotone."""
+    lines = [f"name: hetring{n}", "description: heterogeneous ring", "states:"]
+    los, his = (17.0, 19.0, 20.0, 20.0, 18.5), (22.0, 22.0, 23.0, 22.0, 21.5)
+    for k in range(n):
+        lines.append(f"  T{k}: {{range: [{los[k % 5] + 0.01 * k:g}, {his[k % 5]}], "
+                     f"cells: {cells}}}")
+    lines.append("inputs:")
+    lines += [f"  u{k}: {{range: [0, 0.6], values: {values}}}" for k in range(n)]
+    lines.append("dynamics:")
+    for k in range(n):
+        beta = 0.045 * (1 - 0.1 * ((7 * k) % 11) / 11)
+        gamma = 0.09 * (1 - 0.1 * ((5 * k) % 13) / 13)
+        lines.append(f'  T{k}: "T{k} + 0.45*(T{(k + 1) % n} + T{(k - 1) % n} - 2*T{k}) + '
+                     f'{beta!r}*(-1.0 - T{k}) + {gamma!r}*(50.0 - T{k})*u{k}"')
+    lines += ["reach: {method: monotone}", "decompositions:", "  overlapping:"]
+    lines += [f"    - {{controlled: [T{k}], observed: [T{(k - 1) % n}, T{(k + 1) % n}], "
+              f"inputs: [u{k}]}}" for k in range(n)]
+    lines.append("  pairs:")
+    lines += [f"    - {{controlled: [T{k}, T{k + 1}], observed: [T{(k - 1) % n}, T{(k + 2) % n}], "
+              f"inputs: [u{k}, u{k + 1}]}}" for k in range(0, n - 1, 2)]
+    if n % 2:
+        lines.append(f"    - {{controlled: [T{n - 1}], inputs: [u{n - 1}]}}")
+    lines.append("  local:")
+    lines += [f"    - {{controlled: [T{k}], inputs: [u{k}]}}" for k in range(n)]
+    return "\n".join(lines) + "\n"

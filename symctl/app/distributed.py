@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from distributed import Client, Future, LocalCluster, wait
 from distributed.scheduler import KilledWorker
@@ -106,7 +107,8 @@ def worker_memory_limit(client: Client) -> int | None:
     return min(limits) if limits else None
 
 
-def stream(client: Client, futures: Sequence[Future], on_done: Callable[[Future], None]) -> None:
+def stream(client: Client, futures: Sequence[Future[Any]],
+           on_done: Callable[[Future[Any]], None]) -> None:
     """Call `on_done` on each future as it finishes.  ResourceError if the scheduler has
     had no worker for `WORKER_WAIT` seconds; on any exception (Ctrl-C included) every
     unfinished future is cancelled before it propagates."""
@@ -122,9 +124,10 @@ def stream(client: Client, futures: Sequence[Future], on_done: Callable[[Future]
                 elif alone_since is None:
                     alone_since = time.monotonic()
                 elif time.monotonic() - alone_since > WORKER_WAIT:
+                    address = client.scheduler_info().get("address", "?")
                     raise ResourceError(
-                        f"the dask scheduler at {client.scheduler.address} has had no worker "
-                        f"for {WORKER_WAIT:g} s; start workers (`dask worker ADDRESS`) and run "
+                        f"the dask scheduler at {address} has had no worker for "
+                        f"{WORKER_WAIT:g} s; start workers (`dask worker ADDRESS`) and run "
                         "again") from None
                 continue
             pending = set(still)
@@ -175,8 +178,8 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
     limit = worker_memory_limit(client)
     for (problem, _), groups in zip(jobs, plans, strict=True):
         guard_tasks(problem, group_tasks(problem, groups), limit, force=force)
-    scattered: dict[int, Future] = {}
-    futures: dict[str, Future] = {}
+    scattered: dict[int, Future[Any]] = {}
+    futures: dict[str, Future[Any]] = {}
     owners: dict[str, list[tuple[int, Group]]] = {}
     for j, ((problem, name), groups) in enumerate(zip(jobs, plans, strict=True)):
         if id(problem) not in scattered:
@@ -191,10 +194,10 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
     outcomes: dict[str, SubsystemOutcome] = {}
     done = [0] * len(jobs)
     totals = [len(problem.decompositions[name]) for problem, name in jobs]
-    by_future = {f.key: k for k, f in futures.items()}
+    by_future = {str(f.key): k for k, f in futures.items()}
 
-    def finished(future: Future) -> None:
-        key = by_future[future.key]
+    def finished(future: Future[Any]) -> None:
+        key = by_future[str(future.key)]
         outcome = _outcome(future, owners[key][0][1], jobs[owners[key][0][0]][0])
         outcomes[key] = outcome
         for j, g in owners[key]:
@@ -206,7 +209,7 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
             for (problem, name), groups in zip(jobs, plans, strict=True)]
 
 
-def _outcome(future: Future, group: Group, problem: Problem) -> SubsystemOutcome:
+def _outcome(future: Future[Any], group: Group, problem: Problem) -> SubsystemOutcome:
     label = problem.decompositions[group.decomposition][group.members[0]].label
     try:
         outcome: SubsystemOutcome = future.result()
@@ -232,7 +235,7 @@ def run_batch_on(client: Client, paths: list[str], sweep: list[str] | None = Non
     limit = worker_memory_limit(client)
     results: list[list[Case]] = [[] for _ in points]
     owners: dict[str, list[int]] = {}    # a file and point given twice is one task
-    futures: list[Future] = []
+    futures: list[Future[Any]] = []
     for k, point in enumerate(points):
         text = _read(point, limit, results, k)
         if text is None:
@@ -246,9 +249,9 @@ def run_batch_on(client: Client, paths: list[str], sweep: list[str] | None = Non
     if done:
         progress("batch", done, len(points))
 
-    def finished(future: Future) -> None:
+    def finished(future: Future[Any]) -> None:
         nonlocal done
-        for k in owners[future.key]:
+        for k in owners[str(future.key)]:
             try:
                 results[k] = future.result()
             except Exception as exc:   # a lost task: that file's error, the batch goes on
@@ -265,14 +268,12 @@ def _read(point: Point, limit: int | None, results: list[list[Case]], k: int) ->
     or larger than the smallest worker's memory limit (it is not sent)."""
     from symctl.model.problem import build_problem
     from symctl.spec.expand import load_problem_text
+    from symctl.spec.yamlload import load_yaml_file
 
     try:
-        text = Path(point.file).read_text(encoding="utf-8")
+        _, text = load_yaml_file(point.file)
         built = build_problem(load_problem_text(text, point.file, cells=point.cells,
                                                 values=point.values))
-    except (OSError, UnicodeDecodeError) as exc:
-        results[k] = load_error(point, BadInput(f"{point.file}: cannot read the file: {exc}"))
-        return None
     except ProblemError as exc:
         results[k] = load_error(point, exc)
         return None

@@ -183,6 +183,7 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
         return synthesize_on(cluster, source, names, out, cells=cells, values=values,
                              progress=progress, force=force)
     if from_file:
+        assert not isinstance(source, Problem)
         if cells is not None or values is not None:
             raise BadInput("--cells/--values apply to problem files; an abstraction file "
                            "already fixes its grid")
