@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all install lint bench bench-quick batch clean
+.PHONY: demo test test-all install lint bench bench-quick bench-distributed proto-blocks batch clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -39,6 +39,14 @@ bench: $(STAMP)
 
 bench-quick: $(STAMP)
 	$(BIN)/python scripts/bench.py --quick
+
+# in-process vs a dask LocalCluster of 2 workers on 127.0.0.1 (docs/distributed.md)
+bench-distributed: $(STAMP)
+	$(BIN)/python scripts/bench_distributed.py
+
+# PROTOTYPE: the centralized fixed point as rounds of block tasks (docs/distributed.md)
+proto-blocks: $(STAMP)
+	$(BIN)/python scripts/proto_block_sweep.py --halo-at 40,80
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache bench batch.xml

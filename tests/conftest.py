@@ -92,7 +92,7 @@ def heterogeneous_ring(n: int, cells: int = 5, values: int = 3) -> str:
     lines = [f"name: hetring{n}", "description: heterogeneous ring", "states:"]
     los, his = (17.0, 19.0, 20.0, 20.0, 18.5), (22.0, 22.0, 23.0, 22.0, 21.5)
     for k in range(n):
-        lines.append(f"  T{k}: {{range: [{los[k % 5] + 0.01 * k:g}, {his[k % 5]}], "
+        lines.append(f"  T{k}: {{range: [{los[k % 5] + 0.01 * (k % 37):g}, {his[k % 5]}], "
                      f"cells: {cells}}}")
     lines.append("inputs:")
     lines += [f"  u{k}: {{range: [0, 0.6], values: {values}}}" for k in range(n)]

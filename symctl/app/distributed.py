@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from distributed import Client, Future, LocalCluster, wait
+from distributed import Client, Future, LocalCluster, fire_and_forget, wait
 from distributed.scheduler import KilledWorker
 
 from symctl.app.batch import (
@@ -51,6 +51,7 @@ from symctl.pipeline.remote import (
     assemble,
     group_tasks,
     plan_groups,
+    preload,
     solve_subsystem,
 )
 from symctl.pipeline.resources import BASE_BYTES, estimate, guard_tasks, human
@@ -149,6 +150,14 @@ class DecompositionTask:
     decomposition: str
 
 
+def warm_up(client: Client) -> None:
+    """Let every worker import the task code while the client compiles the problem (one
+    small task per worker, not waited for)."""
+    for address in client.scheduler_info()["workers"]:
+        fire_and_forget(client.submit(preload, workers=[address], allow_other_workers=False,
+                                      pure=False))
+
+
 def compile_here(problem: ProblemText) -> Problem:
     """Validate and compile a problem on the client (ProblemError naming the file)."""
     return compile_problem(problem.flat())
@@ -161,6 +170,7 @@ def run_decompositions(client: Client, tasks: Sequence[DecompositionTask], *,
     the distinct subsystems of all of them spread over the cluster at once; returns the
     compiled problem and the result of each task, in order.  Raises the first problem
     error met (ProblemError), ResourceError before sending anything too large."""
+    warm_up(client)
     problems: dict[ProblemText, Problem] = {}
     for t in tasks:
         if t.problem not in problems:
@@ -171,9 +181,11 @@ def run_decompositions(client: Client, tasks: Sequence[DecompositionTask], *,
 
 
 def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
-          progress: Progress = no_progress, force: bool = False,
-          keep_tables: bool = False) -> list[DecompositionResult]:
-    """The decompositions `jobs` (compiled problem, name) of `run_decompositions`."""
+          progress: Progress = no_progress, force: bool = False, keep_tables: bool = False,
+          on_outcome: Callable[[SubsystemOutcome], None] | None = None
+          ) -> list[DecompositionResult]:
+    """The decompositions `jobs` (compiled problem, name) of `run_decompositions`;
+    `on_outcome` sees each task's outcome (its worker and seconds: benchmarks)."""
     plans = [plan_groups(problem, name) for problem, name in jobs]
     limit = worker_memory_limit(client)
     for (problem, _), groups in zip(jobs, plans, strict=True):
@@ -200,6 +212,8 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
         key = by_future[str(future.key)]
         outcome = _outcome(future, owners[key][0][1], jobs[owners[key][0][0]][0])
         outcomes[key] = outcome
+        if on_outcome is not None:
+            on_outcome(outcome)
         for j, g in owners[key]:
             done[j] += len(g.members)
             progress(jobs[j][1], done[j], totals[j])
@@ -294,6 +308,7 @@ def _source_problem(client: Client, source: Problem | str | Path, cells: int | N
     """The compiled problem; a file is read here, once: it travels to the workers as text."""
     from symctl.spec.yamlload import load_yaml_file
 
+    warm_up(client)
     if isinstance(source, Problem):
         return _problem(source, cells, values)
     _, text = load_yaml_file(source)

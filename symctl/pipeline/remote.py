@@ -164,6 +164,11 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None) -> Subsy
         {"compile": t1 - t0, "abstract": t2 - t1, "synthesize": t3 - t2}, where)
 
 
+def preload() -> None:
+    """A task that does nothing: unpickling it imports this module (numpy, numba, the
+    kernels' modules) on a worker before its first real task arrives."""
+
+
 # --- the client's side: which tasks, and the results put back together ----------------------
 
 @dataclass(frozen=True)
