@@ -90,28 +90,33 @@ def ring_workers(spec: dict) -> dict:
     busy: dict[str, dict[str, float]] = {}
     first_compile: dict[str, float] = {}
     for o in outcomes:
-        w = busy.setdefault(o.worker, {"compile": 0.0, "abstract": 0.0, "synthesize": 0.0})
+        w = busy.setdefault(o.worker, {"compile": 0.0, "abstract": 0.0, "synthesize": 0.0,
+                                       "cpu": 0.0})
         for k, v in o.seconds.items():
             w[k] += v
         first_compile.setdefault(o.worker, o.seconds["compile"])
     s0 = time.perf_counter()
     back = sum(len(pickle.dumps(o)) for o in outcomes)
     s1 = time.perf_counter()
-    sent = len(pickle.dumps(problem.plan)) + sum(
-        len(pickle.dumps((text, "overlapping", k))) for k in range(len(outcomes)))
-    per_worker = {w: sum(v.values()) for w, v in busy.items()}
+    sent = 2 * (len(pickle.dumps(problem.plan)) + len(text.encode())) + sum(
+        len(pickle.dumps(("overlapping", k))) for k in range(len(outcomes)))
+    per_worker = {w: v["compile"] + v["abstract"] + v["synthesize"] for w, v in busy.items()}
+    cpu_per_worker = {w: v["cpu"] for w, v in busy.items()}
     return {"mode": f"--workers {spec['workers']}", "cluster_start": t1 - t0, "load": t2 - t1,
             "solve": t3 - t2, "cluster_close": t4 - t3, "total": t4 - t0,
             "run": t3 - t1, "tasks": len(outcomes), "busy_per_worker": per_worker,
-            "busy_detail": busy, "first_task_compile": first_compile,
+            "busy_detail": busy, "cpu_per_worker": cpu_per_worker, "first_task_compile": first_compile,
             "bytes_back": back, "pickle_back_seconds": s1 - s0, "bytes_sent_estimate": sent,
             "phases": res.seconds, "domain_digits": len(str(res.domain)),
             "subsystem_domains_sum": sum(res.subsystem_domains)}
 
 
-def in_subprocess(kind: str, spec: dict) -> dict:
+def in_subprocess(kind: str, spec: dict, threads: int | None = None) -> dict:
+    env = dict(os.environ)
+    if threads is not None:
+        env["NUMBA_NUM_THREADS"] = str(threads)
     proc = subprocess.run([sys.executable, __file__, "--one", json.dumps([kind, spec])],
-                          capture_output=True, text=True, check=False)
+                          capture_output=True, text=True, check=False, env=env)
     if proc.returncode != 0:
         raise SystemExit(f"{kind} failed:\n{proc.stderr[-3000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -123,19 +128,21 @@ def bench_ring(rooms: int, cells: int, values: int) -> dict:
     path.write_text(heterogeneous_ring(rooms, cells, values))
     spec = {"file": str(path), "workers": 2}
     print(f"ring of {rooms} rooms, lambda_T={cells}, lambda_u={values}: first run "
-          "(--workers 2, fills the Numba cache) ...", flush=True)
+          "(--workers 2, fills the Numba cache if it is cold) ...", flush=True)
     cold = in_subprocess("workers", spec)
-    print(f"  {cold['total']:.1f} s; in-process (warm) ...", flush=True)
+    print(f"  {cold['total']:.1f} s; in-process ...", flush=True)
     here = in_subprocess("inprocess", spec)
-    print(f"  {here['total']:.1f} s; --workers 2 (warm) ...", flush=True)
+    print(f"  {here['total']:.1f} s; in-process, one Numba thread ...", flush=True)
+    single = in_subprocess("inprocess", spec, threads=1)
+    print(f"  {single['total']:.1f} s; --workers 2 ...", flush=True)
     there = in_subprocess("workers", spec)
     print(f"  {there['total']:.1f} s", flush=True)
     assert here["subsystem_domains_sum"] == there["subsystem_domains_sum"] == \
-        cold["subsystem_domains_sum"], "the runs disagree"
+        cold["subsystem_domains_sum"] == single["subsystem_domains_sum"], "the runs disagree"
     busiest = max(there["busy_per_worker"].values())
     rest = there["solve"] - busiest
     return {"rooms": rooms, "cells": cells, "values": values, "cold_workers": cold,
-            "in_process": here, "workers": there,
+            "in_process": here, "in_process_one_thread": single, "workers": there,
             "ratio_total": here["total"] / there["total"],
             "ratio_run": here["total"] / there["run"],
             "solve_rest_seconds": rest}
@@ -175,25 +182,33 @@ def report(results: dict) -> None:
     ring = results.get("ring")
     if ring:
         here, there, cold = ring["in_process"], ring["workers"], ring["cold_workers"]
+        single = ring["in_process_one_thread"]
         t = Table(title=f"heterogeneous ring, {ring['rooms']} rooms, λT={ring['cells']}, "
                   f"λu={ring['values']}, overlapping (warm Numba cache)")
-        for col in ("", "in-process", "--workers 2"):
+        for col in ("", "in-process", "in-process, 1 thread", "--workers 2"):
             t.add_column(col, justify="left" if not col else "right")
-        t.add_row("total wall s", f"{here['total']:.1f}", f"{there['total']:.1f}")
-        t.add_row("  cluster start / close s", "", f"{there['cluster_start']:.1f} / "
+        t.add_row("total wall s", f"{here['total']:.1f}", f"{single['total']:.1f}",
+                  f"{there['total']:.1f}")
+        t.add_row("  cluster start / close s", "", "", f"{there['cluster_start']:.1f} / "
                   f"{there['cluster_close']:.1f}")
-        t.add_row("  load + proofs (client) s", f"{here['load']:.1f}", f"{there['load']:.1f}")
-        t.add_row("  subsystems s", f"{here['run']:.1f}", f"{there['solve']:.1f}")
+        t.add_row("  load + proofs (client) s", f"{here['load']:.1f}", f"{single['load']:.1f}",
+                  f"{there['load']:.1f}")
+        t.add_row("  subsystems s", f"{here['run']:.1f}", f"{single['run']:.1f}",
+                  f"{there['solve']:.1f}")
         busy = there["busy_per_worker"]
-        t.add_row("    busy per worker s", "", " / ".join(f"{v:.1f}" for v in busy.values()))
+        t.add_row("    busy per worker s", "", "",
+                  " / ".join(f"{v:.1f}" for v in busy.values()))
+        t.add_row("    CPU of those, per worker s", "", "",
+                  " / ".join(f"{v:.1f}" for v in there["cpu_per_worker"].values()))
         comp = there["first_task_compile"]
-        t.add_row("    compile on each worker s (first task)", "",
+        t.add_row("    compile on each worker s (first task)", "", "",
                   " / ".join(f"{v:.1f}" for v in comp.values()))
-        t.add_row("    serialization + scheduling + idle s", "",
+        t.add_row("    serialization + scheduling + idle s", "", "",
                   f"{ring['solve_rest_seconds']:.1f}")
-        t.add_row("    bytes back (packed tables)", "", f"{there['bytes_back']:,}")
-        t.add_row("ratio (in-process / distributed)", "", f"{ring['ratio_total']:.2f}x")
-        t.add_row("first run, cold cache, --workers 2 s", "", f"{cold['total']:.1f}")
+        t.add_row("    bytes back (packed tables)", "", "", f"{there['bytes_back']:,}")
+        t.add_row("ratio (in-process / distributed)", "", "", f"{ring['ratio_total']:.2f}x")
+        t.add_row("first run (fills a cold cache), --workers 2 s", "", "",
+                  f"{cold['total']:.1f}")
         console.print(t)
     sweep = results.get("sweep")
     if sweep:

@@ -100,8 +100,20 @@ def connect(choice: ClusterChoice) -> Iterator[Client]:
         quiet.setLevel(level)
 
 
+def _no_workers(client: Client) -> ResourceError:
+    address = client.scheduler_info().get("address", "?")
+    return ResourceError(f"the dask scheduler at {address} has had no worker for "
+                         f"{WORKER_WAIT:g} s; start workers (`dask worker ADDRESS`) and run again")
+
+
 def worker_memory_limit(client: Client) -> int | None:
-    """The smallest memory limit of the workers connected now (None: none is set)."""
+    """The smallest memory limit of the workers (None: none is set), once at least one
+    worker is there (ResourceError after `WORKER_WAIT` seconds without any)."""
+    if not client.scheduler_info()["workers"]:
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT)
+        except TimeoutError:
+            raise _no_workers(client) from None
     limits = [int(w.get("memory_limit") or 0)
               for w in client.scheduler_info()["workers"].values()]
     limits = [m for m in limits if m > 0]
@@ -125,11 +137,7 @@ def stream(client: Client, futures: Sequence[Future[Any]],
                 elif alone_since is None:
                     alone_since = time.monotonic()
                 elif time.monotonic() - alone_since > WORKER_WAIT:
-                    address = client.scheduler_info().get("address", "?")
-                    raise ResourceError(
-                        f"the dask scheduler at {address} has had no worker for "
-                        f"{WORKER_WAIT:g} s; start workers (`dask worker ADDRESS`) and run "
-                        "again") from None
+                    raise _no_workers(client) from None
                 continue
             pending = set(still)
             for future in done:
@@ -190,19 +198,21 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
     limit = worker_memory_limit(client)
     for (problem, _), groups in zip(jobs, plans, strict=True):
         guard_tasks(problem, group_tasks(problem, groups), limit, force=force)
-    scattered: dict[int, Future[Any]] = {}
+    scattered: dict[int, tuple[Future[Any], Future[Any]]] = {}   # text and plan, once
     futures: dict[str, Future[Any]] = {}
     owners: dict[str, list[tuple[int, Group]]] = {}
     for j, ((problem, name), groups) in enumerate(zip(jobs, plans, strict=True)):
         if id(problem) not in scattered:
-            scattered[id(problem)] = client.scatter(problem.plan, broadcast=True)
-        text = ProblemText.of(problem)
+            scattered[id(problem)] = (
+                client.scatter(ProblemText.of(problem), broadcast=True),
+                client.scatter(problem.plan, broadcast=True))
+        text, plan = scattered[id(problem)]
         for g in groups:
             owners.setdefault(g.key, []).append((j, g))
             if g.key not in futures:
-                task = SubsystemTask(text, name, g.members[0], keep_tables)
-                futures[g.key] = client.submit(solve_subsystem, task, scattered[id(problem)],
-                                               key=g.key, retries=RETRIES, pure=False)
+                task = SubsystemTask(None, name, g.members[0], keep_tables)
+                futures[g.key] = client.submit(solve_subsystem, task, plan, text, key=g.key,
+                                               retries=RETRIES, pure=False)
     outcomes: dict[str, SubsystemOutcome] = {}
     done = [0] * len(jobs)
     totals = [len(problem.decompositions[name]) for problem, name in jobs]

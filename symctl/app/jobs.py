@@ -368,6 +368,8 @@ def batch_job(problems: list[str | Path], *, json_out: str | Path | None = None,
     paths = [str(p) for p in problems]
     batch_points(paths, sweep)
     cluster = choose_cluster(scheduler, workers)
+    if cluster is not None and jobs != 1 and cluster.origin == SCHEDULER_ENV:
+        cluster = None   # an explicit --jobs wins over the environment's default scheduler
     if cluster is not None and jobs != 1:
         raise BadInput("--jobs runs local processes, --scheduler/--workers a dask cluster: "
                        "choose one")

@@ -105,9 +105,10 @@ def compiled(problem: ProblemText, plan: ReachPlan | None = None) -> Problem:
 
 @dataclass(frozen=True)
 class SubsystemTask:
-    """Abstract and synthesize subsystem `index` of `decomposition` (file order)."""
+    """Abstract and synthesize subsystem `index` of `decomposition` (file order) of
+    `problem` (None: the text is sent apart, once per worker, see `solve_subsystem`)."""
 
-    problem: ProblemText
+    problem: ProblemText | None
     decomposition: str
     index: int
     keep_tables: bool = False
@@ -124,7 +125,7 @@ class SubsystemOutcome:
     domain_bits: np.ndarray | None = None    # np.packbits(domain)
     sweeps: int = 0
     tables: RowTables | None = None
-    seconds: dict[str, float] = field(default_factory=dict)  # compile, abstract, synthesize
+    seconds: dict[str, float] = field(default_factory=dict)  # compile, abstract, synthesize, cpu
     worker: str = ""
     error: UserError | None = None
 
@@ -138,8 +139,11 @@ class SubsystemOutcome:
         return SubsystemController(abstraction, allowed, domain, self.sweeps)
 
 
-def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None) -> SubsystemOutcome:
-    """Run on a worker: S_sigma (eqs. 4-6) and C*_sigma (Section 4) of one subsystem.
+def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
+                    text: ProblemText | None = None) -> SubsystemOutcome:
+    """Run on a worker: S_sigma (eqs. 4-6) and C*_sigma (Section 4) of one subsystem, of
+    `text` if given (the problem sent once per worker, not once per task), else of
+    ``task.problem``.
 
     A user error (bad problem text, another symctl version) comes back as the outcome's
     `error`, so the executor does not retry it; anything else raises (and is retried)."""
@@ -148,8 +152,11 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None) -> Subsy
         if task.version != __version__:
             raise BadInput(f"a worker ({where}) runs symctl {__version__}, the client "
                            f"{task.version}: install the same version everywhere")
-        t0 = time.perf_counter()
-        problem = compiled(task.problem, plan)
+        source = text if text is not None else task.problem
+        if source is None:
+            raise BadInput("a subsystem task without its problem text")
+        t0, cpu0 = time.perf_counter(), time.thread_time()
+        problem = compiled(source, plan)
         sub = problem.decompositions[task.decomposition][task.index]
         t1 = time.perf_counter()
         abstraction = abstract_subsystem(problem, sub)
@@ -161,7 +168,8 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None) -> Subsy
     return SubsystemOutcome(
         abstraction.shape, abstraction.input_shape, np.packbits(ctl.allowed, axis=1),
         np.packbits(ctl.domain), ctl.sweeps, abstraction.tables if task.keep_tables else None,
-        {"compile": t1 - t0, "abstract": t2 - t1, "synthesize": t3 - t2}, where)
+        {"compile": t1 - t0, "abstract": t2 - t1, "synthesize": t3 - t2,
+         "cpu": time.thread_time() - cpu0}, where)
 
 
 def preload() -> None:

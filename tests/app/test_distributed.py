@@ -33,7 +33,8 @@ distributed = pytest.importorskip("distributed")
 runner = CliRunner()
 CASE1 = PROBLEMS / "paper_case1.yaml"
 NOT_MONOTONE = RING3.replace("name: ring3", "name: broken").replace(
-    "T1 + alpha*(T2 + T3 - 2*T1)", "T1 + alpha*(T2 + T3 - 2*T1) + 0.5*(T1 - 20)*(T1 - 20)") + "reach: {method: monotone}\n"
+    "T1 + alpha*(T2 + T3 - 2*T1)", "T1 + alpha*(T2 + T3 - 2*T1) + 0.5*(T1 - 20)*(T1 - 20)"
+) + "reach: {method: monotone}\n"
 
 
 def run(*args):
@@ -242,3 +243,17 @@ def test_ctrl_c_cancels_the_futures_and_writes_nothing(cluster, tmp_path):
         while any(client.processing().values()) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not any(client.processing().values())
+
+
+@pytest.mark.slow
+def test_a_scheduler_without_workers_is_an_error_not_a_hang(monkeypatch):
+    from symctl.app import distributed as dist
+    from symctl.errors import ResourceError
+
+    monkeypatch.setattr(dist, "WORKER_WAIT", 2.0)
+    with distributed.LocalCluster(n_workers=0, host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=logging.CRITICAL) as empty:
+        t0 = time.monotonic()
+        with pytest.raises(ResourceError, match="has had no worker for 2 s"):
+            jobs.compare_job(CASE1, ["local"], cells=3, scheduler=empty.scheduler_address)
+        assert time.monotonic() - t0 < 30

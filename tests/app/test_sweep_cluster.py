@@ -63,9 +63,13 @@ def test_bad_sweeps_are_refused_before_anything_runs(spec, message, monkeypatch)
         run_batch([CASE1], sweep=spec)
 
 
-def test_a_cluster_and_jobs_exclude_each_other():
+def test_a_cluster_and_jobs_exclude_each_other(monkeypatch):
     with pytest.raises(BadInput, match="choose one"):
         jobs.batch_job([CASE1], jobs=2, workers=2)
+    monkeypatch.setenv(SCHEDULER_ENV, "tcp://127.0.0.1:1")    # the variable is only a default
+    seen = []
+    monkeypatch.setattr(jobs, "run_batch", lambda paths, n, **kw: seen.append(n) or "ran")
+    assert jobs.batch_job([CASE1], jobs=2) == "ran" and seen == [2]
 
 
 def test_sweep_in_process_runs_every_point_unchecked(tmp_path):
