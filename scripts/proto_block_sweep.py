@@ -111,6 +111,21 @@ def halo_from_tables(shape: np.ndarray, tables) -> int:
     return int(np.maximum(c0 - lo, hi - c0)[live].max(initial=0))
 
 
+def read_window(shape: np.ndarray, tables, a: int, b: int) -> tuple[int, int]:
+    """Rows of T1 that the cells of rows a..b-1 read: the union of their successor ranges
+    along T1 (pairs with Out or an empty range there are never scanned), and the block
+    itself (its own safe bits gate its cells)."""
+    size = int(tables.tab_off[1] - tables.tab_off[0]) if shape.size > 1 else tables.t_lo.size
+    idx = np.arange(size, dtype=np.int64)
+    c0 = (idx // int(tables.x_stride[0, 0])) % int(shape[0])
+    lo = tables.t_lo[:size].astype(np.int64)
+    hi = tables.t_hi[:size].astype(np.int64)
+    live = ~tables.t_out[:size] & (lo <= hi) & (c0 >= a) & (c0 < b)
+    if not live.any():
+        return a, b
+    return min(a, int(lo[live].min())), max(b, int(hi[live].max()) + 1)
+
+
 def block_task(a: int, b: int, base: int, slab: np.ndarray, shape: np.ndarray,
                tables: tuple) -> tuple[np.ndarray, float]:
     """One block of one round, on a worker: (keep of rows a..b-1, seconds)."""
@@ -146,7 +161,7 @@ def single_machine(shape: np.ndarray, tables) -> tuple[np.ndarray, int, list[flo
             return safe, len(times), times
 
 
-def blocks_on_cluster(client, shape: np.ndarray, tables, n_blocks: int, halo: int):
+def blocks_on_cluster(client, shape: np.ndarray, tables, n_blocks: int):
     """Rounds of block tasks until no block changes: (safe set, sweeps, round seconds,
     busiest block seconds per round, bytes sent and received per round)."""
     # by module name, so the workers import it (no code is pickled)
@@ -154,18 +169,19 @@ def blocks_on_cluster(client, shape: np.ndarray, tables, n_blocks: int, halo: in
 
     n0 = int(shape[0])
     cstr0 = int(c_strides(shape)[0])
+    assert n0 >= n_blocks
     edges = np.linspace(0, n0, n_blocks + 1).round().astype(int)
     packed = (tables.x_stride, tables.in_off, tables.tab_off, tables.t_lo, tables.t_hi,
               tables.t_out)
-    remote_tables = client.scatter(packed, broadcast=True)
-    remote_shape = client.scatter(shape, broadcast=True)
+    remote_tables = client.scatter(packed, broadcast=True, hash=False)
+    remote_shape = client.scatter(shape, broadcast=True, hash=False)
+    windows = [read_window(shape, tables, int(a), int(b)) for a, b in itertools.pairwise(edges)]
     safe = np.ones(n0 * cstr0, dtype=np.bool_)
     rounds, busiest, traffic = [], [], []
     while True:
         t0 = time.perf_counter()
         futures, sent = [], 0
-        for a, b in itertools.pairwise(edges):
-            base, top = max(0, a - halo), min(n0, b + halo)
+        for (a, b), (base, top) in zip(itertools.pairwise(edges), windows, strict=True):
             slab = safe[base * cstr0: top * cstr0]
             sent += slab.nbytes
             futures.append(client.submit(me.block_task, int(a), int(b), int(base), slab,
@@ -216,6 +232,10 @@ def main() -> None:
             a = abstract_subsystem(big, big.decompositions["centralized"][0])
             h = halo_from_tables(np.array(a.shape, dtype=np.int64), a.tables)
             row = lam ** 3
+            edges = np.linspace(0, lam, args.blocks + 1).round().astype(int)
+            wins = [read_window(np.array(a.shape, dtype=np.int64), a.tables, int(x), int(y))
+                    for x, y in itertools.pairwise(edges)]
+            print(f"lambda_T={lam}: blocks {list(itertools.pairwise(edges))} read rows {wins}")
             print(f"lambda_T={lam}: halo {h} row(s) of T1 = {h * row:,} cells; row tables "
                   f"{sum(np.asarray(x).nbytes for x in a.tables) / 1e6:.1f} MB; per block "
                   f"boundary and sweep, both ways, bit-packed: {2 * h * row / 8 / 1e3:.0f} kB")
@@ -224,17 +244,25 @@ def main() -> None:
     reference = safety_controller(tuple(abstraction.shape), tables)
     assert np.array_equal(safe1, reference.domain) and sweeps1 == reference.sweeps
 
+    print(f"single machine: {sweeps1} sweeps in {sum(times1):.3f} s; halo {halo} row(s); "
+          "starting the cluster ...", flush=True)
     with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                       host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
                       env={"NUMBA_NUM_THREADS": "1"}) as cluster, Client(cluster) as client:
-        blocks_on_cluster(client, shape, tables, args.blocks, halo)   # warm the workers
+        t0 = time.perf_counter()
+        blocks_on_cluster(client, shape, tables, args.blocks)   # warm the workers
+        print(f"warm-up rounds (the workers compile the block kernel): "
+              f"{time.perf_counter() - t0:.1f} s", flush=True)
         safe2, sweeps2, rounds, busiest, traffic = blocks_on_cluster(client, shape, tables,
-                                                                     args.blocks, halo)
+                                                                     args.blocks)
     same = bool(np.array_equal(safe1, safe2)) and sweeps1 == sweeps2
     result = {
         "problem": "paper_case1 centralized", "cells": args.cells, "values": args.values,
         "pairs": int(np.prod(shape)) * int(tables.in_off.shape[0]), "blocks": args.blocks,
         "workers": args.workers, "halo_rows": halo, "same_result": same,
+        "read_windows": [read_window(shape, tables, int(x), int(y)) for x, y in
+                         itertools.pairwise(np.linspace(0, int(shape[0]), args.blocks + 1)
+                                            .round().astype(int))],
         "domain": int(safe1.sum()), "sweeps": sweeps1,
         "single_machine_sweep_seconds": times1, "block_round_seconds": rounds,
         "busiest_block_seconds": busiest,
@@ -246,7 +274,8 @@ def main() -> None:
     out.write_text(json.dumps(result, indent=2))
     print(f"PROTOTYPE block sweep, case 1 centralized, lambda_T={args.cells}, "
           f"lambda_u={args.values}: {result['pairs']:,} pairs, {args.blocks} blocks of rows of "
-          f"T1 on {args.workers} workers, halo {halo} row(s)")
+          f"T1 on {args.workers} workers, halo {halo} row(s), rows read per block "
+          f"{result['read_windows']}")
     print(f"same result as the single-machine fixed point: {same} "
           f"(|dom| = {result['domain']}, {sweeps1} sweeps)")
     print(f"{'sweep':>5} {'single machine s':>17} {'block round s':>14} {'busiest block s':>16} "
