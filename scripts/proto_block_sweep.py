@@ -2,8 +2,8 @@
 
 Not part of symctl's API and behind no CLI flag.  It measures one idea: split the cells of
 one large subsystem along its leading state dimension into blocks; a block task re-applies
-the safety operator to its own cells, reading the safe set on its cells plus a halo as
-wide as the farthest successor box reaches along that dimension; one sweep of the
+the safety operator to its own cells, reading the safe set only in its read window (the
+union of its cells' successor ranges along that dimension); one sweep of the
 centralized fixed point = one round of block tasks.  Because the sweep is a Jacobi sweep
 (every cell reads the previous safe set), the rounds compute exactly the same sets, and
 take exactly as many sweeps, as `symctl.kernels.synthesis.safety_controller`.
@@ -11,8 +11,8 @@ take exactly as many sweeps, as `symctl.kernels.synthesis.safety_controller`.
     python scripts/proto_block_sweep.py [--cells 20] [--values 4] [--blocks 4] [--workers 2]
 
 Case 1 (problems/paper_case1.yaml), centralized decomposition; a LocalCluster on 127.0.0.1.
-The prototype sends each block its whole slab every round (the client holds the safe set);
-docs/distributed.md counts what exchanging only changed halo cells would send instead.
+The prototype sends each block its whole window every round (the client holds the safe
+set); docs/distributed.md discusses what exchanging only changed cells would send.
 """
 
 from __future__ import annotations
