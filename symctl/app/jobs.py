@@ -235,6 +235,7 @@ def compare_json(report: CompareReport) -> dict[str, object]:
         "problem": p.name,
         "cells": p.total_cells(),
         "inputs": p.total_inputs(),
+        "reach": {"method": p.plan.method, "rounding": p.rounding},
         "decompositions": [
             {"name": r.name, "subsystems": len(r.subsystems), "domain": r.domain,
              "subsystem_domains": r.subsystem_domains,

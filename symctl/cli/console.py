@@ -130,6 +130,7 @@ def show_compare(report: CompareReport) -> None:
                   _domains(r), f"{r.seconds['abstract']:.3f}", f"{r.seconds['synthesize']:.3f}",
                   f"{r.seconds['count']:.3f}")
     out.print(t)
+    out.print(f"reach method {p.plan.method}, {p.reach_status}", markup=False)
     for c in report.checks:
         mark = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
         out.print(f"{mark[c.holds]}  {escape(c.name)}: ", end="")

@@ -56,7 +56,7 @@ class Problem:
     disturbance_names: tuple[str, ...] = ()
     w_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
     w_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    rounding: str = "nearest"        # "nearest" | "outward"
+    rounding: str = "outward"        # "nearest" | "outward"
     sampling: float | None = None    # tau of a sampled continuous-time system, else None
     uw_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Lower bounds of the reach functions' parameter slots: inputs, then disturbances."""
@@ -121,12 +121,13 @@ class Problem:
     def reach_status(self) -> str:
         """What the computed boxes guarantee, in one phrase (README, "Reach methods")."""
         if self.sampling is not None:
-            return ("sampled continuous time: RK4 integration error is NOT bounded (not "
-                    "validated, like SCOTS)")
+            return ("rounding nearest: sampled continuous time, the RK4 integration error is "
+                    "NOT bounded (not validated, like SCOTS; outward rounding would certify "
+                    "nothing)")
         if self.rounding == "outward":
             return "rounding outward: certified (each box contains the exact real image)"
-        return ("rounding nearest: sound up to the last-bit rounding of each bound (not "
-                "certified; `reach: {rounding: outward}` certifies)")
+        return ("rounding nearest: NOT certified (a bound can be off by an ulp at a near-tie; "
+                "remove `rounding: nearest` for the certified default, outward)")
 
 
 def function_name_issues(flat: FlatProblem) -> list[Issue]:

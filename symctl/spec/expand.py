@@ -19,7 +19,13 @@ from typing import Any
 from pydantic import ValidationError
 
 from symctl.errors import Issue, ProblemError
-from symctl.spec.models import MAX_COUNT, ExpectSpec, ProblemSpec, SubsystemSpec
+from symctl.spec.models import (
+    MAX_COUNT,
+    ExpectSpec,
+    ProblemSpec,
+    SubsystemSpec,
+    default_rounding,
+)
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
 from symctl.spec.validation import render_validation_error
 from symctl.spec.yamlload import load_yaml_file, load_yaml_text
@@ -78,7 +84,7 @@ class FlatProblem:
     overrides: dict[str, int] = field(default_factory=dict)
     expect: dict[str, ExpectSpec] = field(default_factory=dict)  # `expect:` block, per decomposition
     disturbances: list[FlatComponent] = field(default_factory=list)
-    reach_rounding: str = "nearest"   # "nearest" | "outward"
+    reach_rounding: str = "outward"   # "nearest" | "outward" (default: spec.models.default_rounding)
     sampling: float | None = None     # time.sampling: dynamics are dx/dt, period tau
     substeps: int | None = None       # reach.substeps (integration steps per period)
     indices: tuple[str, ...] = ()     # names declared under `index:`
@@ -141,7 +147,9 @@ class _Expander:
         return FlatProblem(self.file, self.text, spec.name, spec.description, dict(spec.constants),
                            states, inputs, rows, self.families, decomps, spec.reach.method,
                            overrides, dict(spec.expect),
-                           disturbances=disturbances, reach_rounding=spec.reach.rounding,
+                           disturbances=disturbances,
+                           reach_rounding=spec.reach.rounding or default_rounding(
+                               spec.time is not None),
                            sampling=spec.time.sampling if spec.time is not None else None,
                            substeps=spec.reach.substeps, indices=tuple(spec.index))
 

@@ -96,11 +96,30 @@ ReachMethod = Literal["auto", "monotone", "interval", "mixed_monotone", "growth_
 MAX_SUBSTEPS = 100_000
 
 
+Rounding = Literal["nearest", "outward"]
+"""`reach.rounding` spellings (README, "Certified rounding")."""
+
+
+def default_rounding(sampled: bool) -> Rounding:
+    """The rounding used when a file names none: the sound one, ``outward``.
+
+    Every computed box then contains the exact real image of its cell, so the abstraction
+    over-approximates the real system (``nearest`` can lose it at near-ties by one ulp).
+    A sampled continuous-time system (``time:``) is the exception: its methods do not bound
+    the RK4 integration error at all, so outward rounding would certify nothing and is
+    refused; such files get ``nearest``, and `Problem.reach_status` says they are not
+    validated.
+    """
+    return "nearest" if sampled else "outward"
+
+
 class ReachSpec(_Strict):
-    """How the over-approximation F-bar of eq. (3) is computed (README, "Reach methods")."""
+    """How the over-approximation F-bar of eq. (3) is computed (README, "Reach methods").
+
+    ``rounding`` None means "not written": `default_rounding` decides."""
 
     method: ReachMethod = "auto"
-    rounding: Literal["nearest", "outward"] = "nearest"
+    rounding: Rounding | None = None
     substeps: Annotated[int, Field(strict=True, ge=1, le=MAX_SUBSTEPS)] | None = None
 
 

@@ -129,8 +129,9 @@ def test_compare_json_is_one_documented_object(values):
     assert r.stderr == ""
     assert r.stdout.endswith("\n") and r.stdout.count("\n") == 1  # exactly one JSON line
     data = json.loads(r.stdout)
-    assert set(data) == {"problem", "cells", "inputs", "decompositions", "checks"}
+    assert set(data) == {"problem", "cells", "inputs", "reach", "decompositions", "checks"}
     assert data["problem"] == "paper-case1"
+    assert data["reach"] == {"method": "monotone", "rounding": "nearest"}   # as the file says
     assert data["cells"] == 5**4
     assert data["inputs"] == int(values or 4) ** 4
     assert [d["name"] for d in data["decompositions"]] == list(TABLE1_CELLS5)
