@@ -83,3 +83,14 @@ def decreasing2() -> Problem:
 
 def bundled(name: str, **overrides: int | None) -> Problem:
     return compile_problem(load_problem(PROBLEMS / name, **overrides))
+
+
+def reseal(path: Path) -> None:
+    """Recompute the content hash of an HDF5 file edited by a test, as a deliberate forger
+    would: the edit then passes the hash, and only the checks behind it can catch it."""
+    import h5py
+
+    from symctl.io.tree import A_CONTENT_HASH, content_hash, read_tree
+
+    with h5py.File(path, "r+") as fh:
+        fh.attrs[A_CONTENT_HASH] = content_hash(read_tree(fh, str(path), None))

@@ -2,7 +2,10 @@
 
 This is the one module that prints (`symctl.cli.app` renders through it).  Progress
 goes to stderr and only when stdout is a terminal (and not --quiet), so piped output
-stays clean.
+stays clean.  Every user string (names, labels, paths, messages) is printed as plain text:
+either with ``markup=False`` or through `rich.markup.escape`, so that ``[/]`` cannot crash
+a command and ``[link=...]`` cannot become a hyperlink (control characters are refused
+when the problem file is read, `symctl.spec.strings`).
 """
 
 from __future__ import annotations
@@ -33,8 +36,8 @@ from symctl.use.export import Exported
 from symctl.use.plot import PlotInfo
 
 _WIDTH = None if sys.stdout.isatty() else 160
-out = Console(highlight=False, soft_wrap=True, width=_WIDTH)
-err = Console(stderr=True, highlight=False, soft_wrap=True, width=_WIDTH)
+out = Console(highlight=False, emoji=False, soft_wrap=True, width=_WIDTH)
+err = Console(stderr=True, highlight=False, emoji=False, soft_wrap=True, width=_WIDTH)
 
 
 def show_problem_error(exc: ProblemError) -> None:
@@ -66,7 +69,7 @@ def progress_bars(quiet: bool) -> Iterator[Callable[[str, int, int], None]]:
 
     def update(step: str, done: int, total: int) -> None:
         if step not in tasks:
-            tasks[step] = bars.add_task(step, total=total)
+            tasks[step] = bars.add_task(escape(step), total=total)
         bars.update(tasks[step], completed=done)
 
     with bars:
@@ -79,7 +82,7 @@ def _fmt(n: int) -> str:
 
 def show_check(report: CheckReport) -> None:
     p = report.problem
-    out.print(f"[bold]{p.name}[/]  {p.flat.description}".rstrip())
+    out.print(f"[bold]{escape(p.name)}[/]  {escape(p.flat.description)}".rstrip())
     out.print(f"{p.n_states} states, {len(p.input_names)} inputs; |P| = {_fmt(p.total_cells())} "
               f"cells, |V| = {_fmt(p.total_inputs())} inputs")
     out.print(f"reach method {p.plan.method}: {p.plan.reason}; {p.reach_status}", markup=False)
@@ -87,18 +90,19 @@ def show_check(report: CheckReport) -> None:
     for col in ("name", "range", "cells"):
         states.add_column(col)
     for k, name in enumerate(p.state_names[:12]):
-        states.add_row(name, f"[{p.x_lo[k]:g}, {p.x_hi[k]:g}]", str(p.cells[k]))
+        states.add_row(escape(name), escape(f"[{p.x_lo[k]:g}, {p.x_hi[k]:g}]"), str(p.cells[k]))
     if p.n_states > 12:
         states.add_row("…", f"{p.n_states - 12} more", "")
     out.print(states)
     for name, rows in report.sizes.items():
-        t = Table(title=f"decomposition {name}: {len(rows)} subsystems", show_edge=False)
+        t = Table(title=f"decomposition {escape(name)}: {len(rows)} subsystems", show_edge=False)
         for col in ("#", "controlled", "observed", "inputs", "cells", "inputs", "pairs"):
             t.add_column(col, justify="right" if col in ("#", "cells", "pairs") else "left")
         for k, r in enumerate(rows[:12]):
             observed = [m for m in r.modeled if m not in r.controlled]
-            t.add_row(str(k), ", ".join(r.controlled), ", ".join(observed), ", ".join(r.inputs),
-                      _fmt(r.cells), _fmt(r.input_values), _fmt(r.pairs))
+            t.add_row(str(k), escape(", ".join(r.controlled)), escape(", ".join(observed)),
+                      escape(", ".join(r.inputs)), _fmt(r.cells), _fmt(r.input_values),
+                      _fmt(r.pairs))
         if len(rows) > 12:
             t.add_row("…", f"{len(rows) - 12} more", "", "", "", "", "")
         out.print(t)
@@ -118,7 +122,7 @@ def _domains(r: DecompositionResult) -> str:
 def show_compare(report: CompareReport) -> None:
     p = report.problem
     total = p.total_cells()
-    t = Table(title=f"{p.name}: |P| = {_fmt(total)}, |V| = {_fmt(p.total_inputs())}",
+    t = Table(title=f"{escape(p.name)}: |P| = {_fmt(total)}, |V| = {_fmt(p.total_inputs())}",
               show_edge=False)
     for col in ("decomposition", "subsystems", "|dom C_c|", "fraction", "subsystem domains",
                 "abstract s", "synthesize s", "count s"):
@@ -126,7 +130,7 @@ def show_compare(report: CompareReport) -> None:
                      else "right")
     for r in report.results:
         assert r.domain is not None
-        t.add_row(r.name, str(len(r.subsystems)), _fmt(r.domain), f"{r.domain / total:.4f}",
+        t.add_row(escape(r.name), str(len(r.subsystems)), _fmt(r.domain), f"{r.domain / total:.4f}",
                   _domains(r), f"{r.seconds['abstract']:.3f}", f"{r.seconds['synthesize']:.3f}",
                   f"{r.seconds['count']:.3f}")
     out.print(t)

@@ -1,11 +1,13 @@
-"""Names of the on-disk HDF5 layout, in one place (format_version 1).
+"""Names of the on-disk HDF5 layout, in one place (format_version 2).
 
-Layout (all plain HDF5: datasets and attributes, no pickles)::
+Layout (all plain HDF5: datasets and attributes, no pickles, no links)::
 
     /                      attrs: format_version, kind ("abstraction"|"controller"),
                                   symctl_version, problem_name, problem_file,
                                   problem_text (the YAML, for provenance and reloading),
-                                  override_cells, override_values (0 = none)
+                                  override_cells, override_values (0 = none),
+                                  content_sha256 (hex SHA-256 of everything else, see
+                                  `symctl.io.tree.content_hash`)
     /states                names (utf-8), lo, hi, cells, boundaries (flat), boundary_offsets
     /inputs                names, lo, hi, values, grid (flat V_j), grid_offsets
     /decompositions        (creation order = file order of the decompositions)
@@ -23,10 +25,13 @@ Layout (all plain HDF5: datasets and attributes, no pickles)::
 
 Cells are flat C-order indices over `shape` (the modeled states in I_sigma
 order); inputs are flat C-order indices over `input_shape`.  An empty successor
-range along a dimension is stored as lo > hi.
+range along a dimension is stored as lo > hi (and its pair is Out).
+
+Version 2 added the content hash; version 1 files (no hash) are refused with a message
+saying to write them again.
 """
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 KIND_ABSTRACTION = "abstraction"
 KIND_CONTROLLER = "controller"

@@ -25,6 +25,18 @@ MAX_COUNT = 2**31 - 1
 MAX_POINTS = 1_000_000
 """Longest explicit `points:` list of an input."""
 
+MAX_MEMBERS = 1_000_000
+"""Most states + inputs + disturbances after index families are expanded (and most
+subsystems of one decomposition); checked before anything is expanded."""
+
+MAX_GRID_VALUES = 100_000_000
+"""Most cell boundaries + input values of a problem (800 MB of floats); checked before any
+grid is built."""
+
+MIN_CELL_ULPS = 4
+"""Narrowest cell (and closest evenly spaced input values), in ulps of the range's
+magnitude: the cell boundaries are then strictly increasing floats."""
+
 # strict: YAML gives native types, so `true` or "3" must not pass as a number
 Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Count = Annotated[int, Field(strict=True, ge=1, le=MAX_COUNT)]
