@@ -284,7 +284,8 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
     """
     out = None if output is None else check_output(trajectory_path(output))
     ctl = load_controller(controller, decomposition)
-    check_simulation(ctl, steps, policy, disturbance)
+    check_simulation(ctl, steps, policy, disturbance, seed=seed,
+                     runs=len(x0) if x0 else (1 if x0_random is None else x0_random))
     rng = np.random.default_rng(seed)
     xs = initial_states(ctl, x0, x0_random, rng)
     result = simulate(ctl, xs, steps, policy, rng, disturbance)
@@ -321,10 +322,12 @@ def plot_job(source: str | Path, output: str | Path | None = None, *,
 
 
 def export_job(controller: str | Path, fmt: str = "c", output: str | Path = ".", *,
-               decomposition: str | None = None, name: str = "symctl") -> Exported:
-    """Write the composed controller's tables as C99 or JSON into the directory `output`."""
+               decomposition: str | None = None, name: str = "symctl",
+               force: bool = False) -> Exported:
+    """Write the composed controller's tables as C99 or JSON into the directory `output`
+    (an empty domain only with `force`)."""
     check_export(fmt, output, name)
-    return export(load_controller(controller, decomposition), fmt, output, name)
+    return export(load_controller(controller, decomposition), fmt, output, name, force=force)
 
 
 # --- batch -----------------------------------------------------------------------------------

@@ -270,6 +270,9 @@ def export_cmd(
     name: Annotated[str, typer.Option(
         "--name", help="File stem and C prefix (symctl -> symctl.c, symctl_inputs()).")
                     ] = "symctl",
+    force: Annotated[bool, typer.Option(
+        "--force", help="Export even if dom C_c is empty (the controller refuses every state).")
+                     ] = False,
 ) -> None:
     """Export the composed controller's tables as C99 (for embedding) or JSON.
 
@@ -282,7 +285,7 @@ def export_cmd(
     from symctl.cli import console
 
     console.show_export(export_job(controller, fmt, output, decomposition=decomposition,
-                                   name=name), fmt)
+                                   name=name, force=force), fmt)
 
 
 def main() -> None:

@@ -30,10 +30,18 @@ The C interface (``<name>.h``; the default name is ``symctl``)::
            the total (saturating at INT64_MAX).  Only generated when |V| < 2**63. */
 
 No dynamic memory, no libm, no globals written: the functions are reentrant.
+
+Everything taken from the problem or the file system (names, labels, paths) reaches the C
+text only through `c_comment` (printable ASCII, no comment delimiters, no trigraphs) or
+`c_string` (escaped), so no name can end a comment or a string and inject code.  Both
+files carry the same fingerprint (a hash of their contents), and ``<name>.c`` refuses to
+compile (``#error``) beside a ``<name>.h`` of another export; they are written as a pair
+(`symctl.files.write_texts`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from dataclasses import dataclass
@@ -44,7 +52,7 @@ import numpy as np
 
 from symctl.bigint import to_text
 from symctl.errors import BadInput
-from symctl.files import write_text
+from symctl.files import check_directory, write_text, write_texts
 from symctl.model.grid import count_of
 from symctl.use.controller import Controller
 from symctl.version import __version__
@@ -80,15 +88,26 @@ def check_export(fmt: str, out_dir: str | Path, name: str = "symctl") -> Path:
     "c" or "json", a name that is not a C identifier, or an output that is not a directory."""
     if fmt not in FORMATS:
         raise BadInput(f"--format {fmt!r}: choose from {', '.join(FORMATS)}")
-    if not NAME_RE.match(name):
-        raise BadInput(f"--name {name!r}: must be a C identifier (letters, digits, _)")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"--output {out}: exists and is not a directory (export writes a directory)")
-    return out
+    if not NAME_RE.match(name) or len(name) > 64:
+        raise BadInput(f"--name {name!r}: must be a C identifier (letters, digits, _; at most "
+                       "64 characters)")
+    return check_directory(out_dir)
 
 
-def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl") -> Exported:
+def check_controller(ctl: Controller, force: bool = False) -> None:
+    """BadInput for a controller that must not be exported: one without subsystems, or
+    (unless `force`) one whose domain is empty (it would refuse every state)."""
+    if not ctl.subsystems:
+        raise BadInput(f"{ctl.path or 'the controller'}: decomposition {ctl.decomposition!r} "
+                       "has no subsystem; there is nothing to export")
+    if not force and ctl.domain_size() == 0:
+        raise BadInput(f"{ctl.path or 'the controller'}: dom C_c of {ctl.decomposition!r} is "
+                       "empty, so the exported controller would refuse every state; choose "
+                       "another decomposition with -d, or pass --force to export it anyway")
+
+
+def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl",
+           force: bool = False) -> Exported:
     """Write the controller's tables as C99 (``name.c`` + ``name.h``) or JSON (``name.json``).
 
     Parameters
@@ -98,12 +117,15 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
     out_dir : directory to write into (created if needed).
     name : file stem and C identifier prefix.
 
+    force : export even an empty domain.
+
     Returns
     -------
-    Exported.  BadInput (before anything is written) for what `check_export` refuses.
+    Exported.  BadInput (before anything is written) for what `check_export` and
+    `check_controller` refuse.
     """
     out = check_export(fmt, out_dir, name)
-    out.mkdir(parents=True, exist_ok=True)
+    check_controller(ctl, force)
     packed = _packed(ctl)
     nbytes = int(sum(p.size for p in packed))
     if fmt == "json":
@@ -112,8 +134,7 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
         return Exported([str(path)], nbytes)
     header, source = c_sources(ctl, name, packed)
     h, c = out / f"{name}.h", out / f"{name}.c"
-    write_text(h, header)
-    write_text(c, source)
+    write_texts([(h, header), (c, source)])
     return Exported([str(c), str(h)], nbytes)
 
 
@@ -157,6 +178,40 @@ def _hexf(v: float) -> str:
     return float(v).hex()
 
 
+def c_comment(text: object) -> str:
+    """`text` safe inside a C comment: printable ASCII only (others become ?), and no
+    ``*/``, ``/*`` or ``??`` (a trigraph) left."""
+    out = "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in str(text))
+    while True:
+        safer = out.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
+        if safer == out:
+            return out
+        out = safer
+
+
+def c_string(text: str) -> str:
+    """`text` as a C string literal: printable ASCII as is, except quote, backslash and ?
+    (trigraphs), escaped; every other byte of its UTF-8 as an octal escape."""
+    parts = []
+    for byte in text.encode("utf-8"):
+        ch = chr(byte)
+        if ch in '"\\?':
+            parts.append("\\" + ch)
+        elif 32 <= byte < 127:
+            parts.append(ch)
+        else:
+            parts.append(f"\\{byte:03o}")
+    return '"' + "".join(parts) + '"'
+
+
+_FINGERPRINT_SLOT = "@FINGERPRINT@"
+
+
+def _fingerprint(header: str, source: str) -> str:
+    """15 hex digits (60 bits, a valid integer in a C preprocessor #if) of the pair."""
+    return hashlib.sha256((header + "\0" + source).encode("utf-8")).hexdigest()[:15]
+
+
 def _array(ctype: str, name: str, items: list[str], per_line: int = 12) -> str:
     lines = [", ".join(items[k:k + per_line]) for k in range(0, len(items), per_line)]
     body = ",\n    ".join(lines)
@@ -172,8 +227,9 @@ def c_sources(ctl: Controller, name: str = "symctl",
     n, q, m = p.n_states, len(p.input_names), len(ctl.subsystems)
     offsets = np.cumsum([0] + [t.n_inputs for t in ctl.subsystems]).tolist()
     gstrides = _flat_strides(p.values)
-    origin = (f"Generated by symctl {__version__} from {ctl.path or '<memory>'}, problem "
-              f"{p.name}, decomposition {ctl.decomposition} (|dom C_c| = {ctl.domain_size()}).")
+    origin = c_comment(f"Generated by symctl {__version__} from {ctl.path or '<memory>'}, "
+                       f"problem {p.name}, decomposition {ctl.decomposition} "
+                       f"(|dom C_c| = {ctl.domain_size()}).")
     flat_decl = (f"int64_t {name}_inputs_flat(const double *x, int64_t *out, int64_t max_out);\n"
                  if gstrides is not None else
                  "/* symctl_inputs_flat is not generated: |V| >= 2**63 */\n")
@@ -183,8 +239,8 @@ def c_sources(ctl: Controller, name: str = "symctl",
  * The composed safety controller C_c of eq. (9) (Meyer, Girard, Witrant), refined to the
  * concrete system by H (Theorem 3): keep x in dom C_c by applying, at every step, an input
  * from {name}_inputs(x).  States and inputs are in this order:
- *   states: {", ".join(p.state_names)}
- *   inputs: {", ".join(p.input_names)}
+ *   states: {c_comment(", ".join(p.state_names))}
+ *   inputs: {c_comment(", ".join(p.input_names))}
  *
  * H: cell k of state i is the closed interval [b_k, b_(k+1)]; a point on a boundary shared
  * by two cells is assigned the lower index (any cell containing x is sound).
@@ -197,6 +253,10 @@ def c_sources(ctl: Controller, name: str = "symctl",
 #ifdef __cplusplus
 extern "C" {{
 #endif
+
+/* This header and {name}.c must come from the same export ({name}.c checks it). */
+#define {up}_FINGERPRINT 0x{_FINGERPRINT_SLOT}
+extern const char {name}_fingerprint[];
 
 #define {up}_N_STATES {n}
 #define {up}_N_INPUTS {q}
@@ -237,15 +297,19 @@ int {name}_first_input(const double *x, double *u);
 """
     parts = [f"/* {origin}\n * Do not edit.  Interface and semantics: {name}.h */\n",
              f'#include "{name}.h"\n\n',
+             f"#if !defined({up}_FINGERPRINT) || {up}_FINGERPRINT != 0x{_FINGERPRINT_SLOT}\n"
+             f'#error "{name}.h is not the header of this {name}.c (their fingerprints differ): '
+             f'export both files again"\n#endif\n',
+             f'const char {name}_fingerprint[] = "{_FINGERPRINT_SLOT}";\n\n',
              "/* ---- grid: cell boundaries (exact, as C99 hex floats) and input values ---- */\n"]
     for i, b in enumerate(p.boundaries):
-        parts.append(f"/* {p.state_names[i]}: [{p.x_lo[i]!r}, {p.x_hi[i]!r}], "
+        parts.append(f"/* {c_comment(p.state_names[i])}: [{p.x_lo[i]!r}, {p.x_hi[i]!r}], "
                      f"{int(p.cells[i])} cells */\n")
         parts.append(_array("double", f"bounds_{i}", [_hexf(v) for v in b], 4))
     parts.append(_array("double *const", "bounds", [f"bounds_{i}" for i in range(n)]))
     parts.append(_array("int32_t", "n_cells", [str(int(c)) for c in p.cells]))
     for j, v in enumerate(p.input_grid):
-        parts.append(f"/* {p.input_names[j]} */\n")
+        parts.append(f"/* {c_comment(p.input_names[j])} */\n")
         parts.append(_array("double", f"values_{j}", [_hexf(x) for x in v], 4))
     parts.append(_array("double *const", "values", [f"values_{j}" for j in range(q)]))
     if gstrides is not None:
@@ -254,11 +318,11 @@ int {name}_first_input(const double *x, double *u);
     rows = []
     for s, (t, bits) in enumerate(zip(ctl.subsystems, packed, strict=True)):
         ctrl = [p.state_names[i] for i, c in zip(t.modeled, t.controlled, strict=True) if c]
-        parts.append(f"/* subsystem {s} ({t.label}): modeled "
-                     f"{', '.join(p.state_names[i] for i in t.modeled)}; controlled "
-                     f"{', '.join(ctrl)}"
-                     f"; inputs {', '.join(p.input_names[j] for j in t.inputs)}; "
-                     f"|dom| = {t.domain_size} of {count_of(t.shape)} cells */\n")
+        parts.append("/* " + c_comment(
+            f"subsystem {s} ({t.label}): modeled "
+            f"{', '.join(p.state_names[i] for i in t.modeled)}; controlled {', '.join(ctrl)}; "
+            f"inputs {', '.join(p.input_names[j] for j in t.inputs)}; "
+            f"|dom| = {t.domain_size} of {count_of(t.shape)} cells") + " */\n")
         parts.append(_array("int32_t", f"modeled_{s}", [str(i) for i in t.modeled]))
         parts.append(_array("int32_t", f"strides_{s}", [str(int(v)) for v in t.strides]))
         parts.append(_array("int32_t", f"inputs_{s}", [str(j) for j in t.inputs]))
@@ -281,8 +345,8 @@ struct table {
 
 """)
     parts.append(f"static const struct table tables[{m}] = {{\n" + ",\n".join(rows) + "\n};\n\n")
-    names_s = ", ".join(json.dumps(s) for s in p.state_names)
-    names_u = ", ".join(json.dumps(s) for s in p.input_names)
+    names_s = ", ".join(c_string(s) for s in p.state_names)
+    names_u = ", ".join(c_string(s) for s in p.input_names)
     parts.append(f"const char *const {name}_state_names[{up}_N_STATES] = {{{names_s}}};\n")
     parts.append(f"const char *const {name}_input_names[{up}_N_INPUTS] = {{{names_u}}};\n")
     parts.append(f"const int32_t {name}_index_offset[{up}_N_SUBSYSTEMS] = "
@@ -290,7 +354,10 @@ struct table {
     parts.append(_C_FUNCTIONS.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
     if gstrides is not None:
         parts.append(_C_FLAT.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
-    return header, "".join(parts)
+    source = "".join(parts)
+    fingerprint = _fingerprint(header, source)
+    return (header.replace(_FINGERPRINT_SLOT, fingerprint),
+            source.replace(_FINGERPRINT_SLOT, fingerprint))
 
 
 _C_FUNCTIONS = """

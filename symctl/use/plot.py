@@ -129,10 +129,10 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
     if style not in STYLES:
         raise BadInput(f"--style {style!r}: choose auto, voxels or scatter")
     n_dom, n_all = int(dom.sum()), int(dom.size)
-    title = (f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: |dom C*| = {n_dom} of "
+    title = (f"{_plain(p.name)}, {_plain(ctl.decomposition)}, subsystem {subsystem}: |dom C*| = {n_dom} of "
              f"{n_all} cells" + (f"\n({'; '.join(notes)})" if notes else ""))
     controlled = {i for i, c in zip(t.modeled, t.controlled, strict=True) if c}
-    labels = [f"{n} ({'controlled' if i in controlled else 'observed'})"
+    labels = [f"{_plain(n)} ({'controlled' if i in controlled else 'observed'})"
               for n, i in zip(names, kept, strict=True)]
     if d == 3:
         kind = _plot3(dom, bounds, labels, title, out, style)
@@ -235,6 +235,12 @@ def _plot1(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels
     return "1-D intervals"
 
 
+def _plain(text: str) -> str:
+    """A user string as literal text for matplotlib (a `$` would start mathtext, which a
+    name such as `$\\frac` could make fail)."""
+    return text.replace("$", r"\$")
+
+
 def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200) -> PlotInfo:
     """Draw every state over time with its safe interval; violating runs in red.
 
@@ -249,6 +255,8 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
     PlotInfo.  BadInput, before anything is drawn, for a wrong suffix or an empty file.
     """
     out = picture_path(out)
+    if max_runs < 0:
+        raise BadInput(f"--max-runs must be >= 0, got {max_runs}")
     meta = traj.meta
     names = meta["states"]
     n = len(names)
@@ -276,7 +284,7 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
         for r in bad_runs:
             x = traj.runs[r][:, i]
             ax.plot(np.arange(x.size), x, color="#de2d26", linewidth=1.6)
-        ax.set_title(names[i], fontsize=9)
+        ax.set_title(_plain(str(names[i])), fontsize=9)
         pad = 0.08 * (hi - lo)
         data = [traj.runs[r][:, i] for r in safe_runs + bad_runs]
         finite = np.concatenate(data)[np.isfinite(np.concatenate(data))] if data else np.array([])
@@ -286,8 +294,9 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
         if i // cols == rows - 1 or i + cols >= n:
             ax.set_xlabel("step")
     total = len(traj.runs)
-    fig.suptitle(f"{meta.get('problem', '')}, {meta.get('decomposition', '')}: {total} runs, "
-                 f"{total - len(bad_runs)} stayed in X (policy {meta.get('policy', '?')})",
+    fig.suptitle(f"{_plain(str(meta.get('problem', '')))}, "
+                 f"{_plain(str(meta.get('decomposition', '')))}: {total} runs, "
+                 f"{total - len(bad_runs)} stayed in X (policy {_plain(str(meta.get('policy', '?')))})",
                  fontsize=10)
     _save(fig, out)
     drawn = len(safe_runs) + len(bad_runs)

@@ -37,7 +37,7 @@ import numpy as np
 
 from symctl.codegen.step import load_step
 from symctl.errors import BadInput
-from symctl.files import atomic_open
+from symctl.files import atomic_open, read_limited
 from symctl.model.problem import Problem
 from symctl.use.controller import Controller
 from symctl.use.inputs import check_policy
@@ -124,11 +124,17 @@ class SimulationResult:
 
 
 def check_simulation(ctl: Controller, steps: int, policy: str = "first",
-                     disturbance: str | None = None) -> str | None:
+                     disturbance: str | None = None, *, runs: int = 1,
+                     seed: int = 0) -> str | None:
     """Validate the settings of `simulate` (BadInput naming the option); returns the
     disturbance mode it will use ("random" by default for a problem with disturbances,
-    None for one without).  Cheap: call it before drawing initial states."""
+    None for one without).  Cheap: call it before drawing initial states, so that a
+    history too large to keep (`--x0-random 10**8`) is refused before anything is drawn."""
     check_policy(policy)
+    if seed < 0:
+        raise BadInput(f"--seed must be >= 0, got {seed}")
+    if runs < 1:
+        raise BadInput(f"--x0-random must be >= 1, got {runs}")
     problem = ctl.problem
     if disturbance_box(problem) is None:
         if disturbance is not None:
@@ -141,6 +147,11 @@ def check_simulation(ctl: Controller, steps: int, policy: str = "first",
                            f"{', '.join(DISTURBANCE_MODES)}")
     if steps < 0:
         raise BadInput(f"--steps must be >= 0, got {steps}")
+    n_w = 0 if disturbance_box(problem) is None else len(problem.disturbance_names)
+    size = (steps + 1) * runs * (problem.n_states + ctl.n_inputs + n_w)
+    if size > MAX_HISTORY:
+        raise BadInput(f"{runs:,} runs x {steps:,} steps would keep {size:,} numbers (more than "
+                       f"{MAX_HISTORY:,}); use fewer runs or steps, or split the simulation")
     return disturbance
 
 
@@ -167,14 +178,13 @@ def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
     """
     rng = rng if rng is not None else np.random.default_rng()
     problem = ctl.problem
-    disturbance = check_simulation(ctl, steps, policy, disturbance)
-    box = disturbance_box(problem)
     x0 = np.asarray(x0, dtype=np.float64)
+    if x0.ndim != 2 or x0.shape[1] != problem.n_states or not len(x0):
+        raise BadInput(f"expected initial states of shape (N >= 1, {problem.n_states}), got "
+                       f"{x0.shape}")
     n_runs, n = x0.shape
-    size = (steps + 1) * n_runs * (n + ctl.n_inputs + (0 if box is None else len(box[0])))
-    if size > MAX_HISTORY:
-        raise BadInput(f"{n_runs} runs x {steps} steps would keep {size:,} numbers (more than "
-                       f"{MAX_HISTORY:,}); use fewer runs or steps, or split the simulation")
+    disturbance = check_simulation(ctl, steps, policy, disturbance, runs=n_runs)
+    box = disturbance_box(problem)
     dyn = dynamics or Dynamics(problem)
     p = ctl.n_inputs
     states = np.full((steps + 1, n_runs, n), np.nan)
@@ -360,28 +370,33 @@ class TrajectoryFile:
     safe: list[bool]
 
 
+MAX_TRAJECTORY_BYTES = 1 << 30
+"""Largest trajectory file `read_trajectories` reads."""
+
+
 def read_trajectories(path: str | Path) -> TrajectoryFile:
-    """Read a file written by `write_trajectories` (BadInput if it is not one)."""
+    """Read a file written by `write_trajectories` (BadInput if it is not one: every field it
+    uses is checked, so a file from elsewhere cannot cause an internal error)."""
     path = Path(path)
+    raw = read_limited(path, MAX_TRAJECTORY_BYTES, "trajectory file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot read ({exc.strerror})") from None
-    try:
+        text = raw.decode("utf-8")
         if path.suffix.lower() == ".json":
             data = json.loads(text)
-            meta = data["meta"]
-            runs = [np.array([[np.nan if v is None else v for v in row] for row in run["states"]],
-                             dtype=np.float64).reshape(-1, len(meta["states"]))
+            meta = _check_meta(data["meta"])
+            n = len(meta["states"])
+            runs = [np.array([[np.nan if v is None else _number(v) for v in row]
+                              for row in run["states"]], dtype=np.float64).reshape(-1, n)
                     for run in data["runs"]]
             safe = [bool(run["safe"]) for run in data["runs"]]
         else:
             first, _, rest = text.partition("\n")
             if not first.startswith("# meta: "):
                 raise ValueError("no '# meta:' line")
-            meta = json.loads(first[len("# meta: "):])
+            meta = _check_meta(json.loads(first[len("# meta: "):]))
             reader = csv.reader(rest.splitlines())
             header = next(reader)
+            status = header.index("status")
             n = len(meta["states"])
             by_run: dict[int, list[list[float]]] = {}
             bad: dict[int, bool] = {}
@@ -389,16 +404,38 @@ def read_trajectories(path: str | Path) -> TrajectoryFile:
                 if not row:
                     continue
                 r = int(row[0])
+                if len(row) < 2 + n or len(row) <= status:
+                    raise ValueError(f"a row of run {r} has {len(row)} columns")
                 by_run.setdefault(r, []).append([float(v) if v else np.nan for v in row[2:2 + n]])
-                bad[r] = bad.get(r, False) or row[header.index("status")] != "ok"
+                bad[r] = bad.get(r, False) or row[status] != "ok"
             runs = [np.array(by_run[r], dtype=np.float64).reshape(-1, n) for r in sorted(by_run)]
             safe = [not bad[r] for r in sorted(by_run)]
-    except (ValueError, KeyError, TypeError, IndexError, StopIteration) as exc:
+    except (ValueError, KeyError, TypeError, IndexError, StopIteration, RecursionError,
+            OverflowError) as exc:
         raise BadInput(f"{path}: not a trajectory file written by `symctl simulate` "
-                       f"({type(exc).__name__}: {exc})") from None
-    if meta.get("format") != "symctl-trajectories":
-        raise BadInput(f"{path}: not a trajectory file written by `symctl simulate`")
+                       f"({type(exc).__name__}: {str(exc)[:200]})") from None
     return TrajectoryFile(meta, runs, safe)
+
+
+def _number(v: object) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{v!r} is not a number")
+    return float(v)
+
+
+def _check_meta(meta: Any) -> dict[str, Any]:
+    """The meta of a trajectory file, with the fields `plot` reads checked."""
+    if not isinstance(meta, dict) or meta.get("format") != "symctl-trajectories":
+        raise ValueError("its meta does not say format symctl-trajectories")
+    names = meta.get("states")
+    if not (isinstance(names, list) and names and all(isinstance(v, str) for v in names)):
+        raise ValueError("meta.states must be a non-empty list of names")
+    for key in ("x_lo", "x_hi"):
+        bounds = meta.get(key)
+        if not (isinstance(bounds, list) and len(bounds) == len(names)
+                and all(math.isfinite(_number(v)) for v in bounds)):
+            raise ValueError(f"meta.{key} must be {len(names)} finite numbers")
+    return meta
 
 
 def violations_path(controller: str | Path, out: str | Path | None) -> Path:

@@ -112,9 +112,10 @@ def _states(ctl, rng, n=300):
     return np.concatenate(xs)
 
 
-def _build(tmp_path, ctl_file, decomposition, name="symctl"):
+def _build(tmp_path, ctl_file, decomposition, name="symctl", *extra):
     out = tmp_path / "c"
-    r = run("export", ctl_file, "-d", decomposition, "--format", "c", "-o", out, "--name", name)
+    r = run("export", ctl_file, "-d", decomposition, "--format", "c", "-o", out, "--name", name,
+            *extra)
     assert r.exit_code == 0, r.output
     assert f"wrote {out / (name + '.c')}" in r.stdout
     driver = out / "driver.c"
@@ -134,7 +135,8 @@ def _build(tmp_path, ctl_file, decomposition, name="symctl"):
                                                   ("ring3", "centralized")])
 def test_c_export_agrees_with_python(files, tmp_path, which, decomposition):
     ctl = load_controller(files[which], decomposition)
-    exe = _build(tmp_path, files[which], decomposition, name="ctl_" + which)
+    force = () if ctl.domain_size() else ("--force",)   # an empty domain is exported on demand
+    exe = _build(tmp_path, files[which], decomposition, "ctl_" + which, *force)
     rng = np.random.default_rng(8)
     xs = _states(ctl, rng)
     text = "".join("X " + " ".join(float(v).hex() for v in x) + "\n" for x in xs)
