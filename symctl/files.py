@@ -40,6 +40,13 @@ _NO_SPACE_TEXT = ("errno = 28", "errno = 27", "errno = 122", "No space left", "F
                   "Disk quota")
 
 
+def cache_root() -> Path:
+    """Where symctl keeps what it can always recompute (generated modules and their machine
+    code, proofs): ``$SYMCTL_CACHE_DIR``, else ``~/.cache/symctl``."""
+    root = os.environ.get("SYMCTL_CACHE_DIR")
+    return Path(root) if root else Path.home() / ".cache" / "symctl"
+
+
 def _umask() -> int:
     """The process umask, read without changing it where /proc allows."""
     try:
@@ -117,6 +124,19 @@ def check_output(path: str | Path, option: str = "--output") -> Path:
     if problem:
         raise BadInput(f"{option} {target}: {problem}")
     return check_target(target)
+
+
+def refuse_inputs(target: Path, inputs: list[str | Path], option: str = "--output") -> None:
+    """BadInput if `target` is one of the `inputs` of the command (the same file, whatever
+    the spelling of the path): writing would replace what was read."""
+    for source in inputs:
+        try:
+            same = Path(source).exists() and target.exists() and os.path.samefile(source, target)
+        except OSError:
+            same = False
+        if same:
+            raise BadInput(f"{option} {target}: this is the input file {source}; writing would "
+                           "replace it: choose another output name")
 
 
 def check_directory(path: str | Path, option: str = "--output") -> Path:
@@ -341,3 +361,18 @@ def read_limited(path: str | Path, max_bytes: int, what: str = "file") -> bytes:
     if len(data) > max_bytes:
         raise BadInput(f"{p}: the {what} is more than the {max_bytes:,} bytes allowed")
     return data
+
+
+def read_head(path: str | Path, n: int) -> bytes | None:
+    """The first `n` bytes of `path` (to recognise its format), or None if it is not a
+    regular file or cannot be read: never blocks on a FIFO nor reads a device (the caller's
+    loader then says what is wrong with it)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return None
+    with os.fdopen(fd, "rb") as fh:
+        try:
+            return fh.read(n) if stat.S_ISREG(os.fstat(fd).st_mode) else None
+        except OSError:
+            return None

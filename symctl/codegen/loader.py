@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import os
 import sys
 import tempfile
 from pathlib import Path
 from types import ModuleType
 
 from symctl.errors import BadInput
-from symctl.files import write_text
+from symctl.files import cache_root, write_text
 
 _LOADED: dict[str, ModuleType] = {}
 _FALLBACK: list[Path] = []
@@ -31,9 +30,7 @@ def cache_dir() -> Path:
     """Where generated modules (and Numba's cache of them) live."""
     if _FALLBACK:
         return _FALLBACK[0]
-    root = os.environ.get("SYMCTL_CACHE_DIR")
-    path = Path(root) if root else Path.home() / ".cache" / "symctl"
-    path = path / "generated"
+    path = cache_root() / "generated"
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError:
