@@ -113,3 +113,14 @@ def heterogeneous_ring(n: int, cells: int = 5, values: int = 3) -> str:
     lines.append("  local:")
     lines += [f"    - {{controlled: [T{k}], inputs: [u{k}]}}" for k in range(n)]
     return "\n".join(lines) + "\n"
+
+
+def reseal(path: Path) -> None:
+    """Recompute the content hash of an HDF5 file edited by a test, as a deliberate forger
+    would: the edit then passes the hash, and only the checks behind it can catch it."""
+    import h5py
+
+    from symctl.io.tree import A_CONTENT_HASH, content_hash, read_tree
+
+    with h5py.File(path, "r+") as fh:
+        fh.attrs[A_CONTENT_HASH] = content_hash(read_tree(fh, str(path), None))

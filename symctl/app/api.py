@@ -28,6 +28,7 @@ import numpy as np
 
 from symctl.app.batch import BatchReport, run_batch
 from symctl.errors import BadInput, Issue, ProblemError
+from symctl.files import read_head
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.specification import Box
@@ -93,11 +94,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, cells: int | None = 
 
 
 def _refuse_hdf5(path: Path) -> None:
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(len(HDF5_SIGNATURE))
-    except OSError:
-        return  # the problem loader says why it cannot be read
+    head = read_head(path, len(HDF5_SIGNATURE))  # None: the problem loader says why not
     if head == HDF5_SIGNATURE:
         from symctl.io.hdf5 import file_kind
 

@@ -191,6 +191,7 @@ def compare_json(report: CompareReport) -> dict[str, object]:
         "cells": p.total_cells(),
         "inputs": p.total_inputs(),
         "specification": p.specification.kind,
+        "reach": {"method": p.plan.method, "rounding": p.rounding},
         "decompositions": [
             {"name": r.name, "subsystems": len(r.subsystems), "domain": r.domain,
              "subsystem_domains": r.subsystem_domains, "steps": r.steps,
@@ -262,7 +263,8 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
     out = None if output is None else check_output(trajectory_path(output))
     plant_fn = None if plant is None else load_plant(plant)
     ctl = load_controller(controller, decomposition)
-    check_simulation(ctl, steps, policy, disturbance)
+    check_simulation(ctl, steps, policy, disturbance, seed=seed,
+                     runs=len(x0) if x0 else (1 if x0_random is None else x0_random))
     rng = np.random.default_rng(seed)
     xs = initial_states(ctl, x0, x0_random, rng)
     dynamics = None if plant_fn is None else PlantDynamics(
@@ -326,13 +328,15 @@ def plot_job(source: str | Path, output: str | Path | None = None, *,
 
 
 def export_job(controller: str | Path, fmt: str = "c", output: str | Path = ".", *,
-               decomposition: str | None = None, name: str = "symctl") -> Exported:
-    """Write the composed controller's tables as C99 or JSON into the directory `output`."""
+               decomposition: str | None = None, name: str = "symctl",
+               force: bool = False) -> Exported:
+    """Write the composed controller's tables as C99, JSON or SCOTS's .scs into the
+    directory `output` (an empty domain only with `force`)."""
     from symctl.use.controller import load_controller
     from symctl.use.export import check_export, export
 
     check_export(fmt, output, name)
-    return export(load_controller(controller, decomposition), fmt, output, name)
+    return export(load_controller(controller, decomposition), fmt, output, name, force=force)
 
 
 # --- batch -----------------------------------------------------------------------------------
