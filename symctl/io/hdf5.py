@@ -20,7 +20,7 @@ import h5py
 import numpy as np
 
 from symctl.bigint import to_text
-from symctl.errors import FormatError, ProblemError
+from symctl.errors import BadInput, FormatError, ProblemError, ResourceError
 from symctl.files import atomic_path, check_input
 from symctl.io import schema as S
 from symctl.io.checks import HEX64, Fields
@@ -158,13 +158,20 @@ def file_kind(path: str | Path) -> str | None:
 
 def read_tree_checked(path: str | Path) -> Node:
     """The file as a tree whose format version and content hash are right."""
-    with _open(path) as fh:
-        root = read_tree(fh, str(path), available_bytes())
+    try:
+        with _open(path) as fh:
+            root = read_tree(fh, str(path), available_bytes())
+    except (FormatError, ResourceError, BadInput):
+        raise
+    except (KeyError, OSError, RuntimeError, ValueError, TypeError, UnicodeDecodeError) as exc:
+        raise FormatError(f"{path}: the file is damaged, its structure cannot be read "
+                          f"({type(exc).__name__}: {exc})") from None
     top = Fields(str(path), "/", root)
     version = root.attrs.get(S.A_FORMAT)
     if not (isinstance(version, int | np.integer) and not isinstance(version, bool | np.bool_)
             and int(version) == S.FORMAT_VERSION):
-        raise FormatError(f"{path}: format_version {version!r} is not supported (this symctl "
+        shown = int(version) if isinstance(version, np.integer) else version
+        raise FormatError(f"{path}: format_version {shown!r} is not supported (this symctl "
                           f"reads {S.FORMAT_VERSION}); write the file again with `symctl "
                           "abstract` or `symctl synthesize`")
     stored = top.text(A_CONTENT_HASH)

@@ -172,7 +172,7 @@ def read_tree(fh: h5py.File, where: str, max_bytes: int | None) -> Node:
                 if obj.dtype.kind not in "biuf" and h5py.check_string_dtype(obj.dtype) is None:
                     raise FormatError(f"{where}: {child_path} has the unsupported type "
                                       f"{obj.dtype}")
-                total += int(np.prod(obj.shape, dtype=object)) * max(obj.dtype.itemsize, 8)
+                total += int(np.prod(obj.shape, dtype=object)) * obj.dtype.itemsize
                 shell = Node(attrs=_attrs(obj, child_path, where), data=np.zeros(0))
                 node.children[name] = shell
                 shells.append((child_path, obj, shell))
@@ -191,6 +191,8 @@ def read_tree(fh: h5py.File, where: str, max_bytes: int | None) -> Node:
                 shell.data = [str(v) for v in np.atleast_1d(ds.asstr()[()]).tolist()]
             else:
                 shell.data = np.asarray(ds[()])
+        except MemoryError:
+            raise ResourceError(f"{where}: {path} does not fit in memory") from None
         except (OSError, ValueError, TypeError, RuntimeError, UnicodeDecodeError) as exc:
             raise FormatError(f"{where}: {path} cannot be read ({exc}); the file is damaged") from None
     return root
