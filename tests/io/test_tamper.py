@@ -11,6 +11,7 @@ but still consistent controller) can only be caught by the hash; they are marked
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -172,23 +173,6 @@ CONTROLLER: dict[str, tuple[Edit, str | None]] = {
     "format_version_missing": (_delattr("/", "format_version"), "format_version None is not"),
 }
 
-ABSTRACTION: dict[str, tuple[Edit, str | None]] = {
-    "out_cleared": (_map(f"{SUB}/out", np.zeros_like), None),
-    "empty_range_not_out": (lambda fh: _empty_range_not_out(fh),
-                            "out: is false for a pair with an empty successor range"),
-    "out_cleared_where_boxes_exist": (lambda fh: _clear_out_keep_empty(fh), None),
-    "succ_hi_out_of_range": (_map(f"{SUB}/succ_hi", lambda a: np.full_like(a, 200)),
-                             "succ_hi: holds a cell index outside"),
-    "succ_lo_float": (_map(f"{SUB}/succ_lo", lambda a: a.astype(float)),
-                      "succ_lo: has dtype float64"),
-    "succ_lo_truncated": (_map(f"{SUB}/succ_lo", lambda a: a[:-1]), "succ_lo: has shape"),
-    "succ_dtypes_differ": (_map(f"{SUB}/succ_hi", lambda a: a.astype(np.uint16)),
-                           "succ_hi: has dtype uint16, but succ_lo has uint8"),
-    "succ_lo_negative": (lambda fh: _signed_boxes(fh, -3), "succ_lo: holds a cell index outside"),
-    "kind_controller": (_set("/", "kind", "controller"), "this is a controller file"),
-}
-
-
 def _empty_range_not_out(fh: h5py.File) -> None:
     g = fh[SUB]
     lo, hi, out = g["succ_lo"][()], g["succ_hi"][()], g["out"][()]
@@ -207,6 +191,23 @@ def _clear_out_keep_empty(fh: h5py.File) -> None:
     g = fh[CENTRAL]
     lo, hi, out = g["succ_lo"][()], g["succ_hi"][()], g["out"][()]
     g["out"][...] = out & (lo > hi).any(axis=2)
+
+
+ABSTRACTION: dict[str, tuple[Edit, str | None]] = {
+    "out_cleared": (_map(f"{SUB}/out", np.zeros_like), None),
+    "empty_range_not_out": (_empty_range_not_out,
+                            "out: is false for a pair with an empty successor range"),
+    "out_cleared_where_boxes_exist": (_clear_out_keep_empty, None),
+    "succ_hi_out_of_range": (_map(f"{SUB}/succ_hi", lambda a: np.full_like(a, 200)),
+                             "succ_hi: holds a cell index outside"),
+    "succ_lo_float": (_map(f"{SUB}/succ_lo", lambda a: a.astype(float)),
+                      "succ_lo: has dtype float64"),
+    "succ_lo_truncated": (_map(f"{SUB}/succ_lo", lambda a: a[:-1]), "succ_lo: has shape"),
+    "succ_dtypes_differ": (_map(f"{SUB}/succ_hi", lambda a: a.astype(np.uint16)),
+                           "succ_hi: has dtype uint16, but succ_lo has uint8"),
+    "succ_lo_negative": (lambda fh: _signed_boxes(fh, -3), "succ_lo: holds a cell index outside"),
+    "kind_controller": (_set("/", "kind", "controller"), "this is a controller file"),
+}
 
 
 @pytest.fixture(scope="module")
@@ -243,11 +244,9 @@ def _tampered(good: dict[str, Path], kind: str, edit: Edit, tmp_path: Path,
     shutil.copy(good[kind], path)
     with h5py.File(path, "r+") as fh:
         edit(fh)
-    if seal:
-        try:
+    if seal:   # (a structure such as a link is refused before any hash is computed)
+        with contextlib.suppress(FormatError):
             reseal(path)
-        except FormatError:   # a structure refused before any hash is computed (a link)
-            pass
     return path
 
 
