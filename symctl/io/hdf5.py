@@ -12,7 +12,7 @@ the domains.  Anything wrong is one `FormatError` naming the file and the field.
 
 from __future__ import annotations
 
-import contextlib
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,7 +21,7 @@ import numpy as np
 
 from symctl.bigint import to_text
 from symctl.errors import BadInput, FormatError, ProblemError, ResourceError
-from symctl.files import atomic_path, check_input
+from symctl.files import atomic_open, check_input
 from symctl.io import schema as S
 from symctl.io.checks import HEX64, Fields
 from symctl.io.tree import A_CONTENT_HASH, Node, content_hash, read_tree, write_tree
@@ -47,21 +47,21 @@ def write_results(path: str | Path, problem: Problem, results: list[Decompositio
     """Write an abstraction or controller file for the given decompositions."""
     root = results_tree(problem, results, kind)
     root.attrs[A_CONTENT_HASH] = content_hash(root)
-    with atomic_path(path) as tmp:
-        _write_file(tmp, root)
+    image = file_image(root)
+    with atomic_open(path, "wb") as fh:
+        fh.write(image)
 
 
-def _write_file(tmp: Path, root: Node) -> None:
-    """Write and close the file, closing it even when a write fails (a full disk): h5py
-    objects left open over a failed file would crash the interpreter later."""
-    fh = h5py.File(tmp, "w", track_order=True)
-    try:
+def file_image(root: Node) -> bytes:
+    """The bytes of the HDF5 file holding `root`, built in memory.
+
+    HDF5 never writes to disk itself: when its own writes fail (a full disk, a file size
+    limit), closing the file crashes the interpreter in h5py.  The image is written by
+    `symctl.files.atomic_open` instead, whose failures are plain errors."""
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w", track_order=True) as fh:
         write_tree(fh, root)
-    except BaseException:
-        with contextlib.suppress(OSError, RuntimeError, ValueError):
-            fh.close()
-        raise
-    fh.close()
+    return buffer.getvalue()
 
 
 def results_tree(problem: Problem, results: list[DecompositionResult], kind: str) -> Node:

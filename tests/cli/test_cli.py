@@ -270,7 +270,7 @@ def test_internal_error_exits_1_without_traceback(command, tiny, tmp_path, monke
 
 def test_failure_while_writing_leaves_no_file(tiny, tmp_path, monkeypatch):
     monkeypatch.delenv("SYMCTL_DEBUG", raising=False)
-    monkeypatch.setattr("symctl.io.hdf5.write_tree", _boom)   # fails with the file open
+    monkeypatch.setattr("symctl.io.hdf5.write_tree", _boom)   # fails while the file is built
     r = run("synthesize", tiny["ring3"], "-o", tmp_path / "out.h5")
     assert r.exit_code == 1, r.output
     assert "internal error: RuntimeError: boom" in r.output
