@@ -5,6 +5,7 @@ Python API state by state (H, eq. 9, the first policy); the JSON export holds th
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 
@@ -232,3 +233,82 @@ def test_export_errors(files, tmp_path):
 def test_help_has_an_example():
     r = run("export", "--help")
     assert r.exit_code == 0 and "Example:" in r.stdout
+
+
+# --- hardening: nothing from the problem reaches the C text unescaped ----------------------
+
+EVIL_NAME = 'evil */ int injected = 1; /* ??/ "quote" \\ back'
+
+
+@pytest.fixture(scope="module")
+def evil(tmp_path_factory):
+    """ring3 with a problem name and a decomposition name that try to end the comment."""
+    root = tmp_path_factory.mktemp("evil")
+    text = RING3.replace("name: ring3", f"name: '{EVIL_NAME}'").replace(
+        "  centralized:", '  "*?? end \\" ??= * int also_injected;":')
+    (root / "evil.yaml").write_text(text)
+    ctl = root / "evil.ctl.h5"
+    synthesize_job(root / "evil.yaml", None, ctl)
+    return ctl
+
+
+@pytest.mark.skipif(CC is None, reason="no C compiler")
+def test_names_cannot_inject_code(evil, tmp_path):
+    out = tmp_path / "c"
+    dec = '*?? end " ??= * int also_injected;'
+    r = run("export", evil, "-d", dec, "-o", out)
+    assert r.exit_code == 0, r.output
+    for name in ("symctl.c", "symctl.h"):
+        proc = subprocess.run([CC, "-std=c99", "-E", "-P", "-I", str(out), str(out / name)],
+                              capture_output=True, text=True, check=True)
+        assert "injected" not in proc.stdout            # only ever inside a comment
+    assert "evil * / int injected" in (out / "symctl.c").read_text()
+    proc = subprocess.run([CC, *CFLAGS, "-c", str(out / "symctl.c"), "-o", str(tmp_path / "x.o")],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_c_strings_and_comments_are_escaped():
+    from symctl.use.export import c_comment, c_string
+
+    assert c_comment("a */ b /* c ??/ d\n\x1b é") == "a * / b / * c ? ?/ d? ? ?"
+    assert "*/" not in c_comment("*/*/*/") and "??" not in c_comment("????")
+    assert c_string('say "hi" \\ ??= é') == '"say \\"hi\\" \\\\ \\?\\?= \\303\\251"'
+
+
+@pytest.mark.skipif(CC is None, reason="no C compiler")
+def test_a_header_of_another_export_does_not_compile(files, tmp_path):
+    """An old symctl.c beside a new symctl.h compiled before and consulted the wrong tables:
+    now the fingerprints differ and #error stops the build."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run("export", files["case1"], "-d", "overlapping", "-o", a).exit_code == 0
+    assert run("export", files["case1"], "-d", "centralized", "-o", b).exit_code == 0
+    fa = re.search(r"#define SYMCTL_FINGERPRINT 0x([0-9a-f]{15})\n", (a / "symctl.h").read_text())
+    assert fa and f'symctl_fingerprint[] = "{fa.group(1)}"' in (a / "symctl.c").read_text()
+    shutil.copy(b / "symctl.h", a / "symctl.h")
+    proc = subprocess.run([CC, *CFLAGS, "-c", str(a / "symctl.c"), "-I", str(a), "-o",
+                           str(tmp_path / "x.o")], capture_output=True, text=True, check=False)
+    assert proc.returncode != 0
+    assert "fingerprints differ" in proc.stderr
+
+
+def test_an_empty_domain_needs_force(files, tmp_path):
+    ctl = load_controller(files["case1"], "local")
+    assert ctl.domain_size() == 0
+    r = run("export", files["case1"], "-d", "local", "-o", tmp_path / "c")
+    assert r.exit_code == 2 and "dom C_c of 'local' is empty" in r.output and "--force" in r.output
+    assert not (tmp_path / "c").exists()
+    r = run("export", files["case1"], "-d", "local", "-o", tmp_path / "c", "--force")
+    assert r.exit_code == 0, r.output
+
+
+def test_a_controller_without_subsystems_is_refused(files, tmp_path):
+    from symctl.errors import BadInput
+    from symctl.use.controller import Controller
+    from symctl.use.export import export
+
+    ctl = load_controller(files["case1"], "overlapping")
+    empty = Controller(ctl.problem, "overlapping", [], ctl.path)
+    with pytest.raises(BadInput, match="has no subsystem"):
+        export(empty, "c", tmp_path / "c", force=True)
+    assert not (tmp_path / "c").exists()
