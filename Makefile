@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all install lint bench bench-quick batch clean
+.PHONY: demo test test-all install lint bench bench-quick bench-decompose batch clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -39,6 +39,10 @@ bench: $(STAMP)
 
 bench-quick: $(STAMP)
 	$(BIN)/python scripts/bench.py --quick
+
+# `symctl decompose`: the candidate table of a 1000-state family, --run on case 1
+bench-decompose: $(STAMP)
+	$(BIN)/python scripts/bench_decompose.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache bench batch.xml

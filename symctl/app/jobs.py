@@ -350,7 +350,6 @@ def batch_job(problems: list[str | Path], *, json_out: str | Path | None = None,
     return report
 
 
-
 # --- decompose -------------------------------------------------------------------------------
 
 def decompose_job(source: Source, **options: Any) -> DecomposeReport:
