@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all install lint bench bench-quick bench-distributed proto-blocks batch clean
+.PHONY: demo test test-all install lint bench bench-quick bench-distributed bench-decompose proto-blocks batch clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,10 @@ bench-distributed: $(STAMP)
 # PROTOTYPE: the centralized fixed point as rounds of block tasks (docs/distributed.md)
 proto-blocks: $(STAMP)
 	$(BIN)/python scripts/proto_block_sweep.py --halo-at 40,80
+
+# `symctl decompose`: the candidate table of a 1000-state family, --run on case 1
+bench-decompose: $(STAMP)
+	$(BIN)/python scripts/bench_decompose.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache bench batch.xml
