@@ -34,8 +34,10 @@ lint: $(STAMP)
 	$(BIN)/mypy symctl
 	$(BIN)/lint-imports
 
+# the SCOTS comparison (SCOTS beside it where SCOTS_DIR names SCOTS's example binaries),
+# then the paper's Table 3 rows
 bench: $(STAMP)
-	$(BIN)/python scripts/bench.py
+	$(BIN)/python scripts/bench.py --paper
 
 bench-quick: $(STAMP)
 	$(BIN)/python scripts/bench.py --quick
