@@ -49,6 +49,11 @@ def estimate(problem: Problem, name: str) -> Estimate:
         pairs += p
         # allowed table + domain + summed-area table (int64, padded) + row tables (<= pairs)
         synth += p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * min(p, 2**24)
+        if problem.specification.is_reach:
+            # steps after each allowed pair (at most int32), the invariance phase's allowed
+            # table, values and masks; the work lists keep within their own budget
+            # (`symctl.pipeline.attract.worklist_budget`)
+            synth += 5 * p + 8 * cells
         boxes += p * (2 * d * item + 1)
     return Estimate(name, pairs, synth, boxes)
 

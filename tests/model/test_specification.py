@@ -83,10 +83,11 @@ VEHICLE_SCOTS_TARGET_CELLS = 140        # its target.scs
 
 
 def _vehicle_masks(text: str):
-    from symctl.proofs.compile import compile_problem
+    """The vehicle's masks from the built problem (no reach plan is needed for them)."""
+    from symctl.model.problem import build_problem
     from symctl.spec.expand import load_problem_text
 
-    p = compile_problem(load_problem_text(text, "<vehicle>"))
+    p = build_problem(load_problem_text(text, "<vehicle>"))
     sub = p.decompositions["centralized"][0]
     return p, sub, unsafe_cells(p.specification, sub, p.boundaries), target_cells(
         p.specification, sub, p.boundaries)

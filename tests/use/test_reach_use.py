@@ -47,12 +47,15 @@ def files(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("stem, decomposition, policy", [
-    ("toy_reach_avoid", "centralized", "random"), ("toy_reach_avoid", "centralized", "fastest"),
-    ("toy_reach_avoid", "overlapping", "random"), ("toy_reach_avoid", "overlapping", "first"),
-    ("paper_case1_reach", "centralized", "random"), ("paper_case1_reach", "centralized", "center")])
-def test_ten_thousand_runs_keep_every_promise(files, stem, decomposition, policy):
-    check_closed_loop(load_controller(files[stem], decomposition), 10_000, policy, seed=11)
+@pytest.mark.parametrize("stem, decomposition, policy, runs", [
+    ("toy_reach_avoid", "centralized", "random", 10_000),
+    ("toy_reach_avoid", "centralized", "fastest", 10_000),
+    ("toy_reach_avoid", "overlapping", "random", 10_000),
+    ("toy_reach_avoid", "overlapping", "first", 10_000),
+    ("paper_case1_reach", "centralized", "random", 10_000),
+    ("paper_case1_reach", "centralized", "center", 1_000)])   # center: 256 inputs per state
+def test_ten_thousand_runs_keep_every_promise(files, stem, decomposition, policy, runs):
+    check_closed_loop(load_controller(files[stem], decomposition), runs, policy, seed=11)
 
 
 def test_the_value_decreases_at_every_step(files):
