@@ -13,11 +13,12 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from symctl.app import api
 from symctl.app.api import CheckReport, CompareReport, Source, SubsystemSize, as_problem, select
 from symctl.app.batch import BatchReport, batch_json, junit_xml, run_batch
+from symctl.app.decompose import DecomposeReport, find_decompositions
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
 from symctl.files import check_output, refuse_inputs, write_text
@@ -349,3 +350,11 @@ def init_job(name: str, output: str | Path | None = None, *, force: bool = False
     from symctl.app.starter import write_starter
 
     return write_starter(name, output, force=force)
+
+
+# --- decompose -------------------------------------------------------------------------------
+
+def decompose_job(source: Problem | str | Path, **options: Any) -> DecomposeReport:
+    """`symctl decompose`: candidate decompositions, their cost and, with ``run=True``,
+    their results (the options of `symctl.app.decompose.find_decompositions`)."""
+    return find_decompositions(source, **options)
