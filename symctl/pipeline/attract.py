@@ -33,22 +33,7 @@ from symctl.model.problem import Problem
 from symctl.model.specification import target_cells, unsafe_cells
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction
-from symctl.pipeline.resources import available_bytes
-from symctl.pipeline.synthesize import SubsystemController, synthesize_subsystem
-
-WORKLIST_SHARE = 4
-"""The work lists may use 1/WORKLIST_SHARE of the available memory for their predecessor
-lists; beyond it they fall back to sweeps (same result, no extra memory)."""
-
-DEFAULT_BUDGET = 1 << 30
-"""The work lists' memory budget where the available memory cannot be read."""
-
-
-def worklist_budget() -> int:
-    """Bytes the work lists' predecessor lists may take."""
-    avail = available_bytes()
-    return DEFAULT_BUDGET if avail is None else avail // WORKLIST_SHARE
-
+from symctl.pipeline.synthesize import SubsystemController, synthesize_subsystem, worklist_budget
 
 def subsystem_masks(problem: Problem, sub: Subsystem) -> tuple[np.ndarray, np.ndarray]:
     """(safe, target) cells of X^0_sigma for the specification (`symctl.model.specification`):
@@ -61,7 +46,8 @@ def subsystem_masks(problem: Problem, sub: Subsystem) -> tuple[np.ndarray, np.nd
 
 
 def _invariant(abstraction: Abstraction, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """(allowed, domain, pops): the maximal safety controller inside the cells of `start`."""
+    """(allowed, domain, pops): the maximal safety controller inside the cells of `start` (the
+    seeded work list while its predecessor lists fit `worklist_budget`, else sweeps)."""
     t = abstraction.tables
     allowed, domain, pops = safety_worklist(abstraction.shape, t.x_stride, t.in_off, t.tab_off,
                                             t.t_lo, t.t_hi, t.t_out,
@@ -91,7 +77,7 @@ def synthesize_for(problem: Problem, sub: Subsystem, abstraction: Abstraction,
         if safe.all():
             return synthesize_subsystem(abstraction, parallel)
         allowed, domain, pops = _invariant(abstraction, safe)
-        return SubsystemController(abstraction, allowed, domain, pops)
+        return SubsystemController(abstraction, allowed, domain, pops, "worklist")
     goal = target & safe
     stay = None
     if spec.stays(n_subsystems):
@@ -102,4 +88,5 @@ def synthesize_for(problem: Problem, sub: Subsystem, abstraction: Abstraction,
         allowed[goal] = stay[goal]
     after = successor_values(abstraction.shape, abstraction.tables, value, allowed,
                              parallel=parallel)
-    return SubsystemController(abstraction, allowed, value >= 0, depth, value=value, after=after)
+    return SubsystemController(abstraction, allowed, value >= 0, depth, "attractor", value=value,
+                               after=after)

@@ -28,7 +28,8 @@ class SubsystemController:
 
     ``sweeps`` counts the iterations of the fixed point (full sweeps of the safety operator,
     work-list pops, or attractor levels) and ``method`` says how it was reached
-    (`symctl.kernels.worklist.GameInfo`: "sweeps", "worklist" or "sweeps+worklist").
+    (`symctl.kernels.worklist.GameInfo`: "sweeps", "worklist" or "sweeps+worklist";
+    "attractor" for a reach specification, `symctl.pipeline.attract`).
     For a reach specification also ``value[c]``, the steps within which the controller
     forces the target from cell c (-1 outside the domain, 0 at the cells where the target is
     reached or kept), and ``after[c, v]``, the largest value over the successor box of each
