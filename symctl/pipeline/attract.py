@@ -35,6 +35,7 @@ from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction
 from symctl.pipeline.synthesize import SubsystemController, synthesize_subsystem, worklist_budget
 
+
 def subsystem_masks(problem: Problem, sub: Subsystem) -> tuple[np.ndarray, np.ndarray]:
     """(safe, target) cells of X^0_sigma for the specification (`symctl.model.specification`):
     safe = meeting no obstacle sigma avoids; target = target cells (all False for safety)."""
