@@ -2,7 +2,10 @@
 
 This is the one module that prints (`symctl.cli.app` renders through it).  Progress
 goes to stderr and only when stdout is a terminal (and not --quiet), so piped output
-stays clean.
+stays clean.  Every user string (names, labels, paths, messages) is printed as plain text:
+either with ``markup=False`` or through `rich.markup.escape`, so that ``[/]`` cannot crash
+a command and ``[link=...]`` cannot become a hyperlink (control characters are refused
+when the problem file is read, `symctl.spec.strings`).
 """
 
 from __future__ import annotations
@@ -42,8 +45,8 @@ _WIDTH = None if sys.stdout.isatty() else 160
 SIGMA, TIMES = "\u03c3", "\u00d7"
 DOM_SUB = f"|dom C*_{SIGMA}|"
 
-out = Console(highlight=False, soft_wrap=True, width=_WIDTH)
-err = Console(stderr=True, highlight=False, soft_wrap=True, width=_WIDTH)
+out = Console(highlight=False, emoji=False, soft_wrap=True, width=_WIDTH)
+err = Console(stderr=True, highlight=False, emoji=False, soft_wrap=True, width=_WIDTH)
 
 
 def show_problem_error(exc: ProblemError) -> None:
@@ -80,7 +83,7 @@ def progress_bars(quiet: bool) -> Iterator[Callable[[str, int, int], None]]:
 
     def update(step: str, done: int, total: int) -> None:
         if step not in tasks:
-            tasks[step] = bars.add_task(step, total=total)
+            tasks[step] = bars.add_task(escape(step), total=total)
         bars.update(tasks[step], completed=done)
 
     with bars:
@@ -184,6 +187,10 @@ def show_compare(report: CompareReport) -> None:
                   f"{r.domain / total:.4f}", _runs(r.subsystem_domains), *steps,
                   f"{sum(r.seconds.values()):.3f}")
     out.print(t)
+    status, _, why = p.reach_status.partition(" (")   # the verdict on one line, then why
+    out.print(f"reach method {p.plan.method}, {status}", markup=False, soft_wrap=False)
+    if why:
+        out.print(f"  ({why}", markup=False, soft_wrap=False)
     checks = (f"checks took {report.seconds['checks']:.3f} s" if report.checked
               else "checks skipped (--no-checks)")
     out.print(f"seconds: abstract + synthesize + count; {checks}",

@@ -1,11 +1,13 @@
-"""Names of the on-disk HDF5 layout, in one place (format_version 2; 1 is still read).
+"""Names of the on-disk HDF5 layout, in one place (format_version 2).
 
-Layout (all plain HDF5: datasets and attributes, no pickles)::
+Layout (all plain HDF5: datasets and attributes, no pickles, no links)::
 
     /                      attrs: format_version, kind ("abstraction"|"controller"),
                                   symctl_version, problem_name, problem_file,
                                   problem_text (the YAML, for provenance and reloading),
-                                  override_cells, override_values (0 = none)
+                                  override_cells, override_values (0 = none),
+                                  content_sha256 (hex SHA-256 of everything else, see
+                                  `symctl.io.tree.content_hash`)
     /states                names (utf-8), lo, hi, cells, boundaries (flat), boundary_offsets
     /inputs                names, lo, hi, values, grid (flat V_j), grid_offsets
     /decompositions        (creation order = file order of the decompositions)
@@ -13,28 +15,28 @@ Layout (all plain HDF5: datasets and attributes, no pickles)::
                                   files only), cells_total (|P| as a decimal string),
                                   n_subsystems
       /<k:03d>             one group per subsystem, in file order; attrs: label, domain_size,
-                           sweeps (iterations of the fixed point); datasets:
+                           sweeps; datasets:
                              modeled (I_sigma), controlled (mask of I^c in I_sigma),
                              inputs (J_sigma), shape, input_shape   -- always
                              succ_lo, succ_hi [cells, inputs, dims], out [cells, inputs]
                                                                     -- abstraction (kept)
                              allowed_bits [cells, ceil(inputs/8)] (numpy.packbits, big bit
                              order, along inputs), domain [cells]   -- controller
-                             value [cells], after [cells, inputs]   -- controller of a reach
-                             specification (format 2): steps to go per cell (-1 outside the
-                             domain) and the largest value over each allowed pair's successor
-                             box (-1 for the other pairs), in the narrowest signed integer type
-    /decompositions/<name> attrs (format 2, reach specifications): steps (the worst case over
-                                  the domain of the steps to the target; absent if empty)
 
 Cells are flat C-order indices over `shape` (the modeled states in I_sigma
 order); inputs are flat C-order indices over `input_shape`.  An empty successor
-range along a dimension is stored as lo > hi.  The specification itself is the
-problem text's `specification:` block (format 1 files predate it: safety of X).
+range along a dimension is stored as lo > hi (and its pair is Out).
+
+Version 2 added the content hash, version 3 the value tables of reach specifications:
+per controller subsystem ``value`` [cells] (steps to go, -1 outside the domain) and
+``after`` [cells, inputs] (the largest value over each allowed pair's successor box, -1
+for the others), in the narrowest signed integer type, and per decomposition the attribute
+``steps`` (the worst case over the domain).  Files of versions 1 and 2 (no hash, or no
+value tables) are refused with a message saying to write them again: a file that cannot be
+verified must not steer a controller.
 """
 
-FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
 
 KIND_ABSTRACTION = "abstraction"
 KIND_CONTROLLER = "controller"
@@ -63,13 +65,13 @@ D_GRID = "grid"
 D_GRID_OFFSETS = "grid_offsets"
 
 A_DOMAIN = "domain"
-A_STEPS = "steps"
 A_CELLS_TOTAL = "cells_total"
 A_N_SUBSYSTEMS = "n_subsystems"
 
 A_LABEL = "label"
 A_DOMAIN_SIZE = "domain_size"
 A_SWEEPS = "sweeps"
+A_STEPS = "steps"
 D_MODELED = "modeled"
 D_CONTROLLED = "controlled"
 D_SUB_INPUTS = "inputs"

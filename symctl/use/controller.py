@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from symctl.errors import BadInput
+from symctl.files import read_head
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.specification import Specification
@@ -585,10 +586,8 @@ def refuse_problem_file(path: str | Path) -> None:
     """BadInput, with the command that makes one, if `path` is a problem file (YAML) where a
     controller file is expected."""
     p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(len(HDF5_SIGNATURE))
-    except OSError:
+    head = read_head(p, len(HDF5_SIGNATURE))
+    if head is None:
         return  # read_results says why it cannot be read
     if head != HDF5_SIGNATURE and p.suffix.lower() in PROBLEM_SUFFIXES:
         raise BadInput(f"{p}: this is a problem file (YAML), not a controller file; synthesize "

@@ -162,13 +162,14 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
         raise BadInput(f"--style {style!r}: choose auto, voxels or scatter")
     n_dom, n_all = int(dom.sum()), int(dom.size)
     whole = f"|dom C*_{subsystem}| = {t.domain_size} of {t.domain.size} cells"
+    head = f"{_plain(p.name)}, {_plain(ctl.decomposition)}, subsystem {subsystem}: {whole}"
     if notes:
-        title = (f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: {whole}\n"
+        title = (f"{head}\n"
                  f"slice {'; '.join(notes)}: {n_dom} of {n_all} cells of the slice in the domain")
     else:
-        title = f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: {whole}"
+        title = head
     controlled = {i for i, c in zip(t.modeled, t.controlled, strict=True) if c}
-    labels = [f"{n} ({'controlled' if i in controlled else 'observed'})"
+    labels = [f"{_plain(n)} ({'controlled' if i in controlled else 'observed'})"
               for n, i in zip(names, kept, strict=True)]
     if d == 3:
         kind = _plot3(dom, bounds, labels, title, out, style)
@@ -301,6 +302,12 @@ def _plot1(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels
     return "1-D intervals"
 
 
+def _plain(text: str) -> str:
+    """A user string as literal text for matplotlib (a `$` would start mathtext, which a
+    name such as `$\\frac` could make fail)."""
+    return text.replace("$", r"\$")
+
+
 def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200) -> PlotInfo:
     """Draw every state over time with its safe interval (and the target's, for a reach
     specification, in yellow); violating runs in red.
@@ -316,6 +323,8 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
     PlotInfo.  BadInput, before anything is drawn, for a wrong suffix or an empty file.
     """
     out = picture_path(out)
+    if max_runs < 0:
+        raise BadInput(f"--max-runs must be >= 0, got {max_runs}")
     meta = traj.meta
     names = meta["states"]
     n = len(names)
@@ -347,8 +356,8 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
         for r in bad_runs:
             x = traj.runs[r][:, i]
             ax.plot(np.arange(x.size), x, color="#de2d26", linewidth=1.6)
-        ax.set_title(names[i], fontsize=9)
-        ax.set_ylabel(names[i])
+        ax.set_title(_plain(str(names[i])), fontsize=9)
+        ax.set_ylabel(_plain(str(names[i])))
         pad = 0.08 * (hi - lo)
         data = [traj.runs[r][:, i] for r in safe_runs + bad_runs]
         finite = np.concatenate(data)[np.isfinite(np.concatenate(data))] if data else np.array([])
@@ -360,10 +369,11 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
     total = len(traj.runs)
     drawn = len(safe_runs) + len(bad_runs)
     shown = f"all {total} runs drawn" if drawn == total else f"{drawn} of {total} runs drawn"
-    plant = f", plant {meta['plant']}" if meta.get("plant") else ""
-    fig.suptitle(f"{meta.get('problem', '')}, {meta.get('decomposition', '')}: "
+    plant = f", plant {_plain(str(meta['plant']))}" if meta.get("plant") else ""
+    fig.suptitle(f"{_plain(str(meta.get('problem', '')))}, "
+                 f"{_plain(str(meta.get('decomposition', '')))}: "
                  f"{total - len(bad_runs)} of {total} runs stayed in X ({shown}; policy "
-                 f"{meta.get('policy', '?')}{plant})", fontsize=10)
+                 f"{_plain(str(meta.get('policy', '?')))}{plant})", fontsize=10)
     _trajectory_legend(fig, bool(safe_runs), bool(bad_runs))
     _save(fig, out)
     return PlotInfo(str(out), "trajectories", f"{drawn} of {total} runs drawn, "
