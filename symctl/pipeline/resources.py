@@ -62,7 +62,14 @@ def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
     p = cells * inputs
     # allowed table + domain + summed-area table (int64, padded) + row tables (<= pairs)
     synth = p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * min(p, 2**24)
-    return Need(sub.label, p, synth, p * (2 * d * item + 1), p + cells)
+    result = p + cells
+    if problem.specification.is_reach:
+        # steps after each allowed pair (at most int32), the invariance phase's allowed
+        # table, values and masks; the work lists keep within their own budget
+        # (`symctl.pipeline.synthesize.worklist_budget`)
+        synth += 5 * p + 8 * cells
+        result += 4 * p + 4 * cells
+    return Need(sub.label, p, synth, p * (2 * d * item + 1), result)
 
 
 def estimate(problem: Problem, name: str) -> Estimate:
