@@ -39,7 +39,11 @@ dynamics:
   T2: "T2 + alpha*(T3 + T1 - 2*T2) + beta*(Te - T2) + gamma*(Th - T2)*u2"
   T3: "T3 + alpha*(T4 + T2 - 2*T3) + beta*(Te - T3) + gamma*(Th - T3)*u3"
   T4: "T4 + alpha*(T1 + T3 - 2*T4) + beta*(Te - T4) + gamma*(Th - T4)*u4"
-reach: {method: monotone}
+# rounding: nearest, as in problems/paper_case1.yaml (the same rows), so that Table 1's 8900
+# bounds the centralized domain below; with the sound default, `outward`, the centralized
+# domain is 8,880 cells (2 steps), inside the certified safety domain of the same size
+# (README, "Certified rounding"), and the compositional ones stay empty.
+reach: {method: monotone, rounding: nearest}
 decompositions:
   centralized:            # S_c^1: one subsystem, I = I^c = J = all
     - {controlled: [T1, T2, T3, T4], inputs: [u1, u2, u3, u4]}

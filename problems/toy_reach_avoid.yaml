@@ -5,8 +5,10 @@
 #
 # Expected (`expect:`), each computed independently of the kernels by the naive twins of
 # tests/naive.py (a Python abstraction from the corners of every box, the textbook safety
-# fixed point, the attractor from its definition) and, at the coarse grid --cells 2
-# --values 2, by enumerating every memoryless strategy:
+# fixed point, the attractor from its definition; they evaluate in plain floats, so they
+# are compared at `rounding: nearest`) and, on a tiny grid, by enumerating every memoryless
+# strategy.  The file itself uses the sound default, outward rounding, whose boxes contain
+# the nearest ones: its domains lie inside the nearest domains, and here they are equal:
 #   centralized: 56 of 64 cells reach the target, in at most 5 steps (the 4 obstacle cells
 #     and 4 cells of the row y in [0, 0.5] behind it cannot);
 #   overlapping: 34 cells, at most 4 steps.  A decomposition with several subsystems solves

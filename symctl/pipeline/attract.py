@@ -85,6 +85,7 @@ def synthesize_for(problem: Problem, sub: Subsystem, abstraction: Abstraction,
         stay_allowed, goal, _ = _invariant(abstraction, goal)
         stay = stay_allowed
     allowed, value, depth = _attractor(abstraction, safe, goal, spec.horizon)
+    depth = max(depth, 0)   # the levels computed (the file format counts them from 0)
     if stay is not None:
         allowed[goal] = stay[goal]
     after = successor_values(abstraction.shape, abstraction.tables, value, allowed,

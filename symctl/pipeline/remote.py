@@ -13,7 +13,9 @@ itself and generates and compiles its own reach functions (its own Numba cache).
 reach plan the client proved (`symctl.model.plan.ReachPlan`: plain data, signs and
 bounds per row) goes along, so the proofs are not redone on every worker.  What comes
 back (`SubsystemOutcome`) is compact: the allowed table and the domain as packed bits,
-and the factored row tables only when the client compares decompositions.
+for a reach specification the value tables (`symctl.pipeline.attract`), and the factored
+row tables only when the client compares decompositions.  Subsystems share a task when
+they share an abstraction and, under a specification, their target and unsafe cells.
 
 Nothing here imports dask: these are plain functions that any executor can run.
 """
@@ -36,9 +38,11 @@ from symctl.model.plan import ReachPlan
 from symctl.model.problem import Problem, build_problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem, sharing_key
+from symctl.pipeline.attract import subsystem_masks, synthesize_for
 from symctl.pipeline.compare import ENUMERATION_LIMIT
 from symctl.pipeline.run import DecompositionResult, SubsystemResult, composed_domain_size
-from symctl.pipeline.synthesize import SubsystemController, synthesize_subsystem
+from symctl.pipeline.steps import worst_case_steps
+from symctl.pipeline.synthesize import SubsystemController
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import FlatProblem, load_problem_text
 from symctl.version import __version__
@@ -128,6 +132,8 @@ class SubsystemOutcome:
     seconds: dict[str, float] = field(default_factory=dict)  # compile, abstract, synthesize, cpu
     worker: str = ""
     error: UserError | None = None
+    value: np.ndarray | None = None          # reach specifications: steps to go per cell
+    after: np.ndarray | None = None          # ... and after each allowed pair
 
     def controller(self, abstraction: Abstraction | None) -> SubsystemController:
         """C*_sigma unpacked: ``allowed[c, v]`` and ``domain[c]`` as booleans."""
@@ -136,7 +142,8 @@ class SubsystemOutcome:
         n_inputs = int(np.prod(self.input_shape, dtype=np.int64))
         allowed = np.unpackbits(self.allowed_bits, axis=1, count=n_inputs).astype(bool)
         domain = np.unpackbits(self.domain_bits, count=n_cells).astype(bool)
-        return SubsystemController(abstraction, allowed, domain, self.sweeps)
+        return SubsystemController(abstraction, allowed, domain, self.sweeps, value=self.value,
+                                   after=self.after)
 
 
 def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
@@ -161,7 +168,8 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
         t1 = time.perf_counter()
         abstraction = abstract_subsystem(problem, sub)
         t2 = time.perf_counter()
-        ctl = synthesize_subsystem(abstraction)
+        ctl = synthesize_for(problem, sub, abstraction,
+                             len(problem.decompositions[task.decomposition]))
         t3 = time.perf_counter()
     except (ProblemError, BadInput, FormatError, ResourceError) as exc:
         return SubsystemOutcome(worker=where, error=exc)
@@ -169,7 +177,7 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
         abstraction.shape, abstraction.input_shape, np.packbits(ctl.allowed, axis=1),
         np.packbits(ctl.domain), ctl.sweeps, abstraction.tables if task.keep_tables else None,
         {"compile": t1 - t0, "abstract": t2 - t1, "synthesize": t3 - t2,
-         "cpu": time.thread_time() - cpu0}, where)
+         "cpu": time.thread_time() - cpu0}, where, value=ctl.value, after=ctl.after)
 
 
 def preload() -> None:
@@ -196,8 +204,15 @@ def plan_groups(problem: Problem, name: str) -> list[Group]:
     (in file order of their first member)."""
     token = ProblemText.of(problem).token
     members: dict[str, list[int]] = {}
+    spec = problem.specification
     for k, sub in enumerate(problem.decompositions[name]):
-        digest = hashlib.sha256(repr(sharing_key(problem, sub)).encode()).hexdigest()[:32]
+        h = hashlib.sha256(repr(sharing_key(problem, sub)).encode())
+        if spec.target is not None or spec.obstacles:   # the controller depends on them too
+            for mask in subsystem_masks(problem, sub):
+                h.update(mask.tobytes())
+            h.update(repr((spec.kind, spec.horizon, len(problem.decompositions[name]) > 1))
+                     .encode())
+        digest = h.hexdigest()[:32]
         members.setdefault(f"symctl-subsystem-{token[:16]}-{digest}", []).append(k)
     return [Group(name, tuple(ks), key) for key, ks in members.items()]
 
@@ -231,8 +246,8 @@ def assemble(problem: Problem, name: str, groups: list[Group],
             abstraction = (None if out.tables is None else
                            Abstraction(subs[k], out.shape, out.input_shape, out.tables))
             shared = shared or out.controller(abstraction)
-            slots[k] = SubsystemResult(subs[k], abstraction, SubsystemController(
-                abstraction, shared.allowed, shared.domain, shared.sweeps))
+            slots[k] = SubsystemResult(subs[k], abstraction, dataclasses.replace(
+                shared, abstraction=abstraction))
     results = [r for r in slots if r is not None]
     assert len(results) == len(subs), "a subsystem without its group"
     result = DecompositionResult(name, results)
@@ -240,5 +255,6 @@ def assemble(problem: Problem, name: str, groups: list[Group],
     if count:
         t0 = time.perf_counter()
         result.domain = composed_domain_size(problem, result)
+        result.steps = worst_case_steps(problem, result)
         result.seconds["count"] = time.perf_counter() - t0
     return result

@@ -73,9 +73,20 @@ def _brute_id(case: object) -> str:
     return f"{label}-{'-'.join(f'{k}{v}' for k, v in overrides.items()) or 'file'}"
 
 
+def _nearest(text: str) -> str:
+    """`text` with round-to-nearest reach boxes, the naive twins' plain float semantics."""
+    if "rounding:" in text:
+        return text.replace("rounding: outward", "rounding: nearest")
+    if "reach: {method: monotone}" in text:
+        return text.replace("reach: {method: monotone}", "reach: {method: monotone, "
+                            "rounding: nearest}")
+    return text.replace("\ndecompositions:", "\nreach: {rounding: nearest}\ndecompositions:", 1)
+
+
 @pytest.mark.parametrize("label, text, overrides", BRUTE, ids=[_brute_id(b) for b in BRUTE])
 def test_controllers_equal_the_brute_force(label, text, overrides):
-    problem = compile_text(text, **overrides)
+    """At nearest rounding (the naive abstraction evaluates in plain floats)."""
+    problem = compile_text(_nearest(text), **overrides)
     for name, subs in problem.decompositions.items():
         result = run_decomposition(problem, name)
         naive = [naive_specified(problem, sub, len(subs)) for sub in subs]
@@ -128,7 +139,7 @@ specification:
 @pytest.mark.parametrize("text", [TINY, TINY.replace("[1.2, 1.8], y: [0, 0.8]",
                                                      "[0.2, 0.8], y: [1.2, 1.8]")])
 def test_values_are_the_best_memoryless_strategies(text):
-    problem, result = _run(text, "centralized")
+    problem, result = _run(_nearest(text), "centralized")
     sub, ctl = result.subsystems[0].subsystem, result.subsystems[0].controller
     best = strategy_values(problem, sub)
     value = np.full(ctl.domain.size, -1)
@@ -140,12 +151,20 @@ def test_values_are_the_best_memoryless_strategies(text):
 # --- the bundled problems' expectations ------------------------------------------------------
 
 def test_the_toy_gives_its_brute_force_expectations():
-    """problems/toy_reach_avoid.yaml's `expect:` (brute force: the test above, at its grid)."""
+    """problems/toy_reach_avoid.yaml's `expect:`, from the brute force above (at nearest
+    rounding, at its grid).  The file uses the sound default, outward rounding: its boxes
+    contain the nearest ones, so its domains lie inside the nearest domains (pointwise,
+    checked) and here equal them."""
     problem = bundled("toy_reach_avoid.yaml")
+    assert problem.rounding == "outward"
+    nearest = compile_text(_nearest(TOY))
     for name, exp in problem.flat.expect.items():
         r = run_decomposition(problem, name)
+        n = run_decomposition(nearest, name)
         assert (r.domain, r.subsystem_domains, r.steps) == (exp.domain, exp.subsystem_domains,
                                                             exp.max_steps)
+        assert (n.domain, n.steps) == (r.domain, r.steps)
+        assert not (_domain_cells(problem, r) & ~_domain_cells(nearest, n)).any()
 
 
 def test_a_ring_room_cannot_be_kept_in_its_target_with_neighbours_anywhere_in_x():

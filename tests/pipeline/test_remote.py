@@ -22,7 +22,7 @@ from symctl.pipeline.remote import (
 from symctl.pipeline.resources import guard_tasks, subsystem_need
 from symctl.pipeline.run import run_decomposition
 
-from conftest import RING3, bundled, compile_text, heterogeneous_ring
+from conftest import RING3, ROOT, bundled, compile_text, heterogeneous_ring
 
 
 def _through_tasks(problem, name, keep_tables=True):
@@ -122,3 +122,34 @@ def test_a_task_larger_than_the_smallest_worker_is_refused_before_it_is_sent():
     guard_tasks(problem, tasks, need.total(), force=False)
     guard_tasks(problem, tasks, 1, force=True)
     guard_tasks(problem, tasks, None, force=False)
+
+
+REACH_CASES = [("toy", lambda: bundled("toy_reach_avoid.yaml")),
+               ("toy-stay", lambda: compile_text((ROOT / "problems" / "toy_reach_avoid.yaml")
+                                                 .read_text().replace("kind: reach_avoid",
+                                                                      "kind: reach_and_stay"))),
+               ("ring-reach", lambda: bundled("paper_case1_reach.yaml", cells=8, values=2))]
+
+
+@pytest.mark.parametrize("make", [m for _, m in REACH_CASES], ids=[n for n, _ in REACH_CASES])
+def test_reach_specifications_travel_with_their_value_tables(make):
+    """Tasks of a reach specification give the in-process controller (values, steps after
+    each input, worst-case steps), and subsystems with other target or unsafe cells are
+    other tasks even when their abstraction is shared."""
+    problem = make()
+    for name in problem.decompositions:
+        got, _ = _through_tasks(problem, name)
+        want = run_decomposition(problem, name)
+        assert_same_result(got, want)
+        assert got.steps == want.steps
+        for ra, rb in zip(got.subsystems, want.subsystems, strict=True):
+            np.testing.assert_array_equal(ra.controller.value, rb.controller.value)
+            np.testing.assert_array_equal(ra.controller.after, rb.controller.after)
+
+
+def test_a_shared_abstraction_with_other_targets_is_another_task():
+    text = (ROOT / "problems" / "paper_case2.yaml").read_text().split("\nexpect:")[0]
+    plain = compile_text(text, cells=4, values=3)
+    target = compile_text(text + "\nspecification:\n  kind: reach_and_stay\n"
+                          "  target: {\"T[5]\": [19.5, 21]}\n", cells=4, values=3)
+    assert len(plan_groups(target, "overlapping")) > len(plan_groups(plain, "overlapping"))

@@ -25,7 +25,7 @@ from symctl.io import schema as S
 from symctl.use.controller import load_controller
 from symctl.use.simulate import REASON_MISSED_T, STATUS_REACHED, read_trajectories, simulate
 
-from conftest import PROBLEMS
+from conftest import PROBLEMS, reseal
 from loop_support import check_closed_loop
 
 runner = CliRunner()
@@ -111,9 +111,10 @@ def test_simulate_reports_the_entry_step(files, tmp_path):
     assert r.exit_code == 0 and "and stayed in it" in r.stdout
 
 
-def test_a_tampered_value_table_is_caught_in_the_loop(files, tmp_path):
-    """A file whose values promise too few steps (consistent tables otherwise): simulate
-    finds the runs that miss T within the promised bound, exits 1, saves them."""
+def test_a_forged_value_table_is_caught_in_the_loop(files, tmp_path):
+    """A forger who lowers the promised steps and reseals the file (consistent tables, a
+    valid hash): simulate finds the runs that miss T within the promised bound, exits 1
+    and saves them."""
     bad = tmp_path / "bad.ctl.h5"
     bad.write_bytes(files["toy_reach_avoid"].read_bytes())
     with h5py.File(bad, "r+") as fh:
@@ -121,6 +122,7 @@ def test_a_tampered_value_table_is_caught_in_the_loop(files, tmp_path):
         value = g[S.D_VALUE][()]
         del g[S.D_VALUE]
         g[S.D_VALUE] = np.where(value > 1, 1, value)
+    reseal(bad)
     r = run("simulate", bad, "-d", "centralized", "--x0-random", "200", "--seed", "2",
             "-o", tmp_path / "t.csv")
     assert r.exit_code == 1, r.output
@@ -128,37 +130,40 @@ def test_a_tampered_value_table_is_caught_in_the_loop(files, tmp_path):
     assert (tmp_path / "t.violations.csv").exists()
 
 
+def _replace(g, name, data):
+    del g[name]
+    g[name] = data
+
+
 @pytest.mark.parametrize("edit, message", [
-    (lambda g: g.__setitem__(S.D_VALUE + "_", 0), None),
-    (lambda g: (g.__delitem__(S.D_VALUE), g.__setitem__(S.D_VALUE, np.full(64, -1, np.int8))),
-     "the value tables disagree with the allowed inputs"),
-    (lambda g: (g.__delitem__(S.D_VALUE), g.__setitem__(S.D_VALUE, np.zeros(3, np.int8))),
-     "do not fit the controller"),
-    (lambda g: (g.__delitem__(S.D_VALUE), g.__setitem__(S.D_VALUE, np.zeros(64))),
-     "value tables must be signed integers"),
-    (lambda g: (g.__delitem__(S.D_VALUE), g.__delitem__(S.D_AFTER)), "the value tables are missing"),
+    (lambda g: _replace(g, S.D_VALUE, np.full(64, -1, np.int8)), "the value tables disagree"),
+    (lambda g: _replace(g, S.D_VALUE, np.zeros(3, np.int8)), S.D_VALUE),
+    (lambda g: _replace(g, S.D_VALUE, np.zeros(64)), S.D_VALUE),
+    (lambda g: _replace(g, S.D_AFTER, np.full((64, 49), -2, np.int8)), "below -1"),
+    (lambda g: (g.__delitem__(S.D_VALUE), g.__delitem__(S.D_AFTER)), S.D_VALUE),
 ])
 def test_a_file_with_wrong_value_tables_is_refused(files, tmp_path, edit, message):
+    """Even resealed (the hash passes), value tables that do not fit the controller or its
+    specification are refused: exit 2 naming the file and the field."""
     bad = tmp_path / "bad.ctl.h5"
     bad.write_bytes(files["toy_reach_avoid"].read_bytes())
     with h5py.File(bad, "r+") as fh:
         edit(fh[S.G_DECOMPOSITIONS]["centralized"]["000"])
+    reseal(bad)
     r = run("simulate", bad, "-d", "centralized")
-    if message is None:
-        assert r.exit_code == 0, r.output   # an extra dataset is ignored
-    else:
-        assert r.exit_code == 2 and message in r.output, r.output
+    assert r.exit_code == 2 and message in r.output and str(bad) in r.output, r.output
 
 
-def test_format_1_files_still_load(tmp_path):
-    """A safety controller written before the value tables (format_version 1) loads."""
+def test_files_written_before_the_value_tables_are_refused(tmp_path):
+    """Format 3 carries the value tables and a content hash; older files cannot be verified
+    and are refused with what to do (the house rule of `symctl.io.schema`)."""
     path = tmp_path / "old.ctl.h5"
     synthesize_job(PROBLEMS / "paper_case1.yaml", ["overlapping"], path)
     with h5py.File(path, "r+") as fh:
-        fh.attrs[S.A_FORMAT] = 1
-    ctl = load_controller(path)
-    assert ctl.domain_size() == 8710 and not ctl.is_reach
-    assert run("simulate", path, "--x0-random", "3").exit_code == 0
+        fh.attrs[S.A_FORMAT] = 2
+    r = run("simulate", path, "--x0-random", "3")
+    assert r.exit_code == 2 and "format_version 2 is not supported" in r.output
+    assert "write the file again" in r.output
 
 
 def test_fastest_needs_a_reach_controller(tmp_path):
