@@ -13,7 +13,9 @@ Where ``SCOTS_DIR`` names a directory with SCOTS v0.2's example binaries (``dcdc
 checkout, nothing of SCOTS is part of symctl), the DC-DC rows run SCOTS too, interleaved
 with symctl (symctl, SCOTS, symctl, ...), in a scratch directory (SCOTS writes .scs files
 into its working directory and exits with status 1 on success), and print the ratio.
-Without it the SCOTS column shows the reference figures measured for the issue.
+The vehicle row (SCOTS's reach-avoid example at SCOTS's grid, problems/vehicle.yaml) runs
+SCOTS's ``vehicle`` binary the same way.  Without SCOTS_DIR the SCOTS column shows the
+reference figures measured for the issues.
 
     python scripts/bench.py [--quick] [--reps N] [--only TEXT] [--paper] [--out FILE]
 """
@@ -57,6 +59,10 @@ REFERENCE = {
     "ring 1,000,000 rooms λT=10": {"scots": None, "before": None,
                                    "target": "≤ 60 s, ≤ 8 GB (100,000 rooms: 27 s)"},
     "empty cache: compare case1": {"scots": None, "before": (13.5, None), "target": "≤ 10 s"},
+    # SCOTS v0.2's examples/vehicle (c2e5cce, g++ -O3, unloaded 2-core Xeon): cells that reach
+    # the target (48,018 winning + 140 target cells); symctl had no reach specification before
+    "vehicle reach-avoid": {"scots": (2.06, 260, 48158), "before": None,
+                            "target": "SCOTS's grid in under a minute; beside SCOTS"},
 }
 
 # SCOTS's DC-DC grid at eta * factor: the union of its safe cells (problems/dcdc_scots_grid.yaml)
@@ -204,6 +210,34 @@ def case_dcdc(factor: float, reps: int, row: Row) -> None:
         shutil.rmtree(scratch, ignore_errors=True)
 
 
+def case_vehicle(reps: int, row: Row) -> None:
+    """SCOTS's vehicle at SCOTS's grid (problems/vehicle.yaml), interleaved with SCOTS's own
+    `vehicle` binary where SCOTS_DIR has one."""
+    args = ["compare", str(PROBLEMS / "vehicle.yaml"), "--no-checks"]
+    scots = scots_binary("vehicle")
+    scratch = Path(tempfile.mkdtemp(prefix="symctl-bench-scots-"))
+    symctl_json(args)  # warm
+    try:
+        for _ in range(reps):
+            r, data = symctl_json(args)
+            row.symctl.append(r.seconds)
+            row.rss_mb = max(row.rss_mb, r.rss_mb)
+            dec = data["decompositions"][0]
+            row.cells = dec["domain"]
+            sec = dec["seconds"]
+            row.detail = (f"abstract {sec['abstract']:.3f} s + synthesize "
+                          f"{sec['synthesize']:.3f} s; worst case {dec['steps']} steps "
+                          "(SCOTS: 473)")
+            if scots is not None:
+                s = measured([str(scots)], cwd=scratch, ok=(0, 1))
+                found = re.search(r"Winning domain size:\s*(\d+)", s.out.replace("\r", "\n"))
+                row.scots.append(s.seconds)
+                row.scots_rss_mb = max(row.scots_rss_mb, s.rss_mb)
+                row.scots_cells = int(found.group(1)) + 140 if found else None  # + target
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def case_symctl(args: list[str], reps: int, row: Row, warm: bool = True) -> None:
     if warm:
         symctl_json(args)
@@ -274,6 +308,7 @@ def cases(quick: bool) -> list[tuple[str, object]]:
         ("centralized λT=40", lambda reps, row: case_symctl(centralized(40), reps, row)),
         ("ring 1,000,000 rooms λT=10", lambda reps, row: case_ring(1_000_000, reps, row)),
         ("empty cache: compare case1", case_cold),
+        ("vehicle reach-avoid", case_vehicle),
     ]
     heavy = ("eta/4", "λT=30", "λT=40", "1,000,000")
     return [c for c in out if not (quick and any(h in c[0] for h in heavy))]

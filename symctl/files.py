@@ -371,8 +371,15 @@ def read_head(path: str | Path, n: int) -> bytes | None:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError:
         return None
+    try:
+        regular = stat.S_ISREG(os.fstat(fd).st_mode)
+    except OSError:
+        regular = False
+    if not regular:   # a directory cannot even be wrapped in a file object
+        os.close(fd)
+        return None
     with os.fdopen(fd, "rb") as fh:
         try:
-            return fh.read(n) if stat.S_ISREG(os.fstat(fd).st_mode) else None
+            return fh.read(n)
         except OSError:
             return None

@@ -183,7 +183,7 @@ def specification_summary(problem: Problem) -> str:
         text += (f"; decompositions with several subsystems ({', '.join(several)}) solve it "
                  "as reach_and_stay, the compositional construction (sound for "
                  f"{spec.kind}, possibly a smaller domain)")
-    return text
+    return "\n".join([text, *(f"note: {n}" for n in spec.notes)])
 
 
 def check(problem: Source, *, cells: int | None = None, values: int | None = None) -> CheckReport:

@@ -79,7 +79,7 @@ SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", metavar="ADDRESS", help="Run on the dask scheduler at ADDRESS, e.g. "
     "tcp://127.0.0.1:8786 (default: $SYMCTL_SCHEDULER; needs symctl[distributed]).")]
 WorkersOpt = Annotated[int | None, typer.Option(
-    "--workers", help="Run on a local dask cluster of N worker processes (needs "
+    "--workers", metavar="N", help="Run on a local dask cluster of N worker processes (needs "
     "symctl[distributed]).")]
 
 

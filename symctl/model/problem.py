@@ -176,9 +176,8 @@ def build_problem(flat: FlatProblem) -> Problem:
             where = row.field + (f" (for {row.state})" if row.binding else "")
             issues.append(Issue(where, str(exc), "fix the expression"))
     boundaries = tuple(cell_boundaries(s.lo, s.hi, s.count) for s in states)
-    specification, spec_issues = build_specification(flat.specification, s_index, boundaries,
-                                                     [s.name for s in states])
-    issues += spec_issues
+    specification = build_specification(flat.specification, s_index, boundaries,
+                                        [s.name for s in states])
     if issues:
         raise ProblemError(flat.file, issues)
     u_lo = np.array([u.lo for u in inputs], dtype=np.float64)

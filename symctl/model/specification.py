@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from symctl.errors import Issue
 from symctl.model.subsystem import Subsystem
 from symctl.spec.specification import FlatBox, FlatSpecification
 
@@ -66,6 +65,9 @@ class Specification:
     horizon: int | None = None
     declared: bool = False
     modelers: dict[str, tuple[tuple[int, ...], ...]] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+    """What `symctl check` should say about the specification on this grid (e.g. a target
+    that contains no whole cell, so that every domain is empty)."""
 
     @property
     def is_reach(self) -> bool:
@@ -148,22 +150,21 @@ def _box(flat: FlatBox, index: dict[str, int]) -> Box:
 
 
 def build_specification(flat: FlatSpecification, index: dict[str, int],
-                        boundaries: Sequence[np.ndarray],
-                        names: Sequence[str]) -> tuple[Specification, list[Issue]]:
-    """The compiled specification, and an issue per state along which the target contains
-    no whole cell of the grid (then no cell at all is a target cell)."""
+                        boundaries: Sequence[np.ndarray], names: Sequence[str]) -> Specification:
+    """The compiled specification, with a note per state along which the target contains no
+    whole cell of the grid: then no cell is a target cell and every domain is empty, which
+    is a result (a coarse grid of a `--cells` sweep), not an error of the file."""
     target = None if flat.target is None else _box(flat.target, index)
-    issues = []
+    notes = []
     if target is not None:
         for m, i in enumerate(target.states):
             if not _contained(boundaries[i], target.lo[m], target.hi[m]).any():
                 b = boundaries[i]
-                issues.append(Issue(
-                    f"{target.label}.{names[i]}",
-                    f"[{target.lo[m]:g}, {target.hi[m]:g}] contains no whole cell of "
-                    f"{names[i]} (cells of width {(b[-1] - b[0]) / (b.size - 1):g} from "
-                    f"{b[0]:g}), so no cell is a target cell",
-                    "enlarge the target's interval or use more cells"))
+                notes.append(f"{target.label}.{names[i]} = [{target.lo[m]:g}, "
+                             f"{target.hi[m]:g}] contains no whole cell of {names[i]} (cells "
+                             f"of width {(b[-1] - b[0]) / (b.size - 1):g} from {b[0]:g}): no "
+                             "cell is a target cell, every domain is empty; enlarge the "
+                             "interval or use more cells")
     obstacles = tuple(_box(o, index) for o in flat.avoid)
     return Specification(flat.kind, target, obstacles, flat.horizon, flat.declared,
-                         dict(flat.modelers)), issues
+                         dict(flat.modelers), tuple(notes))

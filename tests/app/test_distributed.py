@@ -112,7 +112,7 @@ def test_local_workers_give_the_in_process_numbers_tables_and_files(tmp_path):
     assert run("synthesize", CASE1, "-o", a, "-q").exit_code == 0
     r = run("synthesize", CASE1, "-o", b, "-q", "--workers", "2")
     assert r.exit_code == 0, r.output
-    assert "centralized: 1 subsystems, |dom C_c| = 8,900" in r.stdout
+    assert "centralized: 1 subsystem, |dom C_c| = 8,900" in r.stdout
     assert "overlapping: 4 subsystems, |dom C_c| = 8,710" in r.stdout
     assert_same_h5(a, b)
 

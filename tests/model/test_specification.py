@@ -3,6 +3,7 @@ boundaries, checked in exact rational arithmetic and against SCOTS's own cell se
 
 from __future__ import annotations
 
+import re
 from fractions import Fraction
 
 import numpy as np
@@ -143,15 +144,15 @@ def test_outward_rounding_leaves_the_cells_alone(name):
     not enter (certified abstractions keep exactly these target and unsafe cells)."""
     text = (PROBLEMS / name).read_text()
     a = compile_text(text)
-    b = compile_text(text.replace("decompositions:", "reach: {rounding: outward}\ndecompositions:")
-                     if "reach:" not in text else text.replace("reach: {method: monotone}",
-                                                               "reach: {method: monotone, "
-                                                               "rounding: outward}"))
+    other = "nearest" if a.rounding == "outward" else "outward"
+    b = compile_text(re.sub(r"rounding: \w+", f"rounding: {other}", text) if "rounding:" in text
+                     else text.replace("\ndecompositions:",
+                                       f"\nreach: {{rounding: {other}}}\ndecompositions:", 1))
     for sub_a, sub_b in zip(a.decompositions["centralized"], b.decompositions["centralized"],
                             strict=True):
         assert np.array_equal(target_cells(a.specification, sub_a, a.boundaries),
                               target_cells(b.specification, sub_b, b.boundaries))
         assert np.array_equal(unsafe_cells(a.specification, sub_a, a.boundaries),
                               unsafe_cells(b.specification, sub_b, b.boundaries))
-    assert b.rounding == "outward"
+    assert {a.rounding, b.rounding} == {"nearest", "outward"}
     assert bundled(name).specification.kind == a.specification.kind

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import itertools
+import re
 from functools import cache
 
 import numpy as np
@@ -75,12 +76,12 @@ def _brute_id(case: object) -> str:
 
 def _nearest(text: str) -> str:
     """`text` with round-to-nearest reach boxes, the naive twins' plain float semantics."""
-    if "rounding:" in text:
-        return text.replace("rounding: outward", "rounding: nearest")
-    if "reach: {method: monotone}" in text:
-        return text.replace("reach: {method: monotone}", "reach: {method: monotone, "
-                            "rounding: nearest}")
-    return text.replace("\ndecompositions:", "\nreach: {rounding: nearest}\ndecompositions:", 1)
+    reach = re.search(r"^reach: \{(.*)\}$", text, re.M)
+    if reach is None:
+        return text.replace("\ndecompositions:", "\nreach: {rounding: nearest}\ndecompositions:", 1)
+    fields = [f for f in reach.group(1).split(", ") if not f.startswith("rounding:")]
+    return text.replace(reach.group(0), "reach: {" + ", ".join([*fields, "rounding: nearest"])
+                        + "}")
 
 
 @pytest.mark.parametrize("label, text, overrides", BRUTE, ids=[_brute_id(b) for b in BRUTE])

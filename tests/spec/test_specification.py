@@ -106,8 +106,6 @@ specification:
      "the interval [3, 2] is empty"),
     ("specification: {avoid: [{y: [-1, 1]}]}\n", "specification.avoid[0].y", "is not inside X_y"),
     ("specification: {avoid: [{}]}\n", "specification.avoid[0]", "names no state"),
-    ("specification: {kind: reach, target: {x: [3.1, 3.4]}}\n", "specification.target.x",
-     "contains no whole cell of x"),
 ])
 def test_wrong_blocks_are_refused(spec, field, phrase):
     _one(spec, field, phrase)
@@ -124,6 +122,20 @@ def test_wrong_blocks_are_refused(spec, field, phrase):
 ])
 def test_malformed_blocks_name_the_field(spec, field, phrase):
     _one(spec, field, phrase)
+
+
+def test_a_target_without_a_whole_cell_is_a_note_not_an_error():
+    """On a coarse grid (a --cells sweep) a target may hold no cell: every domain is empty,
+    and `check` says why."""
+    p = compile_text(BASE + "specification: {kind: reach, target: {x: [3.1, 3.4]}}\n")
+    assert len(p.specification.notes) == 1 and "contains no whole cell of x" in \
+        p.specification.notes[0]
+    from symctl.app.api import specification_summary
+    from symctl.pipeline.run import run_decomposition
+
+    assert "note: specification.target.x = [3.1, 3.4] contains no whole cell" in \
+        specification_summary(p)
+    assert run_decomposition(p, "centralized").domain == 0
 
 
 def test_an_obstacle_must_be_seen_whole_by_some_subsystem():
