@@ -145,9 +145,14 @@ def test_outward_rounding_leaves_the_cells_alone(name):
     text = (PROBLEMS / name).read_text()
     a = compile_text(text)
     other = "nearest" if a.rounding == "outward" else "outward"
-    b = compile_text(re.sub(r"rounding: \w+", f"rounding: {other}", text) if "rounding:" in text
-                     else text.replace("\ndecompositions:",
-                                       f"\nreach: {{rounding: {other}}}\ndecompositions:", 1))
+    line = re.search(r"^reach: \{(.*)\}$", text, re.M)
+    if line is None:
+        b = compile_text(text.replace("\ndecompositions:",
+                                      f"\nreach: {{rounding: {other}}}\ndecompositions:", 1))
+    else:
+        kept = [f for f in line.group(1).split(", ") if not f.startswith("rounding:")]
+        b = compile_text(text.replace(line.group(0),
+                                      "reach: {" + ", ".join([*kept, f"rounding: {other}"]) + "}"))
     for sub_a, sub_b in zip(a.decompositions["centralized"], b.decompositions["centralized"],
                             strict=True):
         assert np.array_equal(target_cells(a.specification, sub_a, a.boundaries),
