@@ -22,7 +22,11 @@ dynamics:
   T2: "T2 + alpha*(T3 + T1 - 2*T2) + beta*(Te - T2) + gamma*(Th - T2)*u2"
   T3: "T3 + alpha*(T4 + T2 - 2*T3) + beta*(Te - T3) + gamma*(Th - T3)*u3"
   T4: "T4 + alpha*(T1 + T3 - 2*T4) + beta*(Te - T4) + gamma*(Th - T4)*u4"
-reach: {method: monotone}
+# rounding: nearest, on purpose: the paper's Table 1 was computed in plain float
+# round-to-nearest arithmetic, and this file reproduces it.  Nearest is not certified (a bound
+# may be off by an ulp at a near-tie); omit `rounding` to get the sound default, `outward`
+# (README, "Certified rounding").
+reach: {method: monotone, rounding: nearest}
 decompositions:
   centralized:            # S_c^1: one subsystem, I = I^c = J = all
     - {controlled: [T1, T2, T3, T4], inputs: [u1, u2, u3, u4]}

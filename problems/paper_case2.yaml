@@ -11,6 +11,8 @@ inputs:
   u[i]: {range: [0, 0.6], values: 5}
 dynamics:
   T[i]: "T[i] + alpha*(T[i+1] + T[i-1] - 2*T[i]) + beta*(Te - T[i]) + gamma*(Th - T[i])*u[i]"
+# The default rounding, outward (certified), reproduces the paper's numbers here; `expect:`
+# below holds with `rounding: nearest` too (tests/pipeline/test_paper.py).
 reach: {method: monotone}
 decompositions:
   overlapping:            # S_c^2: room i controlled, both neighbours observed

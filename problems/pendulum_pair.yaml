@@ -20,6 +20,11 @@ dynamics:
   om1: "om1 + h*(-(g/l)*sin(th1) - b*om1 + k*(th2 - th1) + u1)"
   th2: "th2 + h*om2"
   om2: "om2 + h*(-(g/l)*sin(th2) - b*om2 + k*(th1 - th2) + u2)"
+# rounding: nearest, on purpose: the `expect:` numbers below were computed in plain float
+# round-to-nearest arithmetic.  Nearest is not certified (a bound may be off by an ulp at a
+# near-tie); with the default, `outward`, bounds landing exactly on X's boundary count as
+# leaving it and the domains are smaller (README, "Certified rounding").
+reach: {rounding: nearest}
 decompositions:
   centralized:
     - {controlled: [th1, om1, th2, om2], inputs: [u1, u2]}

@@ -20,6 +20,11 @@ dynamics:
   T1: "(1 - 2*eta - beta - gamma*u1)*T1 + eta*(T2 + T3) + gamma*Th*u1 + beta*Te"
   T2: "(1 - 2*eta - beta)*T2 + eta*(T1 + T3) + beta*Te"
   T3: "(1 - 2*eta - beta - gamma*u2)*T3 + eta*(T1 + T2) + gamma*Th*u2 + beta*Te"
+# rounding: nearest, on purpose: the `expect:` numbers below were computed in plain float
+# round-to-nearest arithmetic.  Nearest is not certified (a bound may be off by an ulp at a
+# near-tie); with the default, `outward`, bounds landing exactly on X's boundary count as
+# leaving it and the domains are smaller (README, "Certified rounding").
+reach: {rounding: nearest}
 decompositions:
   centralized:
     - {controlled: [T1, T2, T3], inputs: [u1, u2]}

@@ -19,6 +19,11 @@ dynamics:
   x1: "(1 - (T*v/L))*x1 + (T*v/L)*x3 + 6*u1"
   x2: "(1 - (T*v/L) - q)*x2 + (T*v/L)*x1"
   x3: "(1 - (T*v/L))*x3 + (T*v/L)*x2 + 8*u2"
+# rounding: nearest, on purpose: the `expect:` numbers below were computed in plain float
+# round-to-nearest arithmetic.  Nearest is not certified (a bound may be off by an ulp at a
+# near-tie); with the default, `outward`, bounds landing exactly on X's boundary count as
+# leaving it and the domains are smaller (README, "Certified rounding").
+reach: {rounding: nearest}
 decompositions:
   centralized:
     - {controlled: [x1, x2, x3], inputs: [u1, u2]}

@@ -1,203 +1,390 @@
-"""Benchmark: symctl beside the paper's Table 3 (MATLAB) times, and the scale targets.
+"""Benchmark: the rows of the SCOTS comparison (issue "Ahead of SCOTS on its own ground"),
+and with --paper the paper's Table 3 beside the MATLAB times.
 
-Each case runs in its own subprocess (so peak RSS is per case).  Timed cases
-run on a warm Numba cache: the decomposition is run once to load or compile
-the kernels, then timed.  The "fresh cache" case times a whole first run with
-empty caches.  Prints a rich table and writes bench/results.json.
+Every case is a whole process, as a user runs it: ``symctl`` from the command line (or,
+for the million-room ring, a small driver, because the CLI's JSON would print its count's
+million digits), timed from outside, with the peak RSS of that process.  Each case runs
+`--reps` times and the minimum is kept: the machine this was written on has two cores
+shared with other users, so the load average at the start and end of each case is printed
+too.  Caches are warm (one untimed run first), except in the "empty cache" case.
 
-    python scripts/bench.py [--quick] [--out bench/results.json] [--only SUBSTRING]
+Where ``SCOTS_DIR`` names a directory with SCOTS v0.2's example binaries (``dcdc``,
+``dcdc_eta <factor>``, eta = factor * 0.0005; built by the user from their own SCOTS
+checkout, nothing of SCOTS is part of symctl), the DC-DC rows run SCOTS too, interleaved
+with symctl (symctl, SCOTS, symctl, ...), in a scratch directory (SCOTS writes .scs files
+into its working directory and exits with status 1 on success), and print the ratio.
+The vehicle row (SCOTS's reach-avoid example at SCOTS's grid, problems/vehicle.yaml) runs
+SCOTS's ``vehicle`` binary the same way.  Without SCOTS_DIR the SCOTS column shows the
+reference figures measured for the issues.
+
+    python scripts/bench.py [--quick] [--reps N] [--only TEXT] [--paper] [--out FILE]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
-import resource
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
 GENERATED = ROOT / "bench" / "problems"
+SYMCTL = [sys.executable, "-m", "symctl"]
 
-# Table 3 of the paper (seconds, MATLAB, 2.6 GHz laptop): (lambda_T, lambda_u) -> S1, S2, S3
-TABLE3 = {(5, 3): (1.80, 0.17, 0.07), (5, 4): (5.49, 0.20, 0.07), (10, 3): (64, 0.46, 0.06),
-          (10, 4): (210, 0.56, 0.06), (20, 3): (6044, 2.87, 0.09), (20, 4): (18339, 3.84, 0.44)}
-CASE2 = {"overlapping": 3.04, "local": 0.12}
-DECOMPS = ("centralized", "overlapping", "local")
-# performance targets (seconds, peak MB)
-TARGETS = {"case1 λT=20 λu=4 centralized": (2.0, 600), "case1 λT=20 λu=4 overlapping": (0.3, None),
-           "case2 20 rooms overlapping": (0.5, None), "ring 100 rooms": (10.0, None),
-           "ring 1000 rooms": (10.0, None), "centralized λT=40": (60.0, 8192),
-           "ring 100000 rooms": (30.0, None), "fresh cache": (25.0, None),
-           "check case1": (1.5, None)}
+# The issue's table: SCOTS v0.2 and symctl before this work (seconds, MB, cells), and the
+# target.  SCOTS's case-1 figures come from the issue (no SCOTS binary for case 1 here).
+REFERENCE = {
+    "dcdc eta": {"scots": (0.23, 49, 593089), "before": (2.84, 231), "target": "≤ 0.5 s whole; "
+                 "abstract + synthesize ≤ 0.1 s"},
+    "dcdc eta/2": {"scots": (0.93, 187, 2384526), "before": (8.7, 313), "target": "≤ 0.9 x SCOTS"},
+    "dcdc eta/4": {"scots": (3.74, 740, 9562286), "before": None,
+                   "target": "≤ 0.5 x SCOTS time and memory"},
+    "case1 λT=10 centralized": {"scots": (1.03, None, None), "before": (1.35, None),
+                                "target": "≤ 0.5 x SCOTS"},
+    "case1 λT=20 centralized": {"scots": (45.0, 1900, None), "before": (2.3, 246), "target": "keep"},
+    "case1 λT=30 centralized": {"scots": (354.0, 9800, None), "before": (7.7, 412),
+                                "target": "keep"},
+    "compare case1 λT=20 (checks)": {"scots": None, "before": (9.3, None), "target": "≤ 3 s"},
+    "symctl --help": {"scots": None, "before": (0.70, None), "target": "≤ 0.25 s"},
+    "centralized λT=40": {"scots": None, "before": (12.4, None), "target": "≤ 5 s"},
+    "ring 1,000,000 rooms λT=10": {"scots": None, "before": None,
+                                   "target": "≤ 60 s, ≤ 8 GB (100,000 rooms: 27 s)"},
+    "empty cache: compare case1": {"scots": None, "before": (13.5, None), "target": "≤ 10 s"},
+    # SCOTS v0.2's examples/vehicle (c2e5cce, g++ -O3, unloaded 2-core Xeon): cells that reach
+    # the target (48,018 winning + 140 target cells); symctl had no reach specification before
+    "vehicle reach-avoid": {"scots": (2.06, 260, 48158), "before": None,
+                            "target": "SCOTS's grid in under a minute; beside SCOTS"},
+}
+
+# SCOTS's DC-DC grid at eta * factor: the union of its safe cells (problems/dcdc_scots_grid.yaml)
+SCOTS_GRIDS = {1.0: ("1.15025", "1.54975", "5.45025", "5.84975", 799),
+               0.5: ("1.150125", "1.549875", "5.450125", "5.849875", 1599),
+               0.25: ("1.1500625", "1.5499375", "5.4500625", "5.8499375", 3199)}
+
+RING_DRIVER = """
+import sys, time
+t0 = time.perf_counter()
+from symctl.app.jobs import load
+from symctl.bigint import digits
+from symctl.pipeline.run import run_decomposition
+p = load(sys.argv[1])
+t1 = time.perf_counter()
+r = run_decomposition(p, "overlapping")
+t2 = time.perf_counter()
+print("RESULT", digits(r.domain), f"{t1 - t0:.3f}", f"{t2 - t1:.3f}")
+"""
 
 
-def ring_file(n: int) -> Path:
-    """paper_case2.yaml with the index resized to n rooms."""
-    GENERATED.mkdir(parents=True, exist_ok=True)
-    path = GENERATED / f"ring{n}.yaml"
-    text = (PROBLEMS / "paper_case2.yaml").read_text()
-    text = re.sub(r"index: \{i: 20\}", f"index: {{i: {n}}}", text)
-    text = re.sub(r"name: paper-case2", f"name: ring{n}", text)
+@dataclass
+class Run:
+    seconds: float
+    rss_mb: float
+    out: str
+
+
+@dataclass
+class Row:
+    case: str
+    symctl: list[float] = field(default_factory=list)
+    rss_mb: float = 0.0
+    cells: int | str | None = None
+    detail: str = ""
+    scots: list[float] = field(default_factory=list)
+    scots_rss_mb: float = 0.0
+    scots_cells: int | None = None
+    load: tuple[float, float] = (0.0, 0.0)
+    error: str = ""
+
+
+def run(cmd: list[str], *, cwd: Path | None = None, env: dict[str, str] | None = None,
+        ok: tuple[int, ...] = (0,)) -> Run:
+    """Run `cmd` to the end: wall seconds and stdout (peak RSS: see `measured`)."""
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=False)
+    seconds = time.perf_counter() - t0
+    if proc.returncode not in ok:
+        raise RuntimeError(f"{' '.join(cmd)} exited with {proc.returncode}: {proc.stderr[-400:]}")
+    return Run(seconds, 0.0, proc.stdout)
+
+
+TIMER = "/usr/bin/time"
+
+
+def measured(cmd: list[str], *, cwd: Path | None = None, env: dict[str, str] | None = None,
+             ok: tuple[int, ...] = (0,)) -> Run:
+    """`run`, through /usr/bin/time (GNU time) when present for the peak RSS of this one
+    process; its few milliseconds count in the time, for SCOTS and symctl alike."""
+    if not Path(TIMER).exists():
+        return run(cmd, cwd=cwd, env=env, ok=ok)
+    with tempfile.NamedTemporaryFile("r", suffix=".time") as fh:
+        r = run([TIMER, "-f", "%M", "-o", fh.name, *cmd], cwd=cwd, env=env, ok=ok)
+        lines = Path(fh.name).read_text().strip().splitlines()
+    with contextlib.suppress(IndexError, ValueError):
+        r.rss_mb = float(lines[-1]) / 1024
+    return r
+
+
+def dcdc_file(factor: float) -> Path:
+    """problems/dcdc_scots_grid.yaml at SCOTS's grid for eta * factor."""
+    if factor == 1.0:
+        return PROBLEMS / "dcdc_scots_grid.yaml"
+    lo0, hi0, lo1, hi1, n = SCOTS_GRIDS[factor]
+    text = (PROBLEMS / "dcdc_scots_grid.yaml").read_text()
+    text = text.replace("il: {range: [1.15025, 1.54975], cells: 799}",
+                        f"il: {{range: [{lo0}, {hi0}], cells: {n}}}")
+    text = text.replace("vc: {range: [5.45025, 5.84975], cells: 799}",
+                        f"vc: {{range: [{lo1}, {hi1}], cells: {n}}}")
     text = re.sub(r"\nexpect:.*", "\n", text, flags=re.S)
+    GENERATED.mkdir(parents=True, exist_ok=True)
+    path = GENERATED / f"dcdc_eta_{factor:g}.yaml"
     path.write_text(text)
     return path
 
 
-def cases(quick: bool) -> list[dict]:
-    out = []
-    for (lt, lu), times in TABLE3.items():
-        if quick and lt > 10:
-            continue
-        for d, paper in zip(DECOMPS, times, strict=True):
-            out.append({"case": f"case1 λT={lt} λu={lu} {d}", "kind": "run",
-                        "file": str(PROBLEMS / "paper_case1_matrix_order.yaml"), "cells": lt,
-                        "values": lu, "decomposition": d, "paper_seconds": paper})
-    for d, paper in CASE2.items():
-        out.append({"case": f"case2 20 rooms {d}", "kind": "run",
-                    "file": str(PROBLEMS / "paper_case2.yaml"), "cells": None, "values": None,
-                    "decomposition": d, "paper_seconds": paper})
-    out.append({"case": "check case1", "kind": "check",
-                "file": str(PROBLEMS / "paper_case1.yaml")})
-    out.append({"case": "fresh cache: compare case1 λT=10", "kind": "fresh",
-                "file": str(PROBLEMS / "paper_case1.yaml")})
-    if quick:
-        return out
-    for n, lt in ((100, 20), (1000, 10), (100000, 10)):
-        out.append({"case": f"ring {n} rooms overlapping λT={lt} λu=5", "kind": "whole",
-                    "file": str(ring_file(n)), "cells": lt, "values": 5,
-                    "decomposition": "overlapping", "paper_seconds": None})
-    out.append({"case": "centralized λT=40 λu=4 (2.56M cells x 256)", "kind": "run",
-                "file": str(PROBLEMS / "paper_case1_matrix_order.yaml"), "cells": 40,
-                "values": 4, "decomposition": "centralized", "paper_seconds": None})
-    return out
+def ring_file(n: int) -> Path:
+    """paper_case2.yaml with the index resized to n rooms (no expect block)."""
+    text = (PROBLEMS / "paper_case2.yaml").read_text()
+    text = text.replace("index: {i: 20}", f"index: {{i: {n}}}").replace(
+        "name: paper-case2", f"name: ring{n}")
+    text = re.sub(r"\nexpect:.*", "\n", text, flags=re.S)
+    GENERATED.mkdir(parents=True, exist_ok=True)
+    path = GENERATED / f"ring{n}.yaml"
+    path.write_text(text)
+    return path
 
 
-def _rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+def scots_binary(name: str) -> Path | None:
+    root = os.environ.get("SCOTS_DIR")
+    if not root:
+        return None
+    path = Path(root) / name
+    return path if path.is_file() and os.access(path, os.X_OK) else None
 
 
-def run_one(spec: dict) -> dict:
-    """Runs inside the subprocess."""
-    from symctl.app.jobs import load
-    from symctl.pipeline.run import run_decomposition
-
-    t0 = time.perf_counter()
-    problem = load(spec["file"], cells=spec["cells"], values=spec["values"])
-    t_load = time.perf_counter() - t0
-    if spec["kind"] == "run":
-        run_decomposition(problem, spec["decomposition"])  # warm: loads or compiles kernels
-    t1 = time.perf_counter()
-    res = run_decomposition(problem, spec["decomposition"])
-    t_run = time.perf_counter() - t1
-    total = t_run + (t_load if spec["kind"] == "whole" else 0.0)
-    pairs = sum(r.abstraction.n_cells * r.abstraction.n_inputs for r in res.subsystems)
-    from symctl.bigint import digits as count_digits
-    from symctl.bigint import to_text
-
-    digits = count_digits(res.domain)
-    cells = problem.total_cells()
-    return {**spec, "domain": to_text(res.domain) if digits <= 10_000 else f"({digits} digits)",
-            "domain_digits": digits,
-            "fraction": res.domain / cells if digits < 300 else _fraction(res.domain, cells),
-            "seconds": {"load": t_load, **res.seconds}, "total_seconds": total,
-            "pairs": pairs, "pairs_per_second": pairs / max(total, 1e-9),
-            "peak_rss_mb": _rss_mb()}
+def scots_run(factor: float, scratch: Path) -> tuple[Run, int | None]:
+    """SCOTS's dcdc example at eta * factor (exit status 1 is its success)."""
+    binary = scots_binary("dcdc" if factor == 1.0 else "dcdc_eta")
+    assert binary is not None
+    cmd = [str(binary)] + ([] if factor == 1.0 else [f"{factor:g}"])
+    r = measured(cmd, cwd=scratch, ok=(0, 1))
+    found = re.search(r"Winning domain size:\s*(\d+)", r.out)
+    return r, int(found.group(1)) if found else None
 
 
-def _fraction(a: int, b: int) -> float:
-    shift = max(0, b.bit_length() - 60)
-    return (a >> shift) / (b >> shift)
+def symctl_json(args: list[str], env: dict[str, str] | None = None) -> tuple[Run, dict]:
+    r = measured([*SYMCTL, *args, "--json", "-q"], env=env)
+    return r, json.loads(r.out.strip().splitlines()[-1])
 
 
-def run_command(spec: dict) -> dict:
-    env = dict(os.environ)
-    cmd = [sys.executable, "-m", "symctl"]
-    if spec["kind"] == "check":
-        cmd += ["check", spec["file"]]
-        subprocess.run(cmd, capture_output=True, env=env, check=True)  # warm
-    else:
-        cmd += ["compare", spec["file"], "-q"]
-        tmp = tempfile.mkdtemp(prefix="symctl-fresh-")
-        env["SYMCTL_CACHE_DIR"] = tmp
-        env["NUMBA_CACHE_DIR"] = tmp
-    t0 = time.perf_counter()
-    subprocess.run(cmd, capture_output=True, env=env, check=True)
-    total = time.perf_counter() - t0
-    return {**spec, "domain": "", "seconds": {}, "total_seconds": total, "pairs": 0,
-            "pairs_per_second": 0.0, "peak_rss_mb": float("nan"), "paper_seconds": None}
+def case_dcdc(factor: float, reps: int, row: Row) -> None:
+    path = dcdc_file(factor)
+    scots = scots_binary("dcdc" if factor == 1.0 else "dcdc_eta")
+    scratch = Path(tempfile.mkdtemp(prefix="symctl-bench-scots-"))
+    args = ["compare", str(path), "--no-checks"]
+    symctl_json(args)  # warm: plan, generated code, kernels
+    try:
+        for _ in range(reps):
+            r, data = symctl_json(args)
+            row.symctl.append(r.seconds)
+            row.rss_mb = max(row.rss_mb, r.rss_mb)
+            dec = data["decompositions"][0]
+            row.cells = dec["domain"]
+            sec = dec["seconds"]
+            row.detail = (f"abstract {sec['abstract']:.3f} s + synthesize "
+                          f"{sec['synthesize']:.3f} s")
+            if scots is not None:
+                s, cells = scots_run(factor, scratch)
+                row.scots.append(s.seconds)
+                row.scots_rss_mb = max(row.scots_rss_mb, s.rss_mb)
+                row.scots_cells = cells
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
-def _target(case: str) -> tuple[float, float | None] | None:
-    for key, target in sorted(TARGETS.items(), key=lambda kv: -len(kv[0])):
-        if all(part in case for part in key.split()):
-            return target
-    return None
+def case_vehicle(reps: int, row: Row) -> None:
+    """SCOTS's vehicle at SCOTS's grid (problems/vehicle.yaml), interleaved with SCOTS's own
+    `vehicle` binary where SCOTS_DIR has one."""
+    args = ["compare", str(PROBLEMS / "vehicle.yaml"), "--no-checks"]
+    scots = scots_binary("vehicle")
+    scratch = Path(tempfile.mkdtemp(prefix="symctl-bench-scots-"))
+    symctl_json(args)  # warm
+    try:
+        for _ in range(reps):
+            r, data = symctl_json(args)
+            row.symctl.append(r.seconds)
+            row.rss_mb = max(row.rss_mb, r.rss_mb)
+            dec = data["decompositions"][0]
+            row.cells = dec["domain"]
+            sec = dec["seconds"]
+            row.detail = (f"abstract {sec['abstract']:.3f} s + synthesize "
+                          f"{sec['synthesize']:.3f} s; worst case {dec['steps']} steps "
+                          "(SCOTS: 473)")
+            if scots is not None:
+                s = measured([str(scots)], cwd=scratch, ok=(0, 1))
+                found = re.search(r"Winning domain size:\s*(\d+)", s.out.replace("\r", "\n"))
+                row.scots.append(s.seconds)
+                row.scots_rss_mb = max(row.scots_rss_mb, s.rss_mb)
+                row.scots_cells = int(found.group(1)) + 140 if found else None  # + target
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--quick", action="store_true", help="small rows only")
-    ap.add_argument("--out", default=str(ROOT / "bench" / "results.json"))
-    ap.add_argument("--only", default="", help="run the cases whose name contains this")
-    ap.add_argument("--one", help=argparse.SUPPRESS)
-    args = ap.parse_args()
-    if args.one:
-        print(json.dumps(run_one(json.loads(args.one))))
-        return
+def case_symctl(args: list[str], reps: int, row: Row, warm: bool = True) -> None:
+    if warm:
+        symctl_json(args)
+    for _ in range(reps):
+        r, data = symctl_json(args)
+        row.symctl.append(r.seconds)
+        row.rss_mb = max(row.rss_mb, r.rss_mb)
+        decs = data["decompositions"]
+        row.cells = decs[0]["domain"] if len(decs) == 1 else None
+        checks = data.get("checks", [])
+        if checks:
+            held = sum(1 for c in checks if c["holds"])
+            row.detail = f"{held}/{len(checks)} checks hold, checks {data['seconds']['checks']:.2f} s"
+        else:
+            sec = decs[0]["seconds"]
+            row.detail = f"abstract {sec['abstract']:.3f} s + synthesize {sec['synthesize']:.3f} s"
+
+
+def case_help(reps: int, row: Row) -> None:
+    exe = shutil.which("symctl", path=str(Path(sys.executable).parent)) or "symctl"
+    for _ in range(reps):
+        r = measured([exe, "--help"])
+        row.symctl.append(r.seconds)
+        row.rss_mb = max(row.rss_mb, r.rss_mb)
+
+
+def case_ring(n: int, reps: int, row: Row) -> None:
+    path = ring_file(n)
+    for _ in range(reps):
+        r = measured([sys.executable, "-c", RING_DRIVER, str(path)])
+        found = re.search(r"RESULT (\d+) ([\d.]+) ([\d.]+)", r.out)
+        row.symctl.append(r.seconds)
+        row.rss_mb = max(row.rss_mb, r.rss_mb)
+        if found:
+            row.cells = f"10^{int(found.group(1)) - 1}"
+            row.detail = f"load {found.group(2)} s, run {found.group(3)} s"
+
+
+def case_cold(reps: int, row: Row) -> None:
+    for _ in range(reps):
+        tmp = tempfile.mkdtemp(prefix="symctl-cold-")
+        env = {**os.environ, "SYMCTL_CACHE_DIR": tmp, "NUMBA_CACHE_DIR": tmp}
+        try:
+            r, data = symctl_json(["compare", str(PROBLEMS / "paper_case1.yaml")], env=env)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        row.symctl.append(r.seconds)
+        row.rss_mb = max(row.rss_mb, r.rss_mb)
+        row.detail = f"{sum(1 for c in data['checks'] if c['holds'])} checks hold"
+
+
+def cases(quick: bool) -> list[tuple[str, object]]:
+    case1 = str(PROBLEMS / "paper_case1_matrix_order.yaml")
+
+    def centralized(cells: int) -> list[str]:
+        return ["compare", case1, "-d", "centralized", "--cells", str(cells), "--values", "4"]
+
+    out: list[tuple[str, object]] = [
+        ("dcdc eta", lambda reps, row: case_dcdc(1.0, reps, row)),
+        ("dcdc eta/2", lambda reps, row: case_dcdc(0.5, reps, row)),
+        ("dcdc eta/4", lambda reps, row: case_dcdc(0.25, reps, row)),
+        ("case1 λT=10 centralized", lambda reps, row: case_symctl(centralized(10), reps, row)),
+        ("case1 λT=20 centralized", lambda reps, row: case_symctl(centralized(20), reps, row)),
+        ("case1 λT=30 centralized", lambda reps, row: case_symctl(centralized(30), reps, row)),
+        ("compare case1 λT=20 (checks)", lambda reps, row: case_symctl(
+            ["compare", str(PROBLEMS / "paper_case1.yaml"), "--cells", "20"], reps, row)),
+        ("symctl --help", case_help),
+        ("centralized λT=40", lambda reps, row: case_symctl(centralized(40), reps, row)),
+        ("ring 1,000,000 rooms λT=10", lambda reps, row: case_ring(1_000_000, reps, row)),
+        ("empty cache: compare case1", case_cold),
+        ("vehicle reach-avoid", case_vehicle),
+    ]
+    heavy = ("eta/4", "λT=30", "λT=40", "1,000,000")
+    return [c for c in out if not (quick and any(h in c[0] for h in heavy))]
+
+
+def _fmt(values: list[float]) -> str:
+    return f"{min(values):.2f} s" if values else ""
+
+
+def report(rows: list[Row]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    results = []
-    for spec in cases(args.quick):
-        if args.only not in spec["case"]:
+    live = bool(os.environ.get("SCOTS_DIR"))
+    table = Table(title="symctl beside SCOTS v0.2 (whole processes, minimum of the runs)")
+    for col in ("case", "SCOTS" + ("" if live else " (reference)"), "symctl before",
+                "symctl now", "ratio", "cells", "detail", "target", "load"):
+        table.add_column(col)
+    for r in rows:
+        ref = REFERENCE[r.case]
+        scots_ref = ref["scots"]
+        if r.scots:
+            scots = f"{min(r.scots):.2f} s, {r.scots_rss_mb:.0f} MB, {r.scots_cells:,}" \
+                if r.scots_cells else f"{min(r.scots):.2f} s"
+            base = min(r.scots)
+        elif scots_ref:
+            t, mb, cells = scots_ref  # type: ignore[misc]
+            scots = f"{t:g} s" + (f", {mb} MB" if mb else "") + (f", {cells:,}" if cells else "")
+            base = t
+        else:
+            scots, base = "-", None
+        before = ref["before"]
+        before_text = "-" if before is None else f"{before[0]:g} s" + (  # type: ignore[index]
+            f", {before[1]} MB" if before[1] else "")  # type: ignore[index]
+        now = r.error or (f"{_fmt(r.symctl)}, {r.rss_mb:.0f} MB" if r.symctl else "")
+        ratio = f"{min(r.symctl) / base:.2f}x" if base and r.symctl else ""
+        cells = f"{r.cells:,}" if isinstance(r.cells, int) else (r.cells or "")
+        table.add_row(r.case, scots, before_text, now, ratio, cells, r.detail,
+                      str(ref["target"]), f"{r.load[0]:.1f} → {r.load[1]:.1f}")
+    Console(width=220).print(table)
+
+
+def paper_table3() -> None:
+    """The paper's Table 3 rows and the scale cases (scripts/bench_paper.py)."""
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "bench_paper.py")], check=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="skip the heavy rows")
+    ap.add_argument("--reps", type=int, default=3, help="runs per case (the minimum is kept)")
+    ap.add_argument("--only", default="", help="run the cases whose name contains this")
+    ap.add_argument("--paper", action="store_true", help="also the paper's Table 3 rows")
+    ap.add_argument("--out", default=str(ROOT / "bench" / "scots.json"))
+    args = ap.parse_args()
+    rows = []
+    for name, fn in cases(args.quick):
+        if args.only not in name:
             continue
-        if spec["kind"] in ("check", "fresh"):
-            results.append(run_command(spec))
-            continue
-        proc = subprocess.run([sys.executable, __file__, "--one", json.dumps(spec)],
-                              capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            results.append({**spec, "error": proc.stderr.strip().splitlines()[-1:]})
-            continue
-        results.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-    table = Table(title="symctl benchmark (paper: MATLAB times of Table 3)")
-    for col in ("case", "|dom C_c|", "pairs", "load s", "abstract s", "synth s", "count s",
-                "total s", "peak MB", "paper s", "speed-up", "target"):
-        table.add_column(col, justify="left" if col in ("case", "target") else "right")
-    for r in results:
-        if "error" in r:
-            table.add_row(r["case"], "error: " + " ".join(r["error"]), *[""] * 10)
-            continue
-        s = r["seconds"]
-        paper = r.get("paper_seconds")
-        ratio = paper / r["total_seconds"] if paper else None
-        r["speedup_vs_paper"] = ratio
-        target = _target(r["case"])
-        verdict = ""
-        if target:
-            t_max, mb_max = target
-            ok = r["total_seconds"] <= t_max and (mb_max is None or r["peak_rss_mb"] <= mb_max)
-            verdict = ("met" if ok else "MISSED") + f" (≤ {t_max:g} s" + (
-                f", ≤ {mb_max} MB)" if mb_max else ")")
-            r["target"] = {"seconds": t_max, "peak_mb": mb_max, "met": ok}
-        table.add_row(r["case"], r["domain"], f"{r['pairs']:,}",
-                      f"{s.get('load', 0):.3f}", f"{s.get('abstract', 0):.3f}",
-                      f"{s.get('synthesize', 0):.3f}", f"{s.get('count', 0):.4f}",
-                      f"{r['total_seconds']:.3f}", f"{r['peak_rss_mb']:.0f}",
-                      f"{paper:g}" if paper else "", f"{ratio:,.0f}x" if ratio else "",
-                      verdict)
-    Console(width=200).print(table)
+        row = Row(name)
+        load0 = os.getloadavg()[0]
+        try:
+            fn(args.reps, row)  # type: ignore[operator]
+        except (RuntimeError, OSError, json.JSONDecodeError) as exc:
+            row.error = f"error: {exc}"[:120]
+        row.load = (load0, os.getloadavg()[0])
+        rows.append(row)
+        print(f"{name}: {row.error or _fmt(row.symctl)} {row.detail}", flush=True)
+    report(rows)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2))
+    out.write_text(json.dumps([asdict(r) for r in rows], indent=2))
     print(f"wrote {out}")
+    if args.paper:
+        paper_table3()
 
 
 if __name__ == "__main__":

@@ -35,6 +35,10 @@ class ProblemError(Exception):
     def __post_init__(self) -> None:
         super().__init__(str(self))
 
+    def __reduce__(self) -> tuple[type[ProblemError], tuple[str, list[Issue]]]:
+        """Picklable with its issues (a worker process raises it, the client reports it)."""
+        return (type(self), (self.file, self.issues))
+
     def __str__(self) -> str:
         lines = [f"{self.file}: invalid problem file"]
         lines += [f"  - {issue.render()}" for issue in self.issues]

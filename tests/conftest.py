@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from functools import cache
 from pathlib import Path
 
 import pytest
 
 from symctl.model.problem import Problem
-from symctl.pipeline.run import DecompositionResult, run_decomposition
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem, load_problem_text
 
@@ -88,25 +85,42 @@ def bundled(name: str, **overrides: int | None) -> Problem:
     return compile_problem(load_problem(PROBLEMS / name, **overrides))
 
 
-# Tiny problems by name, their compiled forms and results, and every ordered pair of their
-# decompositions: the cases on which the comparison kernels meet their naive twin.
-TINY = {"ring3": RING3, "decreasing2": DECREASING2}
+def heterogeneous_ring(n: int, cells: int = 5, values: int = 3) -> str:
+    """A ring of n rooms with the paper's model, every room with its own range, beta and
+    gamma (so no two subsystems are identical: nothing is shared).  Each room keeps
+    1 - 2 alpha - beta - 0.6 gamma >= 0, so the rows stay monotone."""
+    lines = [f"name: hetring{n}", "description: heterogeneous ring", "states:"]
+    los, his = (17.0, 19.0, 20.0, 20.0, 18.5), (22.0, 22.0, 23.0, 22.0, 21.5)
+    for k in range(n):
+        lines.append(f"  T{k}: {{range: [{los[k % 5] + 0.01 * (k % 37):g}, {his[k % 5]}], "
+                     f"cells: {cells}}}")
+    lines.append("inputs:")
+    lines += [f"  u{k}: {{range: [0, 0.6], values: {values}}}" for k in range(n)]
+    lines.append("dynamics:")
+    for k in range(n):
+        beta = 0.045 * (1 - 0.1 * ((7 * k) % 11) / 11)
+        gamma = 0.09 * (1 - 0.1 * ((5 * k) % 13) / 13)
+        lines.append(f'  T{k}: "T{k} + 0.45*(T{(k + 1) % n} + T{(k - 1) % n} - 2*T{k}) + '
+                     f'{beta!r}*(-1.0 - T{k}) + {gamma!r}*(50.0 - T{k})*u{k}"')
+    lines += ["reach: {method: monotone}", "decompositions:", "  overlapping:"]
+    lines += [f"    - {{controlled: [T{k}], observed: [T{(k - 1) % n}, T{(k + 1) % n}], "
+              f"inputs: [u{k}]}}" for k in range(n)]
+    lines.append("  pairs:")
+    lines += [f"    - {{controlled: [T{k}, T{k + 1}], observed: [T{(k - 1) % n}, T{(k + 2) % n}], "
+              f"inputs: [u{k}, u{k + 1}]}}" for k in range(0, n - 1, 2)]
+    if n % 2:
+        lines.append(f"    - {{controlled: [T{n - 1}], inputs: [u{n - 1}]}}")
+    lines.append("  local:")
+    lines += [f"    - {{controlled: [T{k}], inputs: [u{k}]}}" for k in range(n)]
+    return "\n".join(lines) + "\n"
 
 
-@cache
-def tiny_problem(name: str) -> Problem:
-    return compile_text(TINY[name])
+def reseal(path: Path) -> None:
+    """Recompute the content hash of an HDF5 file edited by a test, as a deliberate forger
+    would: the edit then passes the hash, and only the checks behind it can catch it."""
+    import h5py
 
+    from symctl.io.tree import A_CONTENT_HASH, content_hash, read_tree
 
-@cache
-def tiny_result(name: str, decomposition: str) -> DecompositionResult:
-    return run_decomposition(tiny_problem(name), decomposition)
-
-
-def ordered_decomposition_pairs() -> Iterator[object]:
-    for name in TINY:
-        names = list(tiny_problem(name).decompositions)
-        for a in names:
-            for b in names:
-                if a != b:
-                    yield pytest.param(name, a, b, id=f"{name}-{a}-{b}")
+    with h5py.File(path, "r+") as fh:
+        fh.attrs[A_CONTENT_HASH] = content_hash(read_tree(fh, str(path), None))

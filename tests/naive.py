@@ -55,9 +55,9 @@ def corner_box(f: Callable[[Sequence[float], Sequence[float]], float], x_lo: Seq
                u_hi: Sequence[float]) -> tuple[float, float]:
     """min and max of f over all corners of the box (exact bound for monotone f)."""
     vals = []
-    for xc in itertools.product(*zip(x_lo, x_hi, strict=True)):
-        for uc in itertools.product(*zip(u_lo, u_hi, strict=True)):
-            vals.append(f(xc, uc))
+    for xc in dict.fromkeys(itertools.product(*zip(x_lo, x_hi, strict=True))):
+        for uc in dict.fromkeys(itertools.product(*zip(u_lo, u_hi, strict=True))):
+            vals.append(f(xc, uc))  # each distinct corner once (a point range has one end)
     return min(vals), max(vals)
 
 
@@ -302,3 +302,207 @@ def random_row_tables(draw: Any) -> tuple[np.ndarray, ...]:
     return (np.array(shape, dtype=np.int64), x_stride, np.ascontiguousarray(digits @ u_stride.T),
             np.array(tab_off, dtype=np.int64), np.concatenate([p[0] for p in parts]),
             np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]))
+
+
+# Specifications (`symctl.pipeline.attract`, `symctl.pipeline.steps`): from the problem file's
+# boxes and the naive abstraction alone.
+
+def naive_cells(problem: Problem, sub: Subsystem) -> tuple[list[Cell], set[Cell], set[Cell]]:
+    """(every cell of X^0_sigma in C order, the safe ones, the target ones), from the flat
+    problem's boxes by name: a cell is unsafe iff its closed box meets an obstacle whose
+    bounded states sigma all models; a target cell iff each *controlled* component lies in
+    the target's interval (states the target does not bound: anything)."""
+    flat = problem.flat.specification
+    names = [problem.state_names[i] for i in sub.modeled]
+    cells = list(itertools.product(*[range(int(problem.cells[i])) for i in sub.modeled]))
+
+    def side(cell: Cell, name: str) -> tuple[float, float]:
+        m = names.index(name)
+        b = problem.boundaries[sub.modeled[m]]
+        return float(b[cell[m]]), float(b[cell[m] + 1])
+
+    safe, target = set(), set()
+    for cell in cells:
+        hit = False
+        for box in flat.avoid:
+            if set(box.bounds) <= set(names) and all(
+                    side(cell, n)[0] <= hi and lo <= side(cell, n)[1]
+                    for n, (lo, hi) in box.bounds.items()):
+                hit = True
+        if not hit:
+            safe.add(cell)
+        controlled = {n for n, c in zip(names, sub.controlled, strict=True) if c}
+        if flat.target is not None and all(
+                lo <= side(cell, n)[0] and side(cell, n)[1] <= hi
+                for n, (lo, hi) in flat.target.bounds.items() if n in controlled):
+            target.add(cell)
+    return cells, safe, target
+
+
+def _succ(abstraction: NaiveAbstraction, cell: Cell, inp: Cell) -> list[Cell] | None:
+    box, out = abstraction[(cell, inp)]
+    if out or box is None:
+        return None
+    return list(itertools.product(*[range(lo, hi + 1) for lo, hi in box]))
+
+
+def naive_specified(problem: Problem, sub: Subsystem, n_subsystems: int) -> dict[str, Any]:
+    """C*_sigma for the problem's specification, from the definitions over the naive
+    abstraction: {"allowed": set of (cell, input), "value": {cell: k} (reach kinds),
+    "after": {(cell, input): largest value of its successors}}.
+
+    Safety: the textbook greatest fixed point inside the safe cells.  Reach (one subsystem,
+    not kept): the attractor of the safe target cells inside the safe cells, level by level;
+    kept (reach_and_stay, or several subsystems): first the greatest fixed point inside the
+    safe target cells (their inputs there), then the attractor of it."""
+    abstraction = naive_abstraction(problem, sub)
+    cells, safe, target = naive_cells(problem, sub)
+    inputs = list(itertools.product(*[range(int(problem.values[j])) for j in sub.inputs]))
+    spec = problem.flat.specification
+
+    def invariant(start: set[Cell]) -> tuple[set[Cell], set[tuple[Cell, Cell]]]:
+        keep = set(start)
+        while True:
+            good = {(c, u) for c in keep for u in inputs
+                    if (s := _succ(abstraction, c, u)) is not None and set(s) <= keep}
+            new = {c for c, _ in good}
+            if new == keep:
+                return keep, good
+            keep = new
+
+    if not spec.is_reach:
+        return {"allowed": invariant(safe)[1]}
+    stays = spec.kind == "reach_and_stay" or n_subsystems > 1
+    goal = safe & target
+    allowed: set[tuple[Cell, Cell]] = set()
+    if stays:
+        goal, allowed = invariant(goal)
+    value = dict.fromkeys(goal, 0)
+    level = 0
+    while spec.horizon is None or level < spec.horizon:
+        entering = {}
+        for c in cells:
+            if c in value or c not in safe:
+                continue
+            ok = [u for u in inputs if (s := _succ(abstraction, c, u)) is not None
+                  and all(r in value for r in s)]
+            if ok:
+                entering[c] = ok
+        if not entering:
+            break
+        level += 1
+        for c, ok in entering.items():
+            value[c] = level
+            allowed |= {(c, u) for u in ok}
+    after = {}
+    for c, u in allowed:
+        succ = _succ(abstraction, c, u)
+        assert succ is not None
+        after[(c, u)] = max(value[r] for r in succ)
+    return {"allowed": allowed, "value": value, "after": after}
+
+
+def naive_composed_domain(problem: Problem, subsystems: Sequence[Subsystem],
+                          values: Sequence[dict[Cell, int]]) -> tuple[int, int | None]:
+    """(|dom C_c|, worst-case steps) by enumerating P: a cell is in the domain iff each
+    subsystem's restriction of it has a value; its steps are the largest of them."""
+    count, worst = 0, None
+    for cell in itertools.product(*[range(int(n)) for n in problem.cells]):
+        vs = [vals.get(tuple(cell[i] for i in sub.modeled))
+              for sub, vals in zip(subsystems, values, strict=True)]
+        if all(v is not None for v in vs):
+            count += 1
+            steps = max(v for v in vs if v is not None)
+            worst = steps if worst is None else max(worst, steps)
+    return count, worst
+
+
+def strategy_values(problem: Problem, sub: Subsystem) -> dict[Cell, int]:
+    """The reach(-avoid) value of every cell by enumerating *every* memoryless strategy
+    (one input per cell): under a strategy, the worst-case number of steps to a safe target
+    cell (infinite if some run can fail: Out, an unsafe cell, or a cycle outside the
+    target); a cell's value is the least over all strategies.  Positional strategies are
+    optimal in reachability games, so this is the game's value, independently of any
+    attractor.  Only for tiny grids: |inputs|^|cells| strategies."""
+    abstraction = naive_abstraction(problem, sub)
+    cells, safe, target = naive_cells(problem, sub)
+    inputs = list(itertools.product(*[range(int(problem.values[j])) for j in sub.inputs]))
+    goal = safe & target
+    best: dict[Cell, float] = dict.fromkeys(cells, math.inf)
+    free = [c for c in cells if c in safe and c not in goal]
+    for choice in itertools.product(range(len(inputs)), repeat=len(free)):
+        strategy = dict(zip(free, choice, strict=True))
+        time = {c: (0.0 if c in goal else math.inf) for c in cells}
+        for _ in range(len(cells) + 1):  # least fixed point of the worst-case time
+            new = dict(time)
+            for c in free:
+                succ = _succ(abstraction, c, inputs[strategy[c]])
+                new[c] = math.inf if succ is None else 1 + max(time[r] for r in succ)
+            if new == time:
+                break
+            time = new
+        for c in cells:
+            best[c] = min(best[c], time[c])
+    return {c: int(t) for c, t in best.items() if t < math.inf}
+
+
+def naive_successor_values(shape: np.ndarray, x_stride: np.ndarray, in_off: np.ndarray,
+                           tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                           t_out: np.ndarray, value: np.ndarray,
+                           allowed: np.ndarray) -> np.ndarray:
+    """after[c, v] = the largest value over the successor box of allowed pair (c, v), -1
+    when the pair is not allowed, not usable (Out, an empty range) or some successor has no
+    value; for `symctl.kernels.values`."""
+    pairs = naive_table_pairs(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    after = np.full(allowed.shape, -1, dtype=np.int64)
+    for (c, v), (box, out) in pairs.items():
+        if not allowed[c, v] or out or box is None:
+            continue
+        vals = [int(value[r]) for r in _box_cells(box, shape)]
+        after[c, v] = -1 if min(vals) < 0 else max(vals)
+    return after
+
+
+def naive_pair(problem: Problem, sub: Subsystem, cell: Cell, inp: Cell) -> tuple[list[Cell] | None, bool]:
+    """(successor cells, Out) of one pair of S_sigma, as `naive_abstraction` computes them
+    (corners of the box, Python evaluation); None when some range is empty."""
+    x_lo, x_hi = problem.x_lo.tolist(), problem.x_hi.tolist()
+    for i, k in zip(sub.modeled, cell, strict=True):
+        x_lo[i], x_hi[i] = problem.boundaries[i][k], problem.boundaries[i][k + 1]
+    u_lo, u_hi = problem.u_lo.tolist(), problem.u_hi.tolist()
+    for j, k in zip(sub.inputs, inp, strict=True):
+        u_lo[j] = u_hi[j] = problem.input_grid[j][k]
+    ranges, out = [], False
+    for i, ctrl in zip(sub.modeled, sub.controlled, strict=True):
+        a, b = corner_box(evaluator(problem.dynamics[i]), x_lo, x_hi, u_lo, u_hi)
+        bnd = problem.boundaries[i]
+        meets = [k for k in range(len(bnd) - 1) if bnd[k] <= b and a <= bnd[k + 1]]
+        out = out or not meets or (ctrl and (a < bnd[0] or b > bnd[-1]))
+        ranges.append(range(min(meets), max(meets) + 1) if meets else range(0))
+    return (None if any(not r for r in ranges) else list(itertools.product(*ranges))), out
+
+
+def naive_certificate(problem: Problem, sub: Subsystem, value: np.ndarray,
+                      allowed: np.ndarray) -> list[str]:
+    """What is wrong with a reach-and-stay controller as a certificate on the naive
+    abstraction (empty: nothing): from every cell of value k > 0 its first allowed input
+    leads into cells of value < k, from every cell of value 0 (which must be a safe target
+    cell) into cells of value 0.  Checks one input per cell: cheap at any grid size."""
+    shape = sub.shape(problem.cells)
+    in_shape = sub.input_shape(problem.values)
+    _, safe, target = naive_cells(problem, sub)
+    wrong = []
+    for c in np.flatnonzero(value >= 0):
+        cell = tuple(int(d) for d in np.unravel_index(int(c), shape))
+        k = int(value[c])
+        if not allowed[c].any():
+            wrong.append(f"{cell}: no allowed input")
+            continue
+        inp = tuple(int(d) for d in np.unravel_index(int(np.argmax(allowed[c])), in_shape))
+        succ, out = naive_pair(problem, sub, cell, inp)
+        vals = [] if succ is None else [int(value[np.ravel_multi_index(s, shape)]) for s in succ]
+        if out or succ is None or min(vals) < 0 or (max(vals) >= k if k else max(vals) > 0):
+            wrong.append(f"{cell} (value {k}) under {inp}: successors {vals}, Out {out}")
+        if k == 0 and not (cell in safe and cell in target):
+            wrong.append(f"{cell}: value 0 outside the safe target cells")
+    return wrong

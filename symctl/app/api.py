@@ -28,8 +28,10 @@ import numpy as np
 
 from symctl.app.batch import BatchReport, run_batch
 from symctl.errors import BadInput, Issue, ProblemError
+from symctl.files import read_head
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
+from symctl.model.specification import Box
 from symctl.pipeline.compare import Check, compare_all
 from symctl.pipeline.resources import Estimate, estimate, guard
 from symctl.pipeline.run import DecompositionResult, Progress, no_progress, run_decomposition
@@ -92,11 +94,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, cells: int | None = 
 
 
 def _refuse_hdf5(path: Path) -> None:
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(len(HDF5_SIGNATURE))
-    except OSError:
-        return  # the problem loader says why it cannot be read
+    head = read_head(path, len(HDF5_SIGNATURE))  # None: the problem loader says why not
     if head == HDF5_SIGNATURE:
         from symctl.io.hdf5 import file_kind
 
@@ -160,6 +158,32 @@ class CheckReport:
     problem: Problem
     sizes: dict[str, list[SubsystemSize]] = field(default_factory=dict)
     estimates: dict[str, Estimate] = field(default_factory=dict)
+    specification: str = ""
+
+
+def specification_summary(problem: Problem) -> str:
+    """One sentence on what the controllers will achieve (for `symctl check`)."""
+    spec, names = problem.specification, problem.state_names
+    if not spec.declared:
+        return "specification: safety of X (the file has no `specification:` block)"
+
+    def box(b: Box) -> str:
+        return " x ".join(f"{names[i]} in [{b.lo[m]:g}, {b.hi[m]:g}]"
+                          for m, i in enumerate(b.states)) or "all of X"
+
+    text = f"specification {spec.kind}"
+    if spec.target is not None:
+        text += f": target {box(spec.target)}"
+    if spec.obstacles:
+        text += f"; {len(spec.obstacles)} obstacle{'s' * (len(spec.obstacles) > 1)} avoided"
+    if spec.horizon is not None:
+        text += f"; horizon {spec.horizon} steps"
+    several = [n for n, subs in problem.decompositions.items() if len(subs) > 1]
+    if spec.is_reach and spec.kind != "reach_and_stay" and several:
+        text += (f"; decompositions with several subsystems ({', '.join(several)}) solve it "
+                 "as reach_and_stay, the compositional construction (sound for "
+                 f"{spec.kind}, possibly a smaller domain)")
+    return "\n".join([text, *(f"note: {n}" for n in spec.notes)])
 
 
 def check(problem: Source, *, cells: int | None = None, values: int | None = None) -> CheckReport:
@@ -174,6 +198,7 @@ def check(problem: Source, *, cells: int | None = None, values: int | None = Non
                           count_of(sub.shape(p.cells)), count_of(sub.input_shape(p.values)))
             for sub in subs]
         report.estimates[name] = estimate(p, name)
+    report.specification = specification_summary(p)
     return report
 
 

@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 from symctl.app import api
 from symctl.app.api import CheckReport, CompareReport, Source, SubsystemSize, as_problem, select
-from symctl.app.batch import BatchReport, batch_json, junit_xml, run_batch
+from symctl.app.batch import BatchReport, batch_json, batch_points, junit_xml, run_batch
+from symctl.app.cluster import SCHEDULER_ENV, choose_cluster
 from symctl.app.decompose import DecomposeReport, find_decompositions
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
@@ -47,7 +48,7 @@ def default_output(source: str | Path, suffix: str) -> Path:
     return Path(Path(source).name.split(".")[0] + suffix)
 
 
-def _source_path(source: Source) -> str:
+def source_path(source: Source) -> str:
     if isinstance(source, Problem):
         return source.flat.file
     if isinstance(source, Mapping):
@@ -58,7 +59,7 @@ def _source_path(source: Source) -> str:
 def _target(out: str | Path | None, source: Source, suffix: str) -> Path:
     """The output path (given, or the default for `source`), checked writable and not the
     source itself."""
-    target = check_output(out if out is not None else default_output(_source_path(source),
+    target = check_output(out if out is not None else default_output(source_path(source),
                                                                       suffix))
     if not isinstance(source, Problem | Mapping):
         refuse_inputs(target, [source])
@@ -102,13 +103,26 @@ def abstract_job(source: Source, names: list[str] | None, out: str | Path | None
 
 def synthesize_job(source: Source, names: list[str] | None, out: str | Path | None = None, *,
                    cells: int | None = None, values: int | None = None,
-                   progress: Progress = no_progress, force: bool = False) -> Written:
+                   progress: Progress = no_progress, force: bool = False,
+                   scheduler: str | None = None, workers: int | None = None) -> Written:
     """Controllers from a problem file, or from an abstraction file; writes a controller file
-    (by default ``<name>.controller.h5``)."""
+    (by default ``<name>.controller.h5``).  With `scheduler` or `workers` (or
+    ``SYMCTL_SCHEDULER``), a problem file's subsystems run on a dask cluster."""
     from symctl.io import schema as S
     from symctl.io.hdf5 import file_kind, read_results, write_results
 
-    if isinstance(source, str | Path) and str(source).endswith(HDF5_SUFFIXES):
+    from_file = isinstance(source, str | Path) and str(source).endswith(HDF5_SUFFIXES)
+    cluster = choose_cluster(scheduler, workers)
+    if cluster is not None and from_file and cluster.origin != SCHEDULER_ENV:
+        raise BadInput("--scheduler/--workers apply to problem files: synthesizing from an "
+                       "abstraction file runs here (drop the option, or pass the problem file)")
+    if cluster is not None and not from_file:
+        from symctl.app.distributed import synthesize_on
+
+        return synthesize_on(cluster, as_problem(source, cells, values) if isinstance(
+            source, Mapping) else source, names, out, cells=cells, values=values,
+                             progress=progress, force=force)
+    if isinstance(source, str | Path) and from_file:
         if cells is not None or values is not None:
             raise BadInput("--cells/--values apply to problem files; an abstraction file "
                            "already fixes its grid")
@@ -131,7 +145,8 @@ def synthesize_job(source: Source, names: list[str] | None, out: str | Path | No
 
 def _synthesize_stored(stored: StoredFile, names: list[str] | None,
                        progress: Progress) -> list[DecompositionResult]:
-    from symctl.pipeline.synthesize import synthesize_subsystem
+    from symctl.pipeline.attract import synthesize_for
+    from symctl.pipeline.steps import worst_case_steps
 
     wanted = select(stored.problem, names) if names else [r.name for r in stored.results]
     results = []
@@ -142,18 +157,28 @@ def _synthesize_stored(stored: StoredFile, names: list[str] | None,
             if r.abstraction is None:
                 raise ProblemError(str(stored.problem.flat.file), [Issue(
                     res.name, "the file holds no abstraction", "pass an abstraction file")])
-            r.controller = synthesize_subsystem(r.abstraction)
+            r.controller = synthesize_for(stored.problem, r.subsystem, r.abstraction,
+                                          len(res.subsystems))
             progress(res.name, k + 1, len(res.subsystems))
         res.domain = composed_domain_size(stored.problem, res)
+        res.steps = worst_case_steps(stored.problem, res)
         results.append(res)
     return results
 
 
-def compare_job(source: Source, names: list[str] | None, *, cells: int | None = None,
+def compare_job(source: Problem | str | Path, names: list[str] | None, *, cells: int | None = None,
                 values: int | None = None, progress: Progress = no_progress,
-                force: bool = False, checks: bool = True) -> CompareReport:
+                force: bool = False, checks: bool = True, scheduler: str | None = None,
+                workers: int | None = None) -> CompareReport:
     """Run every chosen decomposition and the paper's comparison checks between them
-    (`symctl.app.api.compare`)."""
+    (`symctl.app.api.compare`; on a dask cluster with `scheduler` or `workers`, or
+    ``SYMCTL_SCHEDULER``)."""
+    cluster = choose_cluster(scheduler, workers)
+    if cluster is not None:
+        from symctl.app.distributed import compare_on
+
+        return compare_on(cluster, source, names, cells=cells, values=values,
+                          progress=progress, force=force)
     return api.compare(as_problem(source, cells, values), names, checks=checks,
                        progress=progress, force=force)
 
@@ -165,9 +190,11 @@ def compare_json(report: CompareReport) -> dict[str, object]:
         "problem": p.name,
         "cells": p.total_cells(),
         "inputs": p.total_inputs(),
+        "specification": p.specification.kind,
+        "reach": {"method": p.plan.method, "rounding": p.rounding},
         "decompositions": [
             {"name": r.name, "subsystems": len(r.subsystems), "domain": r.domain,
-             "subsystem_domains": r.subsystem_domains,
+             "subsystem_domains": r.subsystem_domains, "steps": r.steps,
              "seconds": {k: round(v, 6) for k, v in r.seconds.items()}}
             for r in report.results
         ],
@@ -200,10 +227,12 @@ class SimulationRun:
     written: list[str]
     violations_file: str | None
     plant: str | None = None
+    stays: bool = False     # the controller keeps the target once reached
 
     @property
     def ok(self) -> bool:
-        """Did every run stay in X (and in dom C_c)?"""
+        """Did every run stay in X (and in dom C_c), and, for reach specifications, off the
+        obstacles and into the target within its bound (and, if kept, in it)?"""
         return bool(self.result.safe.all())
 
 
@@ -234,7 +263,8 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
     out = None if output is None else check_output(trajectory_path(output))
     plant_fn = None if plant is None else load_plant(plant)
     ctl = load_controller(controller, decomposition)
-    check_simulation(ctl, steps, policy, disturbance)
+    check_simulation(ctl, steps, policy, disturbance, seed=seed,
+                     runs=len(x0) if x0 else (1 if x0_random is None else x0_random))
     rng = np.random.default_rng(seed)
     xs = initial_states(ctl, x0, x0_random, rng)
     dynamics = None if plant_fn is None else PlantDynamics(
@@ -253,7 +283,7 @@ def simulate_job(controller: str | Path, *, decomposition: str | None = None,
         write_trajectories(vpath, result, meta, runs=bad)
         vfile = str(vpath)
     return SimulationRun(str(controller), ctl.decomposition, policy, seed, result, written,
-                         vfile, plant)
+                         vfile, plant, ctl.stays)
 
 
 def picture_default(source: str | Path, decomposition: str | None = None,
@@ -298,13 +328,15 @@ def plot_job(source: str | Path, output: str | Path | None = None, *,
 
 
 def export_job(controller: str | Path, fmt: str = "c", output: str | Path = ".", *,
-               decomposition: str | None = None, name: str = "symctl") -> Exported:
-    """Write the composed controller's tables as C99 or JSON into the directory `output`."""
+               decomposition: str | None = None, name: str = "symctl",
+               force: bool = False) -> Exported:
+    """Write the composed controller's tables as C99, JSON or SCOTS's .scs into the
+    directory `output` (an empty domain only with `force`)."""
     from symctl.use.controller import load_controller
     from symctl.use.export import check_export, export
 
     check_export(fmt, output, name)
-    return export(load_controller(controller, decomposition), fmt, output, name)
+    return export(load_controller(controller, decomposition), fmt, output, name, force=force)
 
 
 # --- batch -----------------------------------------------------------------------------------
@@ -314,14 +346,30 @@ STDOUT = "-"
 
 
 def batch_job(problems: list[str | Path], *, json_out: str | Path | None = None,
-              junit: str | Path | None = None, jobs: int = 1) -> BatchReport:
-    """`run_batch` on the problem files, then write its JSON (unless `json_out` is "-", which
-    the caller prints) and its JUnit XML."""
+              junit: str | Path | None = None, jobs: int = 1, sweep: list[str] | None = None,
+              scheduler: str | None = None, workers: int | None = None,
+              progress: Progress = no_progress) -> BatchReport:
+    """`run_batch` on the problem files at every `sweep` point (each file x point a task, in
+    `jobs` local processes or on a dask cluster), then write its JSON (unless `json_out` is
+    "-", which the caller prints) and its JUnit XML."""
     if json_out is not None and str(json_out) != STDOUT:
         check_output(json_out, "--json")
     if junit is not None:
         check_output(junit, "--junit")
-    report = run_batch([str(p) for p in problems], jobs)
+    paths = [str(p) for p in problems]
+    batch_points(paths, sweep)
+    cluster = choose_cluster(scheduler, workers)
+    if cluster is not None and jobs != 1 and cluster.origin == SCHEDULER_ENV:
+        cluster = None   # an explicit --jobs wins over the environment's default scheduler
+    if cluster is not None and jobs != 1:
+        raise BadInput("--jobs runs local processes, --scheduler/--workers a dask cluster: "
+                       "choose one")
+    if cluster is not None:
+        from symctl.app.distributed import batch_on
+
+        report = batch_on(cluster, paths, sweep, progress=progress)
+    else:
+        report = run_batch(paths, jobs, sweep=sweep, progress=progress)
     if json_out is not None and str(json_out) != STDOUT:
         write_text(json_out, json_text(batch_json(report)))
     if junit is not None:

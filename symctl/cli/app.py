@@ -75,6 +75,12 @@ ValuesOpt = Annotated[int | None, typer.Option(
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")]
 ForceOpt = Annotated[bool, typer.Option(
     "--force", help="Run even if the memory estimate exceeds the available memory.")]
+SchedulerOpt = Annotated[str | None, typer.Option(
+    "--scheduler", metavar="ADDRESS", help="Run on the dask scheduler at ADDRESS, e.g. "
+    "tcp://127.0.0.1:8786 (default: $SYMCTL_SCHEDULER; needs symctl[distributed]).")]
+WorkersOpt = Annotated[int | None, typer.Option(
+    "--workers", metavar="N", help="Run on a local dask cluster of N worker processes (needs "
+    "symctl[distributed]).")]
 
 
 def _guard(fn: F) -> F:
@@ -168,8 +174,12 @@ def synthesize(source: Annotated[Path, typer.Argument(
                    "--output", "-o", metavar="FILE",
                    help="Controller file (default: NAME.controller.h5, NAME the source's).")] = None,
                cells: CellsOpt = None, values: ValuesOpt = None,
-               quiet: QuietOpt = False, force: ForceOpt = False) -> None:
+               quiet: QuietOpt = False, force: ForceOpt = False,
+               scheduler: SchedulerOpt = None, workers: WorkersOpt = None) -> None:
     """Synthesize the maximal safety controllers and the composed domain; write a controller file.
+
+    With --workers N or --scheduler ADDRESS, each distinct subsystem is a task on a dask
+    cluster.
 
     Example: symctl synthesize problems/paper_case1.yaml -d overlapping -o case1.ctl.h5
     """
@@ -178,7 +188,8 @@ def synthesize(source: Annotated[Path, typer.Argument(
 
     with console.progress_bars(quiet) as bar:
         written = synthesize_job(source, decomposition, output, cells=cells, values=values,
-                                 progress=bar, force=force)
+                                 progress=bar, force=force, scheduler=scheduler,
+                                 workers=workers)
     console.show_written(written)
 
 
@@ -190,8 +201,12 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
             no_checks: Annotated[bool, typer.Option(
                 "--no-checks", help="Skip the Theorem 5 / Corollary 6 checks (they "
                 "enumerate P x V).")] = False,
-            quiet: QuietOpt = False, force: ForceOpt = False) -> None:
+            quiet: QuietOpt = False, force: ForceOpt = False,
+            scheduler: SchedulerOpt = None, workers: WorkersOpt = None) -> None:
     """Run decompositions side by side (paper's Tables 1 and 3) and check Theorem 5 / Corollary 6.
+
+    With --workers N or --scheduler ADDRESS, each distinct subsystem is a task on a dask
+    cluster.
 
     Example: symctl compare problems/paper_case1_matrix_order.yaml --cells 20 --values 4
     """
@@ -200,7 +215,8 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
 
     with console.progress_bars(quiet or as_json) as bar:
         report = compare_job(problem, decomposition, cells=cells, values=values, progress=bar,
-                             force=force, checks=not no_checks)
+                             force=force, checks=not no_checks, scheduler=scheduler,
+                             workers=workers)
     if as_json:
         console.show_json(compare_json(report))
     else:
@@ -363,10 +379,19 @@ def batch_cmd(
         help="Write JUnit XML (one testcase per problem x decomposition).")] = None,
     jobs: Annotated[int, typer.Option("--jobs", "-j", metavar="N",
                                       help="Problem files run in parallel.")] = 1,
+    sweep: Annotated[list[str] | None, typer.Option(
+        "--sweep", metavar="NAME=LIST", help="Run every file at each value: cells=5,10,20 or "
+        "values=3,4 (repeatable: the product of the lists).")] = None,
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
+    quiet: QuietOpt = False,
 ) -> None:
     """Compare every decomposition of many problems and check their `expect:` blocks (for CI).
 
-    Exit 1 if any expectation is not met (the differences are printed).
+    Each problem file x sweep point is one task: in --jobs local processes, or on a dask
+    cluster (--workers N, --scheduler ADDRESS).  Expectations hold at a file's own grid:
+    cases run at a sweep point are reported without one.  Exit 1 if any expectation is not
+    met (the differences are printed).
 
     Example: symctl batch problems/*.yaml --junit batch.xml --jobs 2
     """
@@ -374,8 +399,11 @@ def batch_cmd(
     from symctl.app.jobs import STDOUT, batch_job
     from symctl.cli import console
 
-    report = batch_job(list(problems), json_out=json_out, junit=junit, jobs=jobs)
-    if json_out is not None and str(json_out) == STDOUT:
+    to_stdout = json_out is not None and str(json_out) == STDOUT
+    with console.progress_bars(quiet or to_stdout) as bar:
+        report = batch_job(list(problems), json_out=json_out, junit=junit, jobs=jobs,
+                           sweep=sweep, scheduler=scheduler, workers=workers, progress=bar)
+    if to_stdout:
         console.show_json(batch_json(report))
     else:
         console.show_batch(report)
@@ -396,6 +424,9 @@ def export_cmd(
     name: Annotated[str, typer.Option(
         "--name", metavar="NAME",
         help="File stem and C prefix (symctl -> symctl.c, symctl_inputs()).")] = "symctl",
+    force: Annotated[bool, typer.Option(
+        "--force", help="Export even if dom C_c is empty (the controller refuses every state).")
+                     ] = False,
 ) -> None:
     """Export the composed controller's tables as C99 (for embedding), JSON or SCOTS's .scs.
 
@@ -410,7 +441,7 @@ def export_cmd(
     from symctl.cli import console
 
     console.show_export(export_job(controller, fmt, output, decomposition=decomposition,
-                                   name=name), fmt)
+                                   name=name, force=force), fmt)
 
 
 @app.command("schema", cls=_Command, short_help=SUMMARY["schema"])

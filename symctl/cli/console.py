@@ -2,7 +2,10 @@
 
 This is the one module that prints (`symctl.cli.app` renders through it).  Progress
 goes to stderr and only when stdout is a terminal (and not --quiet), so piped output
-stays clean.
+stays clean.  Every user string (names, labels, paths, messages) is printed as plain text:
+either with ``markup=False`` or through `rich.markup.escape`, so that ``[/]`` cannot crash
+a command and ``[link=...]`` cannot become a hyperlink (control characters are refused
+when the problem file is read, `symctl.spec.strings`).
 """
 
 from __future__ import annotations
@@ -42,8 +45,8 @@ _WIDTH = None if sys.stdout.isatty() else 160
 SIGMA, TIMES = "\u03c3", "\u00d7"
 DOM_SUB = f"|dom C*_{SIGMA}|"
 
-out = Console(highlight=False, soft_wrap=True, width=_WIDTH)
-err = Console(stderr=True, highlight=False, soft_wrap=True, width=_WIDTH)
+out = Console(highlight=False, emoji=False, soft_wrap=True, width=_WIDTH)
+err = Console(stderr=True, highlight=False, emoji=False, soft_wrap=True, width=_WIDTH)
 
 
 def show_problem_error(exc: ProblemError) -> None:
@@ -80,7 +83,7 @@ def progress_bars(quiet: bool) -> Iterator[Callable[[str, int, int], None]]:
 
     def update(step: str, done: int, total: int) -> None:
         if step not in tasks:
-            tasks[step] = bars.add_task(step, total=total)
+            tasks[step] = bars.add_task(escape(step), total=total)
         bars.update(tasks[step], completed=done)
 
     with bars:
@@ -135,6 +138,7 @@ def show_check(report: CheckReport) -> None:
               f"|P| = {_count(p.total_cells())} cells, |V| = {_count(p.total_inputs())} inputs",
               markup=False)
     out.print(f"reach method {p.plan.method}: {p.plan.reason}; {p.reach_status}", markup=False)
+    out.print(report.specification, markup=False)
     states = _table("states")
     for col in ("name", "range", "cells"):
         states.add_column(col, justify="right" if col == "cells" else "left")
@@ -170,19 +174,31 @@ def show_compare(report: CompareReport) -> None:
     total = p.total_cells()
     t = _table(f"{escape(p.name)}: |P| = {_count(total)} cells, |V| = "
                f"{_count(p.total_inputs())} inputs")
-    for col in ("decomposition", SIGMA, "|dom C_c|", "fraction", DOM_SUB, "seconds"):
+    reach = p.specification.is_reach
+    cols = ("decomposition", SIGMA, "|dom C_c|", "fraction", DOM_SUB,
+            *(("steps",) if reach else ()), "seconds")
+    for col in cols:
         t.add_column(col, justify="left" if col in ("decomposition", DOM_SUB) else "right",
                      overflow="fold", no_wrap=col not in ("decomposition", DOM_SUB))
     for r in report.results:
         assert r.domain is not None
+        steps = ["-" if r.steps is None else str(r.steps)] if reach else []
         t.add_row(escape(r.name), str(len(r.subsystems)), _count(r.domain),
-                  f"{r.domain / total:.4f}", _runs(r.subsystem_domains),
+                  f"{r.domain / total:.4f}", _runs(r.subsystem_domains), *steps,
                   f"{sum(r.seconds.values()):.3f}")
     out.print(t)
+    status, _, why = p.reach_status.partition(" (")   # the verdict on one line, then why
+    out.print(f"reach method {p.plan.method}, {status}", markup=False, soft_wrap=False)
+    if why:
+        out.print(f"  ({why}", markup=False, soft_wrap=False)
     checks = (f"checks took {report.seconds['checks']:.3f} s" if report.checked
               else "checks skipped (--no-checks)")
     out.print(f"seconds: abstract + synthesize + count; {checks}",
               markup=False, soft_wrap=False)
+    if reach:
+        out.print(f"specification {p.specification.kind}: |dom C_c| counts the cells from which "
+                  "the target is reached (target cells included); steps: the worst case over "
+                  "the domain of the steps to the target", markup=False)
     marks = {True: "[green]holds[/]", False: "[bold red]FAILS[/]", None: "[yellow]skipped[/]"}
     grid = Table.grid(padding=(0, 1))
     grid.add_column(no_wrap=True)
@@ -281,6 +297,7 @@ def _bytes(n: int) -> str:
 def show_written(written: Written) -> None:
     for r in written.results:
         extra = f", |dom C_c| = {_fmt(r.domain)}" if r.domain is not None else ""
+        extra += f", worst-case steps {r.steps}" if r.steps is not None else ""
         n = len(r.subsystems)
         out.print(f"{r.name}: {n} subsystem{'s' * (n != 1)}{extra}", markup=False)
     names = ", ".join(r.name for r in written.results)
@@ -294,9 +311,11 @@ def show_init(path: Path) -> None:
 # --- using the controllers: simulate, plot, batch, export ------------------------------------
 
 def show_simulation(run: SimulationRun) -> None:
-    """Per-run status (every run up to 20, else the violations) and the count that stayed in X."""
+    """Per-run status (every run up to 20, else the violations) and the count that stayed in X
+    (and, for reach specifications, reached the target within the bound)."""
     result = run.result
     n, k = result.n_runs, result.steps
+    reach = result.bound is not None and result.entered is not None
     out.print(f"{run.controller}: decomposition {run.decomposition}, {n} run{'s' * (n != 1)} of "
               f"{k} steps, policy {run.policy}, seed {run.seed}", markup=False, soft_wrap=False)
     if run.plant:
@@ -305,21 +324,38 @@ def show_simulation(run: SimulationRun) -> None:
     shown = list(range(n)) if n <= 20 else bad[:20]
     if shown:
         t = _table()
-        for col in ("run", "x(0)", "stayed in X", "detail"):
-            t.add_column(col, justify="right" if col == "run" else "left", overflow="fold")
+        for col in ("run", "x(0)", "ok", *(("bound", "entered T") if reach else ()), "detail"):
+            t.add_column(col, justify="right" if col in ("run", "bound") else "left",
+                         overflow="fold")
         for r in shown:
             x0 = ", ".join(f"{v:.5g}" for v in result.states[0, r][:4])
             x0 += ", …" if result.states.shape[2] > 4 else ""
+            extra = []
+            if reach:
+                assert result.bound is not None and result.entered is not None
+                e = int(result.entered[r])
+                extra = [str(int(result.bound[r])), "-" if e < 0 else f"step {e}"]
             if result.fail_step[r] < 0:
-                t.add_row(str(r), x0, "[green]yes[/]", f"all {k} steps")
+                detail = (f"reached T at step {int(result.done_step[r])}"
+                          if result.done_step is not None and result.done_step[r] >= 0
+                          else f"all {k} steps")
+                t.add_row(str(r), x0, "[green]yes[/]", *extra, detail)
             else:
-                t.add_row(str(r), x0, "[bold red]NO[/]",
+                t.add_row(str(r), x0, "[bold red]NO[/]", *extra,
                           f"{escape(result.reason[r])} at step {int(result.fail_step[r])}")
         out.print(t)
     if len(bad) > len(shown):
         out.print(f"… and {len(bad) - len(shown)} more violating runs", markup=False)
     mark = "[green]safe[/]" if not bad else "[bold red]VIOLATION[/]"
-    out.print(f"{mark}  {n - len(bad)}/{n} runs stayed in X (and in dom C_c) for {k} steps")
+    what = f"stayed in X (and in dom C_c) for {k} steps"
+    if reach:
+        what = ("stayed in X and off the obstacles, and entered T within their bound"
+                + (" and stayed in it" if run.stays else ""))
+        if result.entered is not None and n:
+            entered = result.entered[result.entered >= 0]
+            if entered.size:
+                what += f" (entered T at step {int(entered.min())}..{int(entered.max())})"
+    out.print(f"{mark}  {n - len(bad)}/{n} runs {what}")
     for path in run.written:
         out.print(f"wrote trajectories {path}", markup=False)
     if run.violations_file:
@@ -364,5 +400,7 @@ def show_export(exported: Exported, fmt: str) -> None:
     for path in exported.files:
         out.print(f"wrote {path}", markup=False)
     if fmt != "scs":
-        out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables",
+        values = (f" and {exported.value_bytes:,} bytes of value tables"
+                  if exported.value_bytes else "")
+        out.print(f"{fmt} export: {exported.table_bytes:,} bytes of bit-packed tables{values}",
                   markup=False)

@@ -4,7 +4,10 @@ A generated module is written once to the cache directory (``$SYMCTL_CACHE_DIR``
 or ``~/.cache/symctl``) under a name made of a prefix and the hash of its source,
 so that Numba's on-disk cache of its machine code is found again by the next
 run: a second run compiles nothing.  The source is only ever code symctl
-generated from a validated canonical tree, never text from a problem file.
+generated from a validated canonical tree, never text from a problem file; a cached file
+is imported only if it holds exactly that source (a damaged or edited one is written
+again).  If the cache directory cannot be written (a read-only home, a full disk), a
+private temporary directory is used instead.
 """
 
 from __future__ import annotations
@@ -12,18 +15,53 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import sys
+import tempfile
 from pathlib import Path
 from types import ModuleType
 
+from symctl.errors import BadInput
 from symctl.files import cache_root, write_text
 
 _LOADED: dict[str, ModuleType] = {}
+_FALLBACK: list[Path] = []
 
 
 def cache_dir() -> Path:
     """Where generated modules (and Numba's cache of them) live."""
+    if _FALLBACK:
+        return _FALLBACK[0]
     path = cache_root() / "generated"
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return _fallback()
+    return path
+
+
+def _fallback() -> Path:
+    """A private temporary cache for this process (nothing is reused across runs)."""
+    if not _FALLBACK:
+        try:
+            _FALLBACK.append(Path(tempfile.mkdtemp(prefix="symctl-cache-")))
+        except OSError as exc:
+            raise BadInput(f"cannot write generated code anywhere ({exc.strerror}); set "
+                           "SYMCTL_CACHE_DIR to a writable directory") from None
+    return _FALLBACK[0]
+
+
+def _written(path: Path, source: str) -> Path:
+    """`path` holding exactly `source` (written if missing or different), or the same file
+    in the fallback cache if the cache directory cannot be written."""
+    try:
+        if path.read_text(encoding="utf-8") == source:
+            return path
+    except (OSError, UnicodeDecodeError):
+        pass
+    try:
+        write_text(path, source)
+    except BadInput:
+        path = _fallback() / path.name
+        write_text(path, source)
     return path
 
 
@@ -33,9 +71,7 @@ def load_generated(source: str, prefix: str) -> ModuleType:
     name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
     if name in _LOADED:
         return _LOADED[name]
-    path = cache_dir() / f"{name}.py"
-    if not path.exists():
-        write_text(path, source)
+    path = _written(cache_dir() / f"{name}.py", source)
     spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

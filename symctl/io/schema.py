@@ -1,11 +1,13 @@
-"""Names of the on-disk HDF5 layout, in one place (format_version 1).
+"""Names of the on-disk HDF5 layout, in one place (format_version 2).
 
-Layout (all plain HDF5: datasets and attributes, no pickles)::
+Layout (all plain HDF5: datasets and attributes, no pickles, no links)::
 
     /                      attrs: format_version, kind ("abstraction"|"controller"),
                                   symctl_version, problem_name, problem_file,
                                   problem_text (the YAML, for provenance and reloading),
-                                  override_cells, override_values (0 = none)
+                                  override_cells, override_values (0 = none),
+                                  content_sha256 (hex SHA-256 of everything else, see
+                                  `symctl.io.tree.content_hash`)
     /states                names (utf-8), lo, hi, cells, boundaries (flat), boundary_offsets
     /inputs                names, lo, hi, values, grid (flat V_j), grid_offsets
     /decompositions        (creation order = file order of the decompositions)
@@ -23,10 +25,18 @@ Layout (all plain HDF5: datasets and attributes, no pickles)::
 
 Cells are flat C-order indices over `shape` (the modeled states in I_sigma
 order); inputs are flat C-order indices over `input_shape`.  An empty successor
-range along a dimension is stored as lo > hi.
+range along a dimension is stored as lo > hi (and its pair is Out).
+
+Version 2 added the content hash, version 3 the value tables of reach specifications:
+per controller subsystem ``value`` [cells] (steps to go, -1 outside the domain) and
+``after`` [cells, inputs] (the largest value over each allowed pair's successor box, -1
+for the others), in the narrowest signed integer type, and per decomposition the attribute
+``steps`` (the worst case over the domain).  Files of versions 1 and 2 (no hash, or no
+value tables) are refused with a message saying to write them again: a file that cannot be
+verified must not steer a controller.
 """
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 3
 
 KIND_ABSTRACTION = "abstraction"
 KIND_CONTROLLER = "controller"
@@ -61,6 +71,7 @@ A_N_SUBSYSTEMS = "n_subsystems"
 A_LABEL = "label"
 A_DOMAIN_SIZE = "domain_size"
 A_SWEEPS = "sweeps"
+A_STEPS = "steps"
 D_MODELED = "modeled"
 D_CONTROLLED = "controlled"
 D_SUB_INPUTS = "inputs"
@@ -71,6 +82,8 @@ D_SUCC_HI = "succ_hi"
 D_OUT = "out"
 D_ALLOWED_BITS = "allowed_bits"
 D_DOMAIN = "domain"
+D_VALUE = "value"
+D_AFTER = "after"
 
 
 def subsystem_key(k: int) -> str:

@@ -116,26 +116,80 @@ def box_inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
     return box_safe_count(sat, strides, d, lo, hi) == volume
 
 
+@njit(cache=True, inline="always")
+def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok, hull_lo, hull_hi):
+    """The distinct table entries a cell reads (row table k at its j-th input offset) into
+    e_lo, e_hi, e_ok (usable: no Out, nonempty), and the hull of the usable ones per row;
+    returns the hull's volume, 0 if some row has no usable entry (then no pair is usable)."""
+    volume = np.int64(1)
+    for k in range(coff.size):
+        hl, hh = np.int64(-1), np.int64(-1)
+        for j in range(off_n[k]):
+            t = coff[k] + off_vals[k, j]
+            a, b = np.int64(t_lo[t]), np.int64(t_hi[t])
+            ok = not t_out[t] and a <= b
+            e_lo[k, j] = a
+            e_hi[k, j] = b
+            e_ok[k, j] = ok
+            if ok:
+                hl = a if hl < 0 or a < hl else hl
+                hh = b if b > hh else hh
+        if hh < 0:
+            return np.int64(0)
+        hull_lo[k] = hl
+        hull_hi[k] = hh
+        volume *= hh - hl + 1
+    return volume
+
+
 @njit(cache=True, parallel=True)
 def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count, volume,
-                  n_chunks):
+                  n_chunks, off_vals, off_n, which):
     """alive[c, v]: c is in `owner` (every cell if empty), the pair is structurally usable
     and its box lies in `inside` (anywhere if empty; `sat`, `strides` its summed-area
     table); count[c] = alive inputs of c, volume[c] = sum of their box volumes.  One chunk
-    of cells per thread, so the scratch arrays are allocated once per chunk."""
-    x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
+    of cells per thread, so the scratch arrays are allocated once per chunk.
+
+    A cell reads few distinct entries of each row table (`input_offsets`); when the hull of
+    its usable ones lies in `inside`, so does every usable pair's box, and no pair of the
+    cell needs a box test of its own (most cells of a large safe set)."""
+    x_stride, tab_off = tables.x_stride, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs) = shape.size, alive.shape
+    m = off_vals.shape[1]
     for j in prange(n_chunks):
         coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        pos = np.empty(d, np.int64)
+        pos, hull_lo, hull_hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+        e_lo, e_hi = np.empty((d, m), np.int64), np.empty((d, m), np.int64)
+        e_ok = np.empty((d, m), np.bool_)
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
             n, total = 0, np.int64(0)
             if owner.size == 0 or owner[c]:
                 cell_offsets(c, shape, x_stride, tab_off, coff)
+                hull = _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok,
+                                     hull_lo, hull_hi)
+                if hull == 0:
+                    hull_in = False
+                elif inside.size == 0:
+                    hull_in = True
+                elif sat.size == 0 and hull > (1 << d):  # no summed-area table: scan
+                    hull_in = box_scanned_safe(inside, cstr, d, hull_lo, hull_hi, pos)
+                else:
+                    hull_in = box_inside(inside, sat, strides, cstr, d, hull_lo, hull_hi, pos,
+                                         hull)
                 for v in range(n_inputs):
-                    w = pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
-                    ok = w > 0 and box_inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
+                    ok = hull > 0
+                    w = np.int64(1)
+                    for k in range(d):
+                        i = which[v, k]
+                        if not e_ok[k, i]:
+                            ok = False
+                            break
+                        lo[k] = e_lo[k, i]
+                        hi[k] = e_hi[k, i]
+                        w *= hi[k] - lo[k] + 1
+                    if ok and not hull_in:
+                        ok = box_inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
                     alive[c, v] = ok
                     if ok:
                         n += 1
@@ -145,6 +199,22 @@ def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count
                     alive[c, v] = False
             count[c] = n
             volume[c] = total
+
+
+def input_offsets(in_off: npt.NDArray[np.int64]
+                  ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """(off_vals, off_n, which): per row table k the distinct input offsets
+    ``off_vals[k, :off_n[k]]`` of ``in_off[:, k]``, and ``which[v, k]``, the index of input
+    v's among them (a row reading one input of 4 values has 4, whatever the other inputs)."""
+    n_inputs, d = in_off.shape
+    uniques = [np.unique(in_off[:, k], return_inverse=True) for k in range(d)]
+    m = max((u.size for u, _ in uniques), default=1)
+    off_vals = np.zeros((d, m), dtype=np.int64)
+    which = np.zeros((n_inputs, d), dtype=np.int64)
+    for k, (u, inverse) in enumerate(uniques):
+        off_vals[k, :u.size] = u
+        which[:, k] = inverse.reshape(-1)
+    return off_vals, np.array([u.size for u, _ in uniques], dtype=np.int64), which
 
 
 @njit(cache=True, parallel=True)
@@ -304,7 +374,7 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     volume = np.empty(n_cells, dtype=np.int64)
     sat, strides = summed_area(inside, shape, inside.size > 0 and large_boxes(shape, tables))
     _alive_kernel(shape, c_strides(shape), tables, owner, inside, sat, strides, alive, count,
-                  volume, numba.get_num_threads())
+                  volume, numba.get_num_threads(), *input_offsets(tables.in_off))
     return alive, count, int(volume.sum())
 
 

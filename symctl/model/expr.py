@@ -27,6 +27,13 @@ MAX_DEPTH = 100
 """Deepest nesting of operators and calls in one expression (the generated, fully
 parenthesised source must stay under Python's limit of 200 nested parentheses)."""
 
+MAX_NODES = 5_000
+"""Most operators, calls, names and numbers in one expression (every proof and generated
+function grows with it; a long sum is better split into constants and rows)."""
+
+MAX_CHARS = 50_000
+"""Longest expression text."""
+
 
 class ExpressionError(ValueError):
     """An expression outside the allowed maths, or naming something unknown."""
@@ -72,14 +79,21 @@ _CARET = "^ is not a power (in Python syntax it is a bitwise xor); use ** for po
 def _parse(text: str) -> ast.expr:
     """Parsed and depth-checked tree of `text`; cached because every member of an index
     family has the same text (the tree is only read: canonicalisation builds a new one)."""
+    if len(text) > MAX_CHARS:
+        raise ExpressionError(f"the expression is {len(text):,} characters long, more than "
+                              f"{MAX_CHARS:,}; split it (constants, more states)")
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"not a valid expression: {exc.msg} at column {exc.offset}") from None
     except (RecursionError, MemoryError):
         raise ExpressionError(_TOO_DEEP) from None
-    if _depth(tree.body) > MAX_DEPTH:
+    depth, size = _depth(tree.body)
+    if depth > MAX_DEPTH:
         raise ExpressionError(_TOO_DEEP)
+    if size > MAX_NODES:
+        raise ExpressionError(f"the expression has more than {MAX_NODES:,} terms, names and "
+                              "operators; split it (constants, more states)")
     return tree.body
 
 
@@ -88,18 +102,35 @@ _TOO_DEEP = (f"the expression is nested more than {MAX_DEPTH} levels deep (a sum
              "parentheses around groups of terms")
 
 
-def _depth(root: ast.expr) -> int:
-    """Nesting depth of a parsed tree, computed without recursion."""
-    deepest = 0
+def _depth(root: ast.expr) -> tuple[int, int]:
+    """Nesting depth and number of nodes of a parsed tree, computed without recursion (the
+    walk stops as soon as either is over its limit)."""
+    deepest = size = 0
     stack: list[tuple[ast.AST, int]] = [(root, 1)]
     while stack:
         node, d = stack.pop()
         deepest = max(deepest, d)
-        if deepest > MAX_DEPTH:
+        size += 1
+        if deepest > MAX_DEPTH or size > MAX_NODES:
             break
         stack.extend((child, d + 1) for child in ast.iter_child_nodes(node)
                      if not isinstance(child, ast.expr_context | ast.operator | ast.unaryop))
-    return deepest
+    return deepest, size
+
+
+_INT_EXACT = 2**53
+"""Integers up to this are kept as written (exact in any arithmetic)."""
+
+
+def _int_as_float(value: int) -> float:
+    """A large integer literal as the float Python itself would use in float arithmetic
+    (correctly rounded); one beyond the float range is refused."""
+    try:
+        return float(value)
+    except OverflowError:
+        digits = len(str(abs(value))) if abs(value) < 10**4000 else "thousands of"
+        raise ExpressionError(f"an integer of {digits} digits is beyond the range of a 64-bit "
+                              "float (at most 1.8e308)") from None
 
 
 class _Canon:
@@ -113,6 +144,8 @@ class _Canon:
             if isinstance(node.value, float) and not math.isfinite(node.value):
                 raise ExpressionError("a number is too large: it overflows to infinity (a "
                                       "64-bit float is at most 1.8e308)")
+            if isinstance(node.value, int) and abs(node.value) > _INT_EXACT:
+                return ast.Constant(_int_as_float(node.value))
             return ast.Constant(node.value)
         if isinstance(node, ast.Name):
             return self._name(node.id)

@@ -27,6 +27,7 @@ from symctl.model.expr import (
 from symctl.model.functions import CALLABLE
 from symctl.model.grid import cell_boundaries, input_values
 from symctl.model.plan import ReachPlan
+from symctl.model.specification import Specification, build_specification
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.expand import FlatProblem
 from symctl.spec.names import split_family
@@ -56,12 +57,14 @@ class Problem:
     disturbance_names: tuple[str, ...] = ()
     w_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
     w_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    rounding: str = "nearest"        # "nearest" | "outward"
+    rounding: str = "outward"        # "nearest" | "outward"
     sampling: float | None = None    # tau of a sampled continuous-time system, else None
     uw_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Lower bounds of the reach functions' parameter slots: inputs, then disturbances."""
     uw_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
     reach: ReachPlan | None = None
+    specification: Specification = field(default_factory=Specification)
+    """What the controllers achieve: target and unsafe cells (`symctl.model.specification`)."""
 
     @property
     def plan(self) -> ReachPlan:
@@ -126,12 +129,13 @@ class Problem:
     def reach_status(self) -> str:
         """What the computed boxes guarantee, in one phrase (README, "Reach methods")."""
         if self.sampling is not None:
-            return ("sampled continuous time: RK4 integration error is NOT bounded (not "
-                    "validated, like SCOTS)")
+            return ("rounding nearest: sampled continuous time, the RK4 integration error is "
+                    "NOT bounded (not validated, like SCOTS; outward rounding would certify "
+                    "nothing)")
         if self.rounding == "outward":
             return "rounding outward: certified (each box contains the exact real image)"
-        return ("rounding nearest: sound up to the last-bit rounding of each bound (not "
-                "certified; `reach: {rounding: outward}` certifies)")
+        return ("rounding nearest: NOT certified (a bound can be off by an ulp at a near-tie; "
+                "remove `rounding: nearest` for the certified default, outward)")
 
 
 def function_name_issues(flat: FlatProblem) -> list[Issue]:
@@ -171,6 +175,9 @@ def build_problem(flat: FlatProblem) -> Problem:
         except ExpressionError as exc:
             where = row.field + (f" (for {row.state})" if row.binding else "")
             issues.append(Issue(where, str(exc), "fix the expression"))
+    boundaries = tuple(cell_boundaries(s.lo, s.hi, s.count) for s in states)
+    specification = build_specification(flat.specification, s_index, boundaries,
+                                        [s.name for s in states])
     if issues:
         raise ProblemError(flat.file, issues)
     u_lo = np.array([u.lo for u in inputs], dtype=np.float64)
@@ -193,7 +200,7 @@ def build_problem(flat: FlatProblem) -> Problem:
         u_lo=u_lo,
         u_hi=u_hi,
         values=np.array([u.count for u in inputs], dtype=np.int64),
-        boundaries=tuple(cell_boundaries(s.lo, s.hi, s.count) for s in states),
+        boundaries=boundaries,
         input_grid=tuple(np.array(u.points, dtype=np.float64) if u.points is not None
                          else input_values(u.lo, u.hi, u.count) for u in inputs),
         dynamics=tuple(dynamics),
@@ -205,4 +212,5 @@ def build_problem(flat: FlatProblem) -> Problem:
         sampling=flat.sampling,
         uw_lo=np.concatenate([u_lo, w_lo]),
         uw_hi=np.concatenate([u_hi, w_hi]),
+        specification=specification,
     )

@@ -95,6 +95,17 @@ def subsystem_key(problem: Problem, sub: Subsystem, source: str, states: np.ndar
             problem.uw_lo[inputs].tobytes(), problem.uw_hi[inputs].tobytes(), sub.controlled)
 
 
+def sharing_key(problem: Problem, sub: Subsystem) -> tuple[object, ...]:
+    """The `subsystem_key` that `abstract_subsystem` files `sub` under in its memo, computed
+    without abstracting anything (the structural stand-in, or the generated source for
+    sampled systems): subsystems with equal keys share one abstraction and one controller."""
+    layout = reach_layout(problem, sub)
+    states = np.array(layout.states, dtype=np.int64)
+    inputs = np.array(layout.inputs, dtype=np.int64)
+    source = _structural_source(problem, sub, layout) or reach_source(problem, sub, layout)
+    return subsystem_key(problem, sub, source, states, inputs)
+
+
 def abstract_subsystem(problem: Problem, sub: Subsystem,
                        memo: dict[tuple[object, ...], Abstraction] | None = None,
                        parallel: bool | None = None) -> Abstraction:

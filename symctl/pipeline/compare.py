@@ -17,11 +17,23 @@ would be too large, by enumerating P x V if that is small enough: the composed s
 set of (s, u), the intersection of the subsystems' cylinders (an integer box), is then
 formed in a Numba kernel (`symctl.kernels.compare.count_violations`) from the factored
 tables, never stored.
+
+For a reach specification the controllers are not maximal pair by pair (an input allowed
+at one level of the attractor is not at another), so Corollary 6 is replaced by what its
+argument still gives (README, "Specifications"): the finer composed controller is a reach
+controller of the coarse abstraction, so
+
+* dom C_hat_c subset dom C_c (when the coarse decomposition has I^c = I for every sigma),
+
+checked exactly by counting: |dom C_hat_c intersect dom C_c| = |dom C_hat_c|
+(`symctl.pipeline.count`), P never built, at any size.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from symctl.bigint import short
 from symctl.kernels.compare import (
@@ -32,6 +44,7 @@ from symctl.kernels.compare import (
 )
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
+from symctl.pipeline.count import count_domain
 from symctl.pipeline.factored import FACTOR_LIMIT, violations_by_factors
 from symctl.pipeline.run import DecompositionResult, Progress, no_progress
 
@@ -87,10 +100,12 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
         return []
     pair = f"{coarse.name} ⪯ {fine.name}"
     corollary_applies = all(all(s.controlled) for s in subs_c)
+    reach = problem.specification.is_reach
     size = problem.total_cells() * problem.total_inputs()
     step = f"checks {coarse.name} ⪯ {fine.name}"
     n_cells = problem.total_cells()
     progress(step, 0, n_cells)
+    domains = [domain_inclusion(problem, coarse, fine)] if reach and corollary_applies else []
     found = violations_by_factors(problem, coarse, fine)
     if found is not None:
         progress(step, n_cells, n_cells)  # every cell of P is counted at once
@@ -98,9 +113,9 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
         why = (f"skipped: a factor would exceed {FACTOR_LIMIT:,} entries and |P|x|V| = "
                f"{short(size)} > {ENUMERATION_LIMIT:,} pairs to enumerate")
         checks = [Check(f"Theorem 5 ({pair})", None, why)]
-        if corollary_applies:
+        if corollary_applies and not reach:
             checks.append(Check(f"Corollary 6 ({pair})", None, why))
-        return checks
+        return checks + domains
     if found is None:
         found = count_violations(problem.cells, problem.values, pack(coarse), pack(fine),
                                  progress=lambda done, total: progress(step, done, total))
@@ -108,6 +123,8 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
     checks = [Check(f"Theorem 5 ({pair})", bad_box == 0 and bad_out == 0,
                     f"{short(size)} pairs: {short(bad_box)} successor sets and {short(bad_out)} "
                     f"Out transitions of {coarse.name} missing from {fine.name}")]
+    if reach:
+        return checks + domains
     name = f"Corollary 6 (C_c[{fine.name}] ⊆ C_c[{coarse.name}])"
     detail = (f"{short(size)} pairs: {short(bad_ctrl)} (s, u) allowed by {fine.name} but not by "
               f"{coarse.name}")
@@ -115,6 +132,27 @@ def compare_pair(problem: Problem, coarse: DecompositionResult, fine: Decomposit
         detail += f" (not guaranteed by the paper: {coarse.name} has observed states)"
     checks.append(Check(name, bad_ctrl == 0, detail))
     return checks
+
+
+def domain_inclusion(problem: Problem, coarse: DecompositionResult,
+                     fine: DecompositionResult) -> Check:
+    """dom C_c[fine] subset dom C_c[coarse], by exact counts (see the module docstring)."""
+    sizes = problem.cells.tolist()
+
+    def factors(res: DecompositionResult) -> list[tuple[tuple[int, ...], np.ndarray]]:
+        out = []
+        for r in res.subsystems:
+            assert r.controller is not None
+            out.append((r.subsystem.modeled, r.controller.domain.reshape(
+                r.subsystem.shape(problem.cells))))
+        return out
+
+    both = count_domain(sizes, [*factors(fine), *factors(coarse)])
+    assert fine.domain is not None
+    missing = fine.domain - both
+    return Check(f"domain inclusion (dom C_c[{fine.name}] ⊆ dom C_c[{coarse.name}])",
+                 missing == 0, f"{missing} of the {fine.domain} cells of dom C_c[{fine.name}] "
+                 f"are not in dom C_c[{coarse.name}]")
 
 
 def compare_all(problem: Problem, results: list[DecompositionResult],

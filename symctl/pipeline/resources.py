@@ -18,6 +18,7 @@ from symctl.model.grid import cell_index_dtype, count_of
 
 if TYPE_CHECKING:
     from symctl.model.problem import Problem
+    from symctl.model.subsystem import Subsystem
 
 BASE_BYTES = 300 * 2**20
 """Interpreter, Numba and libraries."""
@@ -36,21 +37,46 @@ class Estimate:
         return BASE_BYTES + self.synth_bytes + (self.boxes_bytes if materialize else 0)
 
 
+@dataclass(frozen=True)
+class Need:
+    """Sizes of one subsystem's abstraction and synthesis (a task on a worker)."""
+
+    label: str
+    pairs: int
+    synth_bytes: int       # factored abstraction + synthesis
+    boxes_bytes: int       # extra, to materialise the successor boxes
+    result_bytes: int      # what a worker sends back: allowed table and domain
+
+    def total(self, materialize: bool = False) -> int:
+        """Peak of one process running this subsystem alone."""
+        return BASE_BYTES + self.synth_bytes + (self.boxes_bytes if materialize else 0)
+
+
+def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
+    """Upper bound on the memory of abstracting and synthesizing one subsystem."""
+    shape = sub.shape(problem.cells)
+    cells = count_of(shape)
+    inputs = count_of(sub.input_shape(problem.values))
+    d = len(shape)
+    item = cell_index_dtype(max(shape) + 1).itemsize
+    p = cells * inputs
+    # allowed table + domain + summed-area table (int64, padded) + row tables (<= pairs)
+    synth = p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * min(p, 2**24)
+    result = p + cells
+    if problem.specification.is_reach:
+        # steps after each allowed pair (at most int32), the invariance phase's allowed
+        # table, values and masks; the work lists keep within their own budget
+        # (`symctl.pipeline.synthesize.worklist_budget`)
+        synth += 5 * p + 8 * cells
+        result += 4 * p + 4 * cells
+    return Need(sub.label, p, synth, p * (2 * d * item + 1), result)
+
+
 def estimate(problem: Problem, name: str) -> Estimate:
     """Upper bound on the memory of running decomposition `name`."""
-    pairs = synth = boxes = 0
-    for sub in problem.decompositions[name]:
-        shape = sub.shape(problem.cells)
-        cells = count_of(shape)
-        inputs = count_of(sub.input_shape(problem.values))
-        d = len(shape)
-        item = cell_index_dtype(max(shape) + 1).itemsize
-        p = cells * inputs
-        pairs += p
-        # allowed table + domain + summed-area table (int64, padded) + row tables (<= pairs)
-        synth += p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * min(p, 2**24)
-        boxes += p * (2 * d * item + 1)
-    return Estimate(name, pairs, synth, boxes)
+    needs = [subsystem_need(problem, sub) for sub in problem.decompositions[name]]
+    return Estimate(name, sum(n.pairs for n in needs), sum(n.synth_bytes for n in needs),
+                    sum(n.boxes_bytes for n in needs))
 
 
 def available_bytes() -> int | None:
@@ -83,6 +109,40 @@ def guard(problem: Problem, names: list[str], *, materialize: bool, force: bool)
                 f"decomposition {n!r} needs about {human(need)} of memory "
                 f"({ests[n].pairs:,} state-input pairs), {human(avail)} is available; {hint}, "
                 "or pass --force to run anyway")
+
+
+def guard_tasks(problem: Problem, tasks: list[tuple[str, Subsystem]], limit: int | None, *,
+                force: bool) -> None:
+    """Raise ResourceError, before anything is sent, if one subsystem task (decomposition
+    name, subsystem) needs more than `limit`, the smallest memory limit of the workers
+    (None: no limit is known)."""
+    if force or not limit:
+        return
+    for name, sub in tasks:
+        need = subsystem_need(problem, sub)
+        if need.total() > limit:
+            raise ResourceError(
+                f"subsystem {sub.label} of decomposition {name!r} needs about "
+                f"{human(need.total())} of memory ({need.pairs:,} state-input pairs), more than "
+                f"the smallest worker's memory limit of {human(limit)}; give the workers more "
+                "memory (dask worker --memory-limit), try a coarser grid (--cells/--values) or "
+                "a finer decomposition, or pass --force to send it anyway")
+
+
+def guard_results(problem: Problem, names: list[str], *, force: bool) -> None:
+    """Raise ResourceError if the controllers coming back from the workers (every allowed
+    table and domain, counted as if no subsystem were shared) exceed available memory."""
+    avail = available_bytes()
+    if force or avail is None:
+        return
+    for n in names:
+        need = BASE_BYTES + sum(subsystem_need(problem, sub).result_bytes
+                                for sub in problem.decompositions[n])
+        if need > avail:
+            raise ResourceError(
+                f"the controllers of decomposition {n!r} need about {human(need)} of memory "
+                f"here, {human(avail)} is available; try a coarser grid (--cells/--values) or "
+                "a finer decomposition, or pass --force to run anyway")
 
 
 def human(n: int) -> str:

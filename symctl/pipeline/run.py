@@ -8,6 +8,7 @@ exactly from the subsystems' domain indicators.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,8 +16,10 @@ from dataclasses import dataclass, field
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem
+from symctl.pipeline.attract import subsystem_masks, synthesize_for
 from symctl.pipeline.count import count_domain
-from symctl.pipeline.synthesize import SubsystemController, synthesize_subsystem
+from symctl.pipeline.steps import worst_case_steps
+from symctl.pipeline.synthesize import SubsystemController
 
 Progress = Callable[[str, int, int], None]
 """Called as progress(step, done, total); the console turns it into a bar."""
@@ -33,12 +36,17 @@ class SubsystemResult:
 
 @dataclass
 class DecompositionResult:
-    """Everything computed for one decomposition, with wall times per phase."""
+    """Everything computed for one decomposition, with wall times per phase.
+
+    ``steps`` (reach specifications) is the worst case over dom C_c of the steps within
+    which the composed controller forces the target (`symctl.pipeline.steps`); None for
+    safety or an empty domain."""
 
     name: str
     subsystems: list[SubsystemResult]
     domain: int | None = None
     seconds: dict[str, float] = field(default_factory=dict)
+    steps: int | None = None
 
     @property
     def subsystem_domains(self) -> list[int]:
@@ -53,24 +61,20 @@ def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
                       count: bool = True, progress: Progress = no_progress) -> DecompositionResult:
     """Abstract every subsystem of decomposition `name`; optionally synthesize and count.
 
-    Subsystems identical up to renaming share one abstraction and one controller
-    (`symctl.pipeline.abstract.subsystem_key`)."""
+    Subsystems identical up to renaming share one abstraction (`symctl.pipeline.abstract.
+    subsystem_key`), and one controller when their target and unsafe cells agree too."""
     subs = problem.decompositions[name]
     result = DecompositionResult(name, [])
     t_abs = t_syn = 0.0
     memo: dict[tuple[object, ...], Abstraction] = {}
-    controllers: dict[int, SubsystemController] = {}  # by id of the shared row tables
+    controllers: dict[tuple[object, ...], SubsystemController] = {}  # by shared row tables
     for k, sub in enumerate(subs):
         t0 = time.perf_counter()
         abstraction = abstract_subsystem(problem, sub, memo)
         t1 = time.perf_counter()
         controller = None
         if synthesize:
-            shared = controllers.get(id(abstraction.tables))
-            if shared is None:
-                shared = controllers[id(abstraction.tables)] = synthesize_subsystem(abstraction)
-            controller = SubsystemController(abstraction, shared.allowed, shared.domain, shared.sweeps,
-                                              shared.method)
+            controller = _shared_controller(problem, sub, abstraction, len(subs), controllers)
         t2 = time.perf_counter()
         t_abs += t1 - t0
         t_syn += t2 - t1
@@ -80,8 +84,25 @@ def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
     if synthesize and count:
         t0 = time.perf_counter()
         result.domain = composed_domain_size(problem, result)
+        result.steps = worst_case_steps(problem, result)
         result.seconds["count"] = time.perf_counter() - t0
     return result
+
+
+def _shared_controller(problem: Problem, sub: Subsystem, abstraction: Abstraction,
+                       n_subsystems: int,
+                       memo: dict[tuple[object, ...], SubsystemController]) -> SubsystemController:
+    """C*_sigma of `sub`, computed once per (row tables, safe and target cells)."""
+    masks = None
+    key: tuple[object, ...] = (id(abstraction.tables),)
+    spec = problem.specification
+    if spec.obstacles or spec.target is not None:
+        masks = subsystem_masks(problem, sub)
+        key += (masks[0].tobytes(), masks[1].tobytes())
+    shared = memo.get(key)
+    if shared is None:
+        shared = memo[key] = synthesize_for(problem, sub, abstraction, n_subsystems, masks)
+    return dataclasses.replace(shared, abstraction=abstraction)
 
 
 def composed_domain_size(problem: Problem, result: DecompositionResult) -> int:

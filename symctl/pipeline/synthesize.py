@@ -1,4 +1,8 @@
-"""Maximal safety controllers C*_sigma of the subsystems (Section 4)."""
+"""Maximal safety controllers C*_sigma of the subsystems (Section 4).
+
+The controllers of the other specifications (obstacles, reach kinds) are built in
+`symctl.pipeline.attract`, into the same `SubsystemController`.
+"""
 
 from __future__ import annotations
 
@@ -22,19 +26,31 @@ METHODS = ("game", "sweeps")
 class SubsystemController:
     """C*_sigma: ``allowed[c, v]`` is u_v in C*_sigma(s_c); ``domain`` is dom(C*_sigma).
 
-    ``sweeps`` counts the applications of the safety operator by full sweeps and
-    ``method`` says how the fixed point was reached (`symctl.kernels.worklist.GameInfo`:
-    "sweeps", "worklist" or "sweeps+worklist")."""
+    ``sweeps`` counts the iterations of the fixed point (full sweeps of the safety operator,
+    work-list pops, or attractor levels) and ``method`` says how it was reached
+    (`symctl.kernels.worklist.GameInfo`: "sweeps", "worklist" or "sweeps+worklist";
+    "attractor" for a reach specification, `symctl.pipeline.attract`).
+    For a reach specification also ``value[c]``, the steps within which the controller
+    forces the target from cell c (-1 outside the domain, 0 at the cells where the target is
+    reached or kept), and ``after[c, v]``, the largest value over the successor box of each
+    allowed pair (-1 for the others); both None for safety."""
 
     abstraction: Abstraction | None
     allowed: np.ndarray
     domain: np.ndarray
     sweeps: int
     method: str = "sweeps"
+    value: np.ndarray | None = None
+    after: np.ndarray | None = None
 
     @property
     def domain_size(self) -> int:
         return int(self.domain.sum())
+
+    @property
+    def depth(self) -> int | None:
+        """The largest value over the domain (None for safety, -1 if the domain is empty)."""
+        return None if self.value is None else int(self.value.max(initial=-1))
 
 
 def worklist_budget() -> int:

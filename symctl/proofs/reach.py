@@ -355,16 +355,16 @@ def a_priori_domain(problem: Problem) -> dict[str, tuple[float, float]]:
             b = dict(start)
             for _ in range(40):
                 env = {**param_intervals, **b}
-                try:
+                try:   # an overflow anywhere (a huge period) means no enclosure
                     deriv = [evaluate(problem.dynamics[k], env) for k in range(n)]
-                except (IntervalDomainError, ValueError) as exc:
+                    cand = {v: start[v] + h * deriv[k] for k, v in enumerate(xs)}
+                    if all(b[v].lo <= cand[v].lo and cand[v].hi <= b[v].hi for v in xs):
+                        found = cand
+                        break
+                    b = {v: _inflate(b[v], cand[v]) for v in xs}
+                except (IntervalDomainError, ValueError, OverflowError) as exc:
                     last_error = str(exc)
                     break
-                cand = {v: start[v] + h * deriv[k] for k, v in enumerate(xs)}
-                if all(b[v].lo <= cand[v].lo and cand[v].hi <= b[v].hi for v in xs):
-                    found = cand
-                    break
-                b = {v: _inflate(b[v], cand[v]) for v in xs}
             if found is None:
                 ok = False
                 break

@@ -10,6 +10,7 @@ names are taken by functions) is the model's business: `symctl.model.problem`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from itertools import pairwise
@@ -19,8 +20,19 @@ from typing import Any
 from pydantic import ValidationError
 
 from symctl.errors import Issue, ProblemError
-from symctl.spec.models import MAX_COUNT, ExpectSpec, ProblemSpec, SubsystemSpec
+from symctl.spec.models import (
+    MAX_COUNT,
+    MAX_GRID_VALUES,
+    MAX_MEMBERS,
+    MIN_CELL_ULPS,
+    ExpectSpec,
+    ProblemSpec,
+    SubsystemSpec,
+    default_rounding,
+)
 from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
+from symctl.spec.specification import FlatSpecification, expand_specification
+from symctl.spec.strings import string_issues
 from symctl.spec.validation import render_validation_error
 from symctl.spec.yamlload import dump_yaml_text, load_yaml_file, load_yaml_text
 
@@ -78,10 +90,11 @@ class FlatProblem:
     overrides: dict[str, int] = field(default_factory=dict)
     expect: dict[str, ExpectSpec] = field(default_factory=dict)  # `expect:` block, per decomposition
     disturbances: list[FlatComponent] = field(default_factory=list)
-    reach_rounding: str = "nearest"   # "nearest" | "outward"
+    reach_rounding: str = "outward"   # "nearest" | "outward" (default: spec.models.default_rounding)
     sampling: float | None = None     # time.sampling: dynamics are dx/dt, period tau
     substeps: int | None = None       # reach.substeps (integration steps per period)
     indices: tuple[str, ...] = ()     # names declared under `index:`
+    specification: FlatSpecification = field(default_factory=FlatSpecification)
 
 
 def load_problem(path: str | Path, *, cells: int | None = None,
@@ -117,6 +130,9 @@ def expand_problem(data: Mapping[str, Any], text: str, file: str, *, cells: int 
         if number is not None and not 1 <= number <= MAX_COUNT:
             raise ProblemError(file, [Issue(flag, f"must be between 1 and {MAX_COUNT}, got "
                                             f"{number}", f"pass a whole number such as {flag} 10")])
+    strings = string_issues(dict(data))
+    if strings:
+        raise ProblemError(file, strings)
     try:
         spec = ProblemSpec.model_validate(dict(data))
     except ValidationError as exc:
@@ -135,6 +151,8 @@ class _Expander:
 
     def run(self, cells: int | None, values: int | None) -> FlatProblem:
         spec = self.spec
+        self._check_sizes(cells, values)
+        self._raise()
         states = self._components("states", {k: (v.range, v.cells) for k, v in spec.states.items()},
                                   cells)
         inputs = self._inputs(values)
@@ -150,17 +168,86 @@ class _Expander:
         decomps = {name: self._decomposition(name, subs, state_names, input_names)
                    for name, subs in spec.decompositions.items()}
         self._raise()
+        specification = expand_specification(
+            spec.specification, {s.name: (s.lo, s.hi) for s in states}, self.families,
+            {name: [sub.controlled + sub.observed for sub in subs]
+             for name, subs in decomps.items()}, self.fail)
+        self._raise()
         overrides = {k: v for k, v in (("cells", cells), ("values", values)) if v is not None}
         return FlatProblem(self.file, self.text, spec.name, spec.description, dict(spec.constants),
                            states, inputs, rows, self.families, decomps, spec.reach.method,
                            overrides, dict(spec.expect),
-                           disturbances=disturbances, reach_rounding=spec.reach.rounding,
+                           disturbances=disturbances,
+                           reach_rounding=spec.reach.rounding or default_rounding(
+                               spec.time is not None),
                            sampling=spec.time.sampling if spec.time is not None else None,
-                           substeps=spec.reach.substeps, indices=tuple(spec.index))
+                           substeps=spec.reach.substeps,
+                           indices=tuple(spec.index),
+                           specification=specification)
 
     def _raise(self) -> None:
         if self.issues:
             raise ProblemError(self.file, self.issues)
+
+    def _members(self, key: str) -> int:
+        """How many components a declaration expands to (before expanding it)."""
+        fam = split_family(key)
+        if fam and not fam[1].isdigit():
+            ispec = self.spec.index.get(fam[1])
+            return 0 if ispec is None or isinstance(ispec, int) else ispec.size
+        return 1
+
+    def _check_sizes(self, cells: int | None, values: int | None) -> None:
+        """Everything that expanding and building the grids would allocate, bounded before
+        anything is allocated: family members, subsystems, cell boundaries and input
+        values (the resource guard of the heavy steps comes later, in the pipeline)."""
+        spec = self.spec
+        members = sum(self._members(k) for section in (spec.states, spec.inputs,
+                                                       spec.disturbances) for k in section)
+        if members > MAX_MEMBERS:
+            self.fail("index", f"the index families expand to {members:,} states, inputs and "
+                      f"disturbances, more than {MAX_MEMBERS:,}", "use smaller index sizes")
+        for dname, subs in spec.decompositions.items():
+            n = sum(self.spec.index[s.for_].size if s.for_ in self.spec.index else 1
+                    for s in subs)
+            if n > MAX_MEMBERS:
+                self.fail(f"decompositions.{dname}", f"expands to {n:,} subsystems, more than "
+                          f"{MAX_MEMBERS:,}", "use smaller index sizes")
+        grid = sum(self._members(k) * ((cells or v.cells) + 1) for k, v in spec.states.items())
+        grid += sum(self._members(k) * (len(v.points) if v.points is not None else
+                                        values or v.values or 1) for k, v in spec.inputs.items())
+        if grid > MAX_GRID_VALUES:
+            self.fail("states", f"the grids would hold {grid:,} cell boundaries and input values "
+                      f"({grid * 8 / 2**30:,.1f} GB), more than {MAX_GRID_VALUES:,}",
+                      "use fewer cells or values (--cells/--values)")
+        for key, st in spec.states.items():
+            self._check_width(f"states.{key}", "states", st.range, cells or st.cells)
+        for key, inp in spec.inputs.items():
+            if inp.range is not None:
+                count = (values or inp.values) if inp.values is not None else 1
+                self._check_width(f"inputs.{key}", "inputs", inp.range, count)
+        for key, dist in spec.disturbances.items():
+            self._check_width(f"disturbances.{key}", "disturbances", dist.range, 1)
+
+    def _check_width(self, path: str, section: str, rng: tuple[float, float], count: int) -> None:
+        """hi - lo must be a finite float, and cells (or the steps between evenly spaced
+        input values) at least `MIN_CELL_ULPS` ulps wide: the boundaries lo + k*(hi-lo)/n
+        are then finite and strictly increasing."""
+        lo, hi = rng
+        if not math.isfinite(hi - lo):
+            self.fail(f"{path}.range", f"the width of [{lo:g}, {hi:g}] overflows a 64-bit "
+                      "float", "use a smaller range (|hi - lo| below 1.7e308)")
+            return
+        parts = count if section == "states" else count - 1
+        if parts < 1:
+            return
+        width = (hi - lo) / parts
+        ulp = math.ulp(max(abs(lo), abs(hi)))
+        if width < MIN_CELL_ULPS * ulp:
+            what = "cells" if section == "states" else "values"
+            self.fail(f"{path}.{what}", f"{count} {what} of [{lo!r}, {hi!r}] are "
+                      f"{width:.3g} apart, less than {MIN_CELL_ULPS} ulps ({MIN_CELL_ULPS * ulp:.3g}) "
+                      "of floating point", f"use fewer {what} or a wider range")
 
     def _components(self, section: str, entries: Mapping[str, tuple[tuple[float, float], int]],
                     override: int | None) -> list[FlatComponent]:

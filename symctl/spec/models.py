@@ -25,6 +25,18 @@ MAX_COUNT = 2**31 - 1
 MAX_POINTS = 1_000_000
 """Longest explicit `points:` list of an input."""
 
+MAX_MEMBERS = 1_000_000
+"""Most states + inputs + disturbances after index families are expanded (and most
+subsystems of one decomposition); checked before anything is expanded."""
+
+MAX_GRID_VALUES = 100_000_000
+"""Most cell boundaries + input values of a problem (800 MB of floats); checked before any
+grid is built."""
+
+MIN_CELL_ULPS = 4
+"""Narrowest cell (and closest evenly spaced input values), in ulps of the range's
+magnitude: the cell boundaries are then strictly increasing floats."""
+
 # strict: YAML gives native types, so `true` or "3" must not pass as a number
 Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Count = Annotated[int, Field(strict=True, ge=1, le=MAX_COUNT)]
@@ -96,11 +108,30 @@ ReachMethod = Literal["auto", "monotone", "interval", "mixed_monotone", "growth_
 MAX_SUBSTEPS = 100_000
 
 
+Rounding = Literal["nearest", "outward"]
+"""`reach.rounding` spellings (README, "Certified rounding")."""
+
+
+def default_rounding(sampled: bool) -> Rounding:
+    """The rounding used when a file names none: the sound one, ``outward``.
+
+    Every computed box then contains the exact real image of its cell, so the abstraction
+    over-approximates the real system (``nearest`` can lose it at near-ties by one ulp).
+    A sampled continuous-time system (``time:``) is the exception: its methods do not bound
+    the RK4 integration error at all, so outward rounding would certify nothing and is
+    refused; such files get ``nearest``, and `Problem.reach_status` says they are not
+    validated.
+    """
+    return "nearest" if sampled else "outward"
+
+
 class ReachSpec(_Strict):
-    """How the over-approximation F-bar of eq. (3) is computed (README, "Reach methods")."""
+    """How the over-approximation F-bar of eq. (3) is computed (README, "Reach methods").
+
+    ``rounding`` None means "not written": `default_rounding` decides."""
 
     method: ReachMethod = "auto"
-    rounding: Literal["nearest", "outward"] = "nearest"
+    rounding: Rounding | None = None
     substeps: Annotated[int, Field(strict=True, ge=1, le=MAX_SUBSTEPS)] | None = None
 
 
@@ -133,12 +164,35 @@ class ExpectSpec(_Strict):
     """Expected results of one decomposition at the file's own grid (`symctl batch` checks them).
 
     ``domain`` is the exact |dom C_c|; ``subsystem_domains`` the |dom C*_sigma| in file order;
-    ``max_seconds`` bounds the decomposition's abstract + synthesize + count time.
+    ``max_seconds`` bounds the decomposition's abstract + synthesize + count time;
+    ``max_steps`` (reach specifications) is the exact worst-case number of steps to the
+    target over the domain, the largest value of the composed controller.
     """
 
     domain: Annotated[int, Field(strict=True, ge=0)]
     subsystem_domains: list[Annotated[int, Field(strict=True, ge=0)]] | None = None
     max_seconds: Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)] | None = None
+    max_steps: Annotated[int, Field(strict=True, ge=0)] | None = None
+
+
+SpecificationKind = Literal["safety", "reach", "reach_avoid", "reach_and_stay"]
+"""`specification.kind` spellings (README, "Specifications")."""
+
+BoxSpec = dict[str, tuple[Number, Number]]
+"""A closed box by state name, ``{x: [lo, hi], ...}``; a state not named ranges over X."""
+
+
+class SpecificationSpec(_Strict):
+    """`specification:` what the controller must achieve (absent: safety of X).
+
+    Cross-field rules (a kind that needs a target, boxes inside X, names that exist,
+    obstacles each seen whole by some subsystem) are checked in `symctl.spec.specification`.
+    """
+
+    kind: SpecificationKind = "safety"
+    target: BoxSpec | None = None
+    avoid: list[BoxSpec] = Field(default_factory=list)
+    horizon: Annotated[int, Field(strict=True, ge=0, le=MAX_COUNT)] | None = None
 
 
 class ProblemSpec(_Strict):
@@ -157,6 +211,7 @@ class ProblemSpec(_Strict):
     decompositions: Annotated[dict[str, Annotated[list[SubsystemSpec], Field(min_length=1)]],
                               Field(min_length=1)]
     expect: dict[str, ExpectSpec] = Field(default_factory=dict)
+    specification: SpecificationSpec | None = None
 
     @field_validator("states", "inputs", "disturbances", "dynamics")
     @classmethod

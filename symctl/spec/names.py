@@ -32,6 +32,10 @@ class Family:
     wrap: bool
 
 
+MAX_INDEX = 2**62
+"""Largest magnitude of an index value (products of index variables cannot grow past it)."""
+
+
 class NameError_(ValueError):
     """A reference that cannot be resolved (message says why)."""
 
@@ -48,6 +52,8 @@ def split_family(key: str) -> tuple[str, str] | None:
 
 def _int_expr(node: ast.expr, binding: Mapping[str, int]) -> int:
     if isinstance(node, ast.Constant) and type(node.value) is int:
+        if abs(node.value) > MAX_INDEX:
+            raise NameError_("an index literal is too large")
         return node.value
     if isinstance(node, ast.Name):
         if node.id not in binding:
@@ -57,7 +63,13 @@ def _int_expr(node: ast.expr, binding: Mapping[str, int]) -> int:
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
         return -_int_expr(node.operand, binding)
     if isinstance(node, ast.BinOp) and type(node.op) in _INT_OPS:
-        return _INT_OPS[type(node.op)](_int_expr(node.left, binding), _int_expr(node.right, binding))
+        left, right = _int_expr(node.left, binding), _int_expr(node.right, binding)
+        if right == 0 and isinstance(node.op, ast.FloorDiv | ast.Mod):
+            raise NameError_(f"the index `{ast.unparse(node)}` divides by zero")
+        value = _INT_OPS[type(node.op)](left, right)
+        if abs(value) > MAX_INDEX:
+            raise NameError_(f"the index `{ast.unparse(node)}` is {value:.3g}, too large")
+        return value
     raise NameError_("an index must be integer arithmetic (+ - * // %) of index variables")
 
 

@@ -1,19 +1,38 @@
-"""Safe YAML loading that refuses duplicate keys.
+"""Safe YAML loading that refuses duplicate keys, and bounds what a file can cost.
 
 PyYAML silently keeps the last of two equal keys; in a problem file that would
 drop a state or a dynamics row without a word, so duplicates are an error.
-Only `yaml.SafeLoader` is used: no tags, no objects, nothing executed.
+Only `yaml.SafeLoader` is used: no tags, no objects, nothing executed.  Merge keys
+(``<<: *base``, YAML 1.1) work as YAML says: the explicit keys of the mapping win.
+
+Before anything is built, the event stream is scanned once (PyYAML's parser is not
+recursive): a file nested deeper than `MAX_DEPTH` levels, or whose aliases expand to more
+than `MAX_NODES` nodes (the "billion laughs"), is refused with the line where it happens.
+A problem file is read only if it is a regular file of at most `MAX_PROBLEM_BYTES`
+(a FIFO would block the read, ``/dev/zero`` never ends).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from symctl.errors import problem_error
+from symctl.errors import BadInput, problem_error
+from symctl.files import read_limited
+
+MAX_PROBLEM_BYTES = 16 * 2**20
+"""Largest problem file (a family of 100,000 rooms takes a few lines)."""
+
+MAX_DEPTH = 64
+"""Deepest nesting of mappings and lists (a problem file needs 5)."""
+
+MAX_NODES = 2_000_000
+"""Most YAML nodes a file may expand to, aliases counted at every use."""
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -23,7 +42,13 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
     seen: dict[Any, int] = {}
     for key_node, _ in node.value:
+        if key_node.tag == _MERGE_TAG:
+            continue
         key = loader.construct_object(key_node, deep=True)
+        if not isinstance(key, Hashable):
+            raise yaml.constructor.ConstructorError(
+                None, None, f"a mapping key must be a plain value such as a name, found a "
+                f"{type(key).__name__}", key_node.start_mark)
         if key in seen:
             raise yaml.constructor.ConstructorError(
                 None,
@@ -32,6 +57,7 @@ def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: b
                 key_node.start_mark,
             )
         seen[key] = key_node.start_mark.line
+    loader.flatten_mapping(node)   # merge keys: merged entries first, explicit keys override
     return loader.construct_mapping(node, deep=deep)
 
 
@@ -40,17 +66,62 @@ _UniqueKeyLoader.add_constructor(
 )
 
 
+def _where(mark: Any) -> str:
+    return f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+
+
+def _scan(text: str, file: str) -> None:
+    """Refuse nesting deeper than `MAX_DEPTH` and alias expansion past `MAX_NODES`, from
+    the event stream alone (nothing is constructed)."""
+    sizes: dict[str, int] = {}       # anchor -> nodes of the anchored node
+    stack: list[tuple[str | None, int]] = []   # open collections: (anchor, nodes so far)
+    total = 0
+
+    def close(anchor: str | None, size: int, mark: Any) -> None:
+        nonlocal total
+        if anchor is not None:
+            sizes[anchor] = size
+        if stack:
+            a, n = stack[-1]
+            stack[-1] = (a, n + size)
+        else:
+            total += size
+        if total + sum(n for _, n in stack) > MAX_NODES:
+            _raise(file, _where(mark), f"the file expands to more than {MAX_NODES:,} values "
+                   "(aliases are counted at every use)", "write the values out, or use an "
+                   "index family")
+
+    for event in yaml.parse(text, Loader=_UniqueKeyLoader):
+        if isinstance(event, yaml.CollectionStartEvent):
+            stack.append((event.anchor, 1))
+            if len(stack) > MAX_DEPTH:
+                _raise(file, _where(event.start_mark), f"nested more than {MAX_DEPTH} levels "
+                       "deep", "a problem file needs a few levels; remove the extra nesting")
+        elif isinstance(event, yaml.CollectionEndEvent) and stack:
+            anchor, size = stack.pop()
+            close(anchor, size, event.start_mark)
+        elif isinstance(event, yaml.ScalarEvent):
+            close(event.anchor, 1, event.start_mark)
+        elif isinstance(event, yaml.AliasEvent):
+            close(None, sizes.get(event.anchor or "", 1), event.start_mark)
+
+
 def load_yaml_text(text: str, file: str) -> dict[str, Any]:
     """Parse YAML text into a mapping, with a clear error naming the file and line."""
+    if len(text) > MAX_PROBLEM_BYTES:
+        _raise(file, "", f"the problem text is {len(text):,} characters, more than the "
+               f"{MAX_PROBLEM_BYTES:,} allowed", "use index families for large problems")
     try:
+        _scan(text, file)
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc)
         fix = ("remove or rename one of the two" if problem.startswith("duplicate key")
                else "fix the YAML syntax there")
-        return _raise(file, where, f"not valid YAML: {problem}", fix)
+        return _raise(file, _where(mark), f"not valid YAML: {problem}", fix)
+    except RecursionError:
+        return _raise(file, "", "nested too deeply to read", "remove the extra nesting")
     if not isinstance(data, dict):
         return _raise(file, "", "the top level must be a mapping (name:, states:, ...)",
                       "see problems/paper_case1.yaml for an example")
@@ -61,11 +132,17 @@ def load_yaml_file(path: str | Path) -> tuple[dict[str, Any], str]:
     """Read a problem file; returns (mapping, original text)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise problem_error(str(p), "", "file not found", "check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise problem_error(str(p), "", f"cannot read the file: {exc}", "check the file") from None
+        raw = read_limited(p, MAX_PROBLEM_BYTES, "problem file")
+    except BadInput as exc:
+        message = str(exc).removeprefix(f"{p}: ")
+        if message.startswith("no such"):
+            raise problem_error(str(p), "", "file not found", "check the path") from None
+        raise problem_error(str(p), "", message, "give a YAML problem file") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise problem_error(str(p), "", f"not UTF-8 text (byte {exc.start})",
+                            "save the file as UTF-8") from None
     return load_yaml_text(text, str(p)), text
 
 

@@ -24,6 +24,12 @@ sigma}``.  The J_sigma partition the inputs, so C_c(s) is exactly the Cartesian
 product of the subsystems' allowed sets; `inputs` returns it in that factored form
 (`symctl.use.inputs.InputSet`), with a lazy iterator over the product.  Nothing is ever
 tabulated over P or V: for the 20-room case, |C_c(s)| can be 5**20.
+
+**Reach specifications.**  Each subsystem also carries ``value`` (steps to go per cell) and
+``after`` (steps to go after each allowed input).  The composed controller forces the
+target within ``value(x) = max_sigma value_sigma(H(x)_{I_sigma})`` steps (the README's
+soundness argument); at the target cells of a centralized reach controller the target is
+reached and nothing is required, so `inputs` is empty there (`reached` says so).
 """
 
 from __future__ import annotations
@@ -36,8 +42,10 @@ from pathlib import Path
 import numpy as np
 
 from symctl.errors import BadInput
+from symctl.files import read_head
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
+from symctl.model.specification import Specification
 from symctl.pipeline.run import DecompositionResult
 from symctl.use.assignments import parse_assignments
 from symctl.use.inputs import POLICIES, InputFactor, InputSet, center_index, check_policy
@@ -77,6 +85,10 @@ class SubsystemTable:
     values: np.ndarray = field(repr=False)
     digits: np.ndarray = field(repr=False)
     strides: np.ndarray = field(repr=False)
+    value: np.ndarray | None = field(default=None, repr=False)
+    """Reach specifications: steps to go per local cell (-1 outside the domain)."""
+    after: np.ndarray | None = field(default=None, repr=False)
+    """Reach specifications: steps to go after each allowed pair (-1 for the others)."""
 
     @property
     def domain_size(self) -> int:
@@ -147,7 +159,8 @@ class Controller:
             tables.append(SubsystemTable(k, sub.label, sub.modeled, sub.controlled, sub.inputs,
                                          shape, in_shape, allowed,
                                          np.asarray(r.controller.domain, dtype=bool),
-                                         values, digits, strides))
+                                         values, digits, strides, r.controller.value,
+                                         r.controller.after))
         return cls(problem, result.name, tables, path, result)
 
     def save(self, path: str | Path) -> Path:
@@ -262,7 +275,8 @@ class Controller:
         Returns
         -------
         InputSet: the product of the subsystems' allowed sets (empty if x is outside X or
-        not in dom C_c).  ``len``, ``in``, iteration and the policies ``first()``,
+        not in dom C_c, or at a target cell of a centralized reach controller, where the
+        target is reached: see `reached`).  ``len``, ``in``, iteration and the policies ``first()``,
         ``random(rng)``, ``center()`` work on it without enumerating the product.
         """
         cell = self.cell_of(x)
@@ -276,7 +290,9 @@ class Controller:
             if not local.size:
                 return InputSet([], self.n_inputs, p.values)
             factors.append(InputFactor(t.index, t.inputs, local, t.values[local],
-                                       t.digits[local]))
+                                       t.digits[local],
+                                       None if t.after is None else
+                                       t.after[int(t.flat_cells(cells)[0]), local]))
         return InputSet(factors, self.n_inputs, p.values)
 
     def contains(self, x: object) -> bool:
@@ -332,15 +348,15 @@ class Controller:
         Parameters
         ----------
         xs : array (N, n) of states.
-        policy : "first", "random" or "center" (see `InputSet`).
+        policy : "first", "random", "center" or "fastest" (see `InputSet`).
         rng : numpy Generator for "random".
 
         Returns
         -------
         (us, ok): us is (N, p) float64 (NaN rows where ok is False); ok[r] says whether
-        xs[r] is in dom C_c.
+        xs[r] is in dom C_c and has an allowed input.
         """
-        check_policy(policy)
+        self.check_policy(policy)
         rng = rng if rng is not None else np.random.default_rng()
         cells = self.cells_of(xs)
         n = len(cells)
@@ -357,12 +373,88 @@ class Controller:
             elif policy == "random":
                 target = np.floor(rng.random(n) * counts).astype(np.int64)
                 k = (np.cumsum(rows, axis=1) > target[:, None]).argmax(axis=1)
+            elif policy == "fastest":
+                assert t.after is not None
+                after = t.after[t.flat_cells(safe)].astype(np.int64)
+                k = np.where(rows, after, np.iinfo(np.int64).max).argmin(axis=1)
             else:
                 k = center_index(rows, t.digits, self.problem.values[list(t.inputs)])
             picks.append((t, k))
         for t, k in picks:
             us[np.ix_(np.flatnonzero(ok), np.array(t.inputs, dtype=np.int64))] = t.values[k[ok]]
         return us, ok
+
+    def check_policy(self, policy: str) -> str:
+        """`policy` if this controller can apply it (BadInput otherwise: an unknown name, or
+        `fastest` for a safety specification, which has no steps to go)."""
+        check_policy(policy)
+        if policy == "fastest" and not self.is_reach:
+            raise BadInput("--policy fastest needs a reach specification (this controller is "
+                           "for safety: it has no steps to go); use first, random or center")
+        return policy
+
+    # --- reach specifications -------------------------------------------------------------
+
+    @property
+    def specification(self) -> Specification:
+        """What the controller achieves (`symctl.model.specification`)."""
+        return self.problem.specification
+
+    @property
+    def is_reach(self) -> bool:
+        """Is it a controller of a reach specification (with values)?"""
+        return all(t.value is not None for t in self.subsystems) and bool(self.subsystems)
+
+    @property
+    def stays(self) -> bool:
+        """Does it keep the target once reached (reach_and_stay, or a compositional reach)?"""
+        return self.specification.stays(len(self.subsystems))
+
+    def values_of(self, xs: object) -> np.ndarray:
+        """Steps to go for many states (N, n): max over the subsystems of value_sigma at
+        H(x), -1 where x is outside X or not in dom C_c.  BadInput for safety."""
+        if not self.is_reach:
+            raise BadInput("this controller is for safety: it has no steps to go")
+        cells = self.cells_of(xs)
+        n = len(cells)
+        ok = cells[:, 0] >= 0 if n else np.zeros(0, dtype=bool)
+        safe = np.where(ok[:, None], cells, 0)
+        out = np.zeros(n, dtype=np.int64)
+        for t in self.subsystems:
+            assert t.value is not None
+            v = t.value[t.flat_cells(safe)].astype(np.int64)
+            ok &= v >= 0
+            out = np.maximum(out, v)
+        return np.where(ok, out, -1)
+
+    def value(self, x: object) -> int | None:
+        """Steps within which the controller forces the target from x (None outside dom C_c).
+
+        Parameters
+        ----------
+        x : sequence of n floats.
+
+        Returns
+        -------
+        int or None.  BadInput for a safety controller."""
+        v = int(self.values_of(self._vector(x)[None, :])[0])
+        return None if v < 0 else v
+
+    def reached(self, xs: object) -> np.ndarray:
+        """For states (N, n): is the job done, i.e. is H(x) a cell of value 0 of a centralized
+        reach or reach-avoid controller (a target cell)?  Always False for controllers that
+        keep the target (their value-0 cells have inputs) and for safety."""
+        if not self.is_reach or self.stays:
+            return np.zeros(len(self._matrix(xs)), dtype=bool)
+        return np.asarray(self.values_of(xs) == 0)
+
+    def in_target(self, xs: object) -> np.ndarray:
+        """For states (N, n): is each in the closed target box T?"""
+        return self.specification.in_target(self._matrix(xs))
+
+    def in_obstacle(self, xs: object) -> np.ndarray:
+        """For states (N, n): is each in some closed obstacle?"""
+        return self.specification.in_obstacle(self._matrix(xs))
 
     # --- sampling the domain --------------------------------------------------------------
 
@@ -494,10 +586,8 @@ def refuse_problem_file(path: str | Path) -> None:
     """BadInput, with the command that makes one, if `path` is a problem file (YAML) where a
     controller file is expected."""
     p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(len(HDF5_SIGNATURE))
-    except OSError:
+    head = read_head(p, len(HDF5_SIGNATURE))
+    if head is None:
         return  # read_results says why it cannot be read
     if head != HDF5_SIGNATURE and p.suffix.lower() in PROBLEM_SUFFIXES:
         raise BadInput(f"{p}: this is a problem file (YAML), not a controller file; synthesize "

@@ -28,12 +28,26 @@ The C interface (``<name>.h``; the default name is ``symctl``)::
            most significant; value index of u_j = (flat / stride_j) % values_j), in the
            order of symctl.use.inputs.InputSet.indices(); writes at most max_out, returns
            the total (saturating at INT64_MAX).  Only generated when |V| < 2**63. */
+    int32_t symctl_value(const double *x);
+        /* reach specifications only: the steps within which the controller forces the
+           target from x, max over the subsystems of their value at H(x) (the tables
+           value_s, in the narrowest integer type); -1 if x is outside X or dom C_c.
+           A centralized reach controller has nothing to do at a target cell:
+           symctl_inputs returns SYMCTL_IN_TARGET (2) there. */
 
 No dynamic memory, no libm, no globals written: the functions are reentrant.
+
+Everything taken from the problem or the file system (names, labels, paths) reaches the C
+text only through `c_comment` (printable ASCII, no comment delimiters, no trigraphs) or
+`c_string` (escaped), so no name can end a comment or a string and inject code.  Both
+files carry the same fingerprint (a hash of their contents), and ``<name>.c`` refuses to
+compile (``#error``) beside a ``<name>.h`` of another export; they are written as a pair
+(`symctl.files.write_texts`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from dataclasses import dataclass
@@ -44,7 +58,7 @@ import numpy as np
 
 from symctl.bigint import to_text
 from symctl.errors import BadInput
-from symctl.files import write_text
+from symctl.files import check_directory, write_text, write_texts
 from symctl.model.grid import count_of
 from symctl.use.controller import Controller
 from symctl.version import __version__
@@ -55,14 +69,27 @@ NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 @dataclass
 class Exported:
-    """Files written by an export, and the size of the packed tables."""
+    """Files written by an export, and the size of the tables: the packed allowed inputs,
+    and (reach specifications, C and JSON) the value tables in ``value_bytes``."""
 
     files: list[str]
     table_bytes: int
+    value_bytes: int = 0
 
 
 def _packed(ctl: Controller) -> list[np.ndarray]:
     return [np.packbits(t.allowed, axis=1) for t in ctl.subsystems]
+
+
+def _value_tables(ctl: Controller) -> list[np.ndarray] | None:
+    """The subsystems' value tables in the narrowest signed integer type (reach only)."""
+    if not ctl.is_reach:
+        return None
+    from symctl.kernels.values import value_dtype
+
+    tables = [t.value for t in ctl.subsystems if t.value is not None]
+    narrow = value_dtype(max(int(v.max(initial=0)) for v in tables))
+    return [v.astype(narrow) for v in tables]
 
 
 def _flat_strides(values: np.ndarray) -> list[int] | None:
@@ -80,15 +107,26 @@ def check_export(fmt: str, out_dir: str | Path, name: str = "symctl") -> Path:
     "c" or "json", a name that is not a C identifier, or an output that is not a directory."""
     if fmt not in FORMATS:
         raise BadInput(f"--format {fmt!r}: choose from {', '.join(FORMATS)}")
-    if not NAME_RE.match(name):
-        raise BadInput(f"--name {name!r}: must be a C identifier (letters, digits, _)")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"--output {out}: exists and is not a directory (export writes a directory)")
-    return out
+    if not NAME_RE.match(name) or len(name) > 64:
+        raise BadInput(f"--name {name!r}: must be a C identifier (letters, digits, _; at most "
+                       "64 characters)")
+    return check_directory(out_dir)
 
 
-def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl") -> Exported:
+def check_controller(ctl: Controller, force: bool = False) -> None:
+    """BadInput for a controller that must not be exported: one without subsystems, or
+    (unless `force`) one whose domain is empty (it would refuse every state)."""
+    if not ctl.subsystems:
+        raise BadInput(f"{ctl.path or 'the controller'}: decomposition {ctl.decomposition!r} "
+                       "has no subsystem; there is nothing to export")
+    if not force and ctl.domain_size() == 0:
+        raise BadInput(f"{ctl.path or 'the controller'}: dom C_c of {ctl.decomposition!r} is "
+                       "empty, so the exported controller would refuse every state; choose "
+                       "another decomposition with -d, or pass --force to export it anyway")
+
+
+def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl",
+           force: bool = False) -> Exported:
     """Write the controller's tables as C99 (``name.c`` + ``name.h``), JSON (``name.json``) or
     a SCOTS v0.2 static controller (``name.scs``, `symctl.use.scots`).
 
@@ -99,14 +137,19 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
     out_dir : directory to write into (created if needed).
     name : file stem and C identifier prefix.
 
+    force : export even an empty domain.
+
     Returns
     -------
-    Exported.  BadInput (before anything is written) for what `check_export` refuses.
+    Exported.  BadInput (before anything is written) for what `check_export` and
+    `check_controller` refuse.
     """
     out = check_export(fmt, out_dir, name)
-    out.mkdir(parents=True, exist_ok=True)
+    check_controller(ctl, force)
     packed = _packed(ctl)
+    values = _value_tables(ctl)
     nbytes = int(sum(p.size for p in packed))
+    vbytes = int(sum(v.nbytes for v in values or []))
     if fmt == "scs":
         from symctl.use.scots import export_scs
 
@@ -114,12 +157,11 @@ def export(ctl: Controller, fmt: str, out_dir: str | Path, name: str = "symctl")
     if fmt == "json":
         path = out / f"{name}.json"
         write_text(path, json.dumps(export_json(ctl, packed), indent=1) + "\n")
-        return Exported([str(path)], nbytes)
+        return Exported([str(path)], nbytes, vbytes)
     header, source = c_sources(ctl, name, packed)
     h, c = out / f"{name}.h", out / f"{name}.c"
-    write_text(h, header)
-    write_text(c, source)
-    return Exported([str(c), str(h)], nbytes)
+    write_texts([(h, header), (c, source)])
+    return Exported([str(c), str(h)], nbytes, vbytes)
 
 
 # --- JSON ------------------------------------------------------------------------------------
@@ -146,13 +188,20 @@ def export_json(ctl: Controller, packed: list[np.ndarray] | None = None) -> dict
                    for i, n in enumerate(p.state_names)],
         "inputs": [{"name": n, "lo": float(p.u_lo[j]), "hi": float(p.u_hi[j]),
                     "values": p.input_grid[j].tolist()} for j, n in enumerate(p.input_names)],
+        "specification": ctl.specification.kind,
         "subsystems": [
             {"label": t.label, "modeled": list(t.modeled), "controlled": list(t.controlled),
              "inputs": list(t.inputs), "shape": list(t.shape), "input_shape": list(t.input_shape),
              "domain_size": t.domain_size, "row_bytes": int(bits.shape[1]),
-             "allowed_bits_hex": bits.tobytes().hex()}
+             "allowed_bits_hex": bits.tobytes().hex(),
+             **({} if t.value is None else {"value": t.value.astype(int).tolist()})}
             for t, bits in zip(ctl.subsystems, packed, strict=True)
         ],
+        **({"value_rule": "reach specifications: value[c] of a subsystem is the number of "
+                          "steps within which it forces its part of the target from local "
+                          "cell c (-1 outside its domain); the composed controller forces "
+                          "the target within the largest of them at H(x)"}
+           if ctl.is_reach else {}),
     }
 
 
@@ -160,6 +209,40 @@ def export_json(ctl: Controller, packed: list[np.ndarray] | None = None) -> dict
 
 def _hexf(v: float) -> str:
     return float(v).hex()
+
+
+def c_comment(text: object) -> str:
+    """`text` safe inside a C comment: printable ASCII only (others become ?), and no
+    ``*/``, ``/*`` or ``??`` (a trigraph) left."""
+    out = "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in str(text))
+    while True:
+        safer = out.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
+        if safer == out:
+            return out
+        out = safer
+
+
+def c_string(text: str) -> str:
+    """`text` as a C string literal: printable ASCII as is, except quote, backslash and ?
+    (trigraphs), escaped; every other byte of its UTF-8 as an octal escape."""
+    parts = []
+    for byte in text.encode("utf-8"):
+        ch = chr(byte)
+        if ch in '"\\?':
+            parts.append("\\" + ch)
+        elif 32 <= byte < 127:
+            parts.append(ch)
+        else:
+            parts.append(f"\\{byte:03o}")
+    return '"' + "".join(parts) + '"'
+
+
+_FINGERPRINT_SLOT = "@FINGERPRINT@"
+
+
+def _fingerprint(header: str, source: str) -> str:
+    """15 hex digits (60 bits, a valid integer in a C preprocessor #if) of the pair."""
+    return hashlib.sha256((header + "\0" + source).encode("utf-8")).hexdigest()[:15]
 
 
 def _array(ctype: str, name: str, items: list[str], per_line: int = 12) -> str:
@@ -177,19 +260,42 @@ def c_sources(ctl: Controller, name: str = "symctl",
     n, q, m = p.n_states, len(p.input_names), len(ctl.subsystems)
     offsets = np.cumsum([0] + [t.n_inputs for t in ctl.subsystems]).tolist()
     gstrides = _flat_strides(p.values)
-    origin = (f"Generated by symctl {__version__} from {ctl.path or '<memory>'}, problem "
-              f"{p.name}, decomposition {ctl.decomposition} (|dom C_c| = {ctl.domain_size()}).")
+    origin = c_comment(f"Generated by symctl {__version__} from {ctl.path or '<memory>'}, "
+                       f"problem {p.name}, decomposition {ctl.decomposition} "
+                       f"(|dom C_c| = {ctl.domain_size()}).")
     flat_decl = (f"int64_t {name}_inputs_flat(const double *x, int64_t *out, int64_t max_out);\n"
                  if gstrides is not None else
                  "/* symctl_inputs_flat is not generated: |V| >= 2**63 */\n")
+    values = _value_tables(ctl)
+    ends = values is not None and not ctl.stays   # a centralized reach: done at the target
+    reach_defs = "" if values is None else (
+        f"#define {up}_HAS_VALUE 1  /* a reach specification ({ctl.specification.kind}): "
+        f"{name}_value() */\n"
+        + (f"#define {up}_IN_TARGET 2  /* H(x) is a target cell: nothing is required */\n"
+           if ends else ""))
+    value_decl = "" if values is None else f"""
+/* Reach specification: the steps within which the controller forces the target from x (the
+ * largest value over the subsystems at H(x)); -1 if x is outside X or dom C_c. */
+int32_t {name}_value(const double *x);
+"""
+    purpose = ("The composed safety controller C_c of eq. (9) (Meyer, Girard, Witrant), refined "
+               "to the\n * concrete system by H (Theorem 3): keep x in dom C_c by applying, at "
+               f"every step, an input\n * from {name}_inputs(x).")
+    if values is not None:
+        purpose = (f"A controller of the {ctl.specification.kind} specification, composed as in "
+                   "eq. (9) and refined by H\n * (Theorem 3): from x in dom C_c, applying an "
+                   f"input from {name}_inputs(x) at every step\n * forces the target within "
+                   f"{name}_value(x) steps" + (", and keeps it there." if ctl.stays else
+                                               " (then nothing more is required)."))
+    in_target_doc = (f" or {up}_IN_TARGET (a target cell: the target is reached, nothing is "
+                     "required)" if ends else "")
     header = f"""/* {origin}
  * Do not edit.
  *
- * The composed safety controller C_c of eq. (9) (Meyer, Girard, Witrant), refined to the
- * concrete system by H (Theorem 3): keep x in dom C_c by applying, at every step, an input
- * from {name}_inputs(x).  States and inputs are in this order:
- *   states: {", ".join(p.state_names)}
- *   inputs: {", ".join(p.input_names)}
+ * {purpose}
+ * States and inputs are in this order:
+ *   states: {c_comment(", ".join(p.state_names))}
+ *   inputs: {c_comment(", ".join(p.input_names))}
  *
  * H: cell k of state i is the closed interval [b_k, b_(k+1)]; a point on a boundary shared
  * by two cells is assigned the lower index (any cell containing x is sound).
@@ -203,6 +309,10 @@ def c_sources(ctl: Controller, name: str = "symctl",
 extern "C" {{
 #endif
 
+/* This header and {name}.c must come from the same export ({name}.c checks it). */
+#define {up}_FINGERPRINT 0x{_FINGERPRINT_SLOT}
+extern const char {name}_fingerprint[];
+
 #define {up}_N_STATES {n}
 #define {up}_N_INPUTS {q}
 #define {up}_N_SUBSYSTEMS {m}
@@ -210,7 +320,7 @@ extern "C" {{
 #define {up}_OUTSIDE_X (-1)
 #define {up}_NOT_IN_DOMAIN 0
 #define {up}_IN_DOMAIN 1
-
+{reach_defs}
 extern const char *const {name}_state_names[{up}_N_STATES];
 extern const char *const {name}_input_names[{up}_N_INPUTS];
 /* subsystem s's allowed indices start at idx[{name}_index_offset[s]] */
@@ -221,7 +331,7 @@ int {name}_cell_of(const double *x, int32_t *cell);
 
 /* C_c(H(x)), one list of allowed local input indices per subsystem (their product is
  * the allowed set).  idx: {up}_INDEX_BUFFER entries, count: {up}_N_SUBSYSTEMS entries.
- * Returns {up}_IN_DOMAIN, {up}_NOT_IN_DOMAIN or {up}_OUTSIDE_X. */
+ * Returns {up}_IN_DOMAIN, {up}_NOT_IN_DOMAIN or {up}_OUTSIDE_X{in_target_doc}. */
 int {name}_inputs(const double *x, int32_t *idx, int32_t *count);
 
 /* Write u_j, for j in J_s, of local input index `local` of subsystem s into u[j]. */
@@ -233,7 +343,7 @@ int {name}_first_input(const double *x, double *u);
 
 /* C_c(H(x)) as flat indices over V (C order over all inputs, u_0 most significant);
  * writes at most max_out of them, returns how many there are (saturating). */
-{flat_decl}
+{flat_decl}{value_decl}
 #ifdef __cplusplus
 }}
 #endif
@@ -242,15 +352,19 @@ int {name}_first_input(const double *x, double *u);
 """
     parts = [f"/* {origin}\n * Do not edit.  Interface and semantics: {name}.h */\n",
              f'#include "{name}.h"\n\n',
+             f"#if !defined({up}_FINGERPRINT) || {up}_FINGERPRINT != 0x{_FINGERPRINT_SLOT}\n"
+             f'#error "{name}.h is not the header of this {name}.c (their fingerprints differ): '
+             f'export both files again"\n#endif\n',
+             f'const char {name}_fingerprint[] = "{_FINGERPRINT_SLOT}";\n\n',
              "/* ---- grid: cell boundaries (exact, as C99 hex floats) and input values ---- */\n"]
     for i, b in enumerate(p.boundaries):
-        parts.append(f"/* {p.state_names[i]}: [{p.x_lo[i]!r}, {p.x_hi[i]!r}], "
+        parts.append(f"/* {c_comment(p.state_names[i])}: [{p.x_lo[i]!r}, {p.x_hi[i]!r}], "
                      f"{int(p.cells[i])} cells */\n")
         parts.append(_array("double", f"bounds_{i}", [_hexf(v) for v in b], 4))
     parts.append(_array("double *const", "bounds", [f"bounds_{i}" for i in range(n)]))
     parts.append(_array("int32_t", "n_cells", [str(int(c)) for c in p.cells]))
     for j, v in enumerate(p.input_grid):
-        parts.append(f"/* {p.input_names[j]} */\n")
+        parts.append(f"/* {c_comment(p.input_names[j])} */\n")
         parts.append(_array("double", f"values_{j}", [_hexf(x) for x in v], 4))
     parts.append(_array("double *const", "values", [f"values_{j}" for j in range(q)]))
     if gstrides is not None:
@@ -259,16 +373,20 @@ int {name}_first_input(const double *x, double *u);
     rows = []
     for s, (t, bits) in enumerate(zip(ctl.subsystems, packed, strict=True)):
         ctrl = [p.state_names[i] for i, c in zip(t.modeled, t.controlled, strict=True) if c]
-        parts.append(f"/* subsystem {s} ({t.label}): modeled "
-                     f"{', '.join(p.state_names[i] for i in t.modeled)}; controlled "
-                     f"{', '.join(ctrl)}"
-                     f"; inputs {', '.join(p.input_names[j] for j in t.inputs)}; "
-                     f"|dom| = {t.domain_size} of {count_of(t.shape)} cells */\n")
+        parts.append("/* " + c_comment(
+            f"subsystem {s} ({t.label}): modeled "
+            f"{', '.join(p.state_names[i] for i in t.modeled)}; controlled {', '.join(ctrl)}; "
+            f"inputs {', '.join(p.input_names[j] for j in t.inputs)}; "
+            f"|dom| = {t.domain_size} of {count_of(t.shape)} cells") + " */\n")
         parts.append(_array("int32_t", f"modeled_{s}", [str(i) for i in t.modeled]))
         parts.append(_array("int32_t", f"strides_{s}", [str(int(v)) for v in t.strides]))
         parts.append(_array("int32_t", f"inputs_{s}", [str(j) for j in t.inputs]))
         parts.append(_array("int32_t", f"input_shape_{s}", [str(v) for v in t.input_shape]))
         parts.append(_array("uint8_t", f"bits_{s}", [f"0x{b:02x}" for b in bits.ravel()], 16))
+        if values is not None:
+            parts.append("/* steps to go per local cell (-1: not in the domain) */\n")
+            parts.append(_array(_CTYPES[values[s].dtype.itemsize], f"value_{s}",
+                                [str(int(v)) for v in values[s]], 16))
         rows.append(f"    {{{len(t.modeled)}, modeled_{s}, strides_{s}, {len(t.inputs)}, "
                     f"inputs_{s}, input_shape_{s}, {t.n_inputs}, {bits.shape[1]}, bits_{s}}}")
     parts.append("""
@@ -286,16 +404,54 @@ struct table {
 
 """)
     parts.append(f"static const struct table tables[{m}] = {{\n" + ",\n".join(rows) + "\n};\n\n")
-    names_s = ", ".join(json.dumps(s) for s in p.state_names)
-    names_u = ", ".join(json.dumps(s) for s in p.input_names)
+    names_s = ", ".join(c_string(s) for s in p.state_names)
+    names_u = ", ".join(c_string(s) for s in p.input_names)
     parts.append(f"const char *const {name}_state_names[{up}_N_STATES] = {{{names_s}}};\n")
     parts.append(f"const char *const {name}_input_names[{up}_N_INPUTS] = {{{names_u}}};\n")
     parts.append(f"const int32_t {name}_index_offset[{up}_N_SUBSYSTEMS] = "
                  f"{{{', '.join(str(o) for o in offsets[:-1])}}};\n")
-    parts.append(_C_FUNCTIONS.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
+    functions = _C_FUNCTIONS.replace("/*TARGET*/\n", _C_TARGET if ends else "")
+    if values is not None:
+        ctype = _CTYPES[values[0].dtype.itemsize]
+        parts.append(f"static const {ctype} *const value_tables[{m}] = "
+                     f"{{{', '.join(f'value_{s}' for s in range(m))}}};\n")
+        functions += _C_VALUE
+    parts.append(functions.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
     if gstrides is not None:
         parts.append(_C_FLAT.replace("PFX_", f"{name}_").replace("PFXU_", f"{up}_"))
-    return header, "".join(parts)
+    source = "".join(parts)
+    fingerprint = _fingerprint(header, source)
+    return (header.replace(_FINGERPRINT_SLOT, fingerprint),
+            source.replace(_FINGERPRINT_SLOT, fingerprint))
+
+
+_CTYPES = {1: "int8_t", 2: "int16_t", 4: "int32_t", 8: "int64_t"}
+
+_C_TARGET = """    if (status == PFXU_NOT_IN_DOMAIN && PFX_value(x) == 0) {
+        status = PFXU_IN_TARGET;  /* a target cell: the target is reached */
+    }
+"""
+
+_C_VALUE = """
+int32_t PFX_value(const double *x)
+{
+    int32_t cell[PFXU_N_STATES];
+    int32_t s, worst = 0;
+    if (!PFX_cell_of(x, cell)) {
+        return -1;
+    }
+    for (s = 0; s < PFXU_N_SUBSYSTEMS; ++s) {
+        int32_t v = (int32_t)value_tables[s][local_cell(&tables[s], cell)];
+        if (v < 0) {
+            return -1;
+        }
+        if (v > worst) {
+            worst = v;
+        }
+    }
+    return worst;
+}
+"""
 
 
 _C_FUNCTIONS = """
@@ -364,6 +520,7 @@ int PFX_inputs(const double *x, int32_t *idx, int32_t *count)
             status = PFXU_NOT_IN_DOMAIN;
         }
     }
+/*TARGET*/
     return status;
 }
 

@@ -20,8 +20,9 @@ from symctl.model.grid import count_of
 
 __all__ = ["POLICIES", "InputFactor", "InputSet", "center_index", "check_policy"]
 
-POLICIES = ("first", "random", "center")
-"""How one input is picked from C_c(H(x)): per subsystem, independently (see `InputSet`)."""
+POLICIES = ("first", "random", "center", "fastest")
+"""How one input is picked from C_c(H(x)): per subsystem, independently (see `InputSet`);
+`fastest` only for reach specifications."""
 
 
 def check_policy(policy: str) -> str:
@@ -37,7 +38,9 @@ class InputFactor:
 
     ``inputs`` is J_sigma (global input indices), ``local`` the allowed local input
     indices (increasing), ``values[k]`` the concrete u_{J_sigma} of ``local[k]`` and
-    ``digits[k]`` its value index in V_j for each j in J_sigma.
+    ``digits[k]`` its value index in V_j for each j in J_sigma.  For a reach specification
+    ``after[k]`` is the steps to go once ``local[k]`` is applied (the largest value over its
+    successors; None for safety).
     """
 
     subsystem: int
@@ -45,6 +48,7 @@ class InputFactor:
     local: np.ndarray
     values: np.ndarray
     digits: np.ndarray
+    after: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.local.size)
@@ -65,6 +69,10 @@ class InputSet:
       allowed, away from its edges.  Measured on value indices (k/(|V_j|-1), the same as
       the scaled values when V_j is evenly spaced) in exact integer arithmetic, so ties
       are true ties; they go to the lower index.
+    * ``fastest()`` (reach specifications): per subsystem, the allowed input with the fewest
+      guaranteed steps to go after it (the lowest largest value over its successors; ties
+      to the lower index).  The composed bound is the largest over the subsystems, so
+      minimising each one minimises it.
     """
 
     def __init__(self, factors: list[InputFactor], n_inputs: int, n_values: np.ndarray) -> None:
@@ -136,13 +144,28 @@ class InputSet:
             choice.append(int(center_index(rows, f.digits, self._n_values[list(f.inputs)])[0]))
         return self._vector(choice)
 
+    def fastest(self) -> np.ndarray:
+        """The allowed input with the fewest steps to go (see the class docstring).
+        ValueError if the set is empty, BadInput for a controller without values (safety)."""
+        self._need()
+        choice = []
+        for f in self.factors:
+            if f.after is None:
+                raise BadInput("--policy fastest needs a reach specification (this controller "
+                               "is for safety: it has no steps to go); use first, random or "
+                               "center")
+            choice.append(int(np.argmin(f.after)))
+        return self._vector(choice)
+
     def pick(self, policy: str, rng: np.random.Generator | None = None) -> np.ndarray:
-        """`first`, `random` or `center` by name (BadInput for another name)."""
+        """`first`, `random`, `center` or `fastest` by name (BadInput for another name)."""
         check_policy(policy)
         if policy == "first":
             return self.first()
         if policy == "random":
             return self.random(rng)
+        if policy == "fastest":
+            return self.fastest()
         return self.center()
 
     def __repr__(self) -> str:

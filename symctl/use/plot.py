@@ -3,7 +3,9 @@
 * `plot_domain`: dom C*_sigma of one subsystem, as the paper's Figure 3.  With three
   modeled states (after `slices`): voxels (or a scatter of cell centres for big grids),
   each axis mapped to one RGB component so that depth reads as colour.  Two: a heat
-  map of the number of allowed inputs per cell (cells outside the domain in grey).
+  map of the number of allowed inputs per cell (cells outside the domain in grey); for a
+  reach specification, of the value (steps to the target) instead, with the target
+  (green outline) and the obstacles (hatched) drawn over it.
   One: the allowed-input count per cell as bars, with the domain's intervals drawn
   beneath.  More than three: fix some states with ``slices`` ({"T2": 20.5} keeps the
   cells H maps 20.5 to along T2).
@@ -69,17 +71,19 @@ def _save(fig: Any, out: Path) -> None:
 
 
 def _restrict(ctl: Controller, k: int, slices: dict[str, float]) -> tuple[
-        np.ndarray, np.ndarray, list[int], list[str]]:
-    """(domain, allowed counts, kept global state indices, slice notes) of subsystem k."""
+        np.ndarray, np.ndarray, list[int], list[str], dict[int, int]]:
+    """(domain, allowed counts or values, kept global state indices, slice notes, the cell
+    fixed per sliced state) of subsystem k."""
     if not 0 <= k < len(ctl.subsystems):
         raise BadInput(f"--subsystem {k}: decomposition {ctl.decomposition!r} has subsystems "
                        f"0..{len(ctl.subsystems) - 1}")
     t = ctl.subsystems[k]
     p = ctl.problem
     dom = t.domain.reshape(t.shape)
-    counts = t.allowed.sum(axis=1).reshape(t.shape)
+    counts = (t.allowed.sum(axis=1) if t.value is None else t.value).reshape(t.shape)
     index: list[Any] = [slice(None)] * len(t.shape)
     notes = []
+    fixed: dict[int, int] = {}
     modeled_names = [p.state_names[i] for i in t.modeled]
     for name, value in slices.items():
         if name not in modeled_names:
@@ -92,9 +96,37 @@ def _restrict(ctl: Controller, k: int, slices: dict[str, float]) -> tuple[
             raise BadInput(f"--slice {name}={value:g}: outside X_{name} = [{b[0]:g}, {b[-1]:g}]")
         cell = int(np.searchsorted(b[1:], value, side="left"))
         index[axis] = cell
+        fixed[i] = cell
         notes.append(f"{name} in [{b[cell]:g}, {b[cell + 1]:g}]")
     kept = [i for axis, i in enumerate(t.modeled) if not isinstance(index[axis], int)]
-    return dom[tuple(index)], counts[tuple(index)], kept, notes
+    return dom[tuple(index)], counts[tuple(index)], kept, notes, fixed
+
+
+Rect = tuple[str, tuple[float, float], tuple[float, float]]
+"""(kind "target" | "obstacle", x interval, y interval) of a box drawn over a 2-D picture."""
+
+
+def _overlays(ctl: Controller, kept: list[int], fixed: dict[int, int]) -> list[Rect]:
+    """The target and the obstacles projected on the two kept states, those that meet the
+    cells fixed by the slices (a state a box does not bound ranges over X)."""
+    p, spec = ctl.problem, ctl.specification
+    out: list[Rect] = []
+    boxes = [("target", spec.target)] if spec.target is not None else []
+    boxes += [("obstacle", o) for o in spec.obstacles]
+    for kind, box in boxes:
+        assert box is not None
+        meets = True
+        for i, cell in fixed.items():
+            rng = box.bounds(i)
+            b = p.boundaries[i]
+            meets = meets and (rng is None or (b[cell] <= rng[1] and rng[0] <= b[cell + 1]))
+        if meets:
+            sides = []
+            for i in kept:
+                rng = box.bounds(i)
+                sides.append(rng if rng is not None else (float(p.x_lo[i]), float(p.x_hi[i])))
+            out.append((kind, sides[0], sides[1]))
+    return out
 
 
 def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
@@ -116,7 +148,7 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
     or style.
     """
     out = picture_path(out)
-    dom, counts, kept, notes = _restrict(ctl, subsystem, slices or {})
+    dom, counts, kept, notes, fixed = _restrict(ctl, subsystem, slices or {})
     t = ctl.subsystems[subsystem]
     p = ctl.problem
     names = [p.state_names[i] for i in kept]
@@ -130,18 +162,20 @@ def plot_domain(ctl: Controller, subsystem: int, out: str | Path,
         raise BadInput(f"--style {style!r}: choose auto, voxels or scatter")
     n_dom, n_all = int(dom.sum()), int(dom.size)
     whole = f"|dom C*_{subsystem}| = {t.domain_size} of {t.domain.size} cells"
+    head = f"{_plain(p.name)}, {_plain(ctl.decomposition)}, subsystem {subsystem}: {whole}"
     if notes:
-        title = (f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: {whole}\n"
+        title = (f"{head}\n"
                  f"slice {'; '.join(notes)}: {n_dom} of {n_all} cells of the slice in the domain")
     else:
-        title = f"{p.name}, {ctl.decomposition}, subsystem {subsystem}: {whole}"
+        title = head
     controlled = {i for i, c in zip(t.modeled, t.controlled, strict=True) if c}
-    labels = [f"{n} ({'controlled' if i in controlled else 'observed'})"
+    labels = [f"{_plain(n)} ({'controlled' if i in controlled else 'observed'})"
               for n, i in zip(names, kept, strict=True)]
     if d == 3:
         kind = _plot3(dom, bounds, labels, title, out, style)
     elif d == 2:
-        kind = _plot2(dom, counts, bounds, labels, title, out)
+        rects = _overlays(ctl, kept, fixed) if ctl.specification.declared else []
+        kind = _plot2(dom, counts, bounds, labels, title, out, ctl.is_reach, rects)
     elif d == 1:
         kind = _plot1(dom, counts, bounds, labels, title, out)
     else:
@@ -200,23 +234,38 @@ def _colour_key(ax: Any, labels: list[str]) -> None:
 
 
 def _plot2(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels: list[str],
-           title: str, out: Path) -> str:
+           title: str, out: Path, values: bool = False, rects: list[Rect] | None = None) -> str:
+    """A heat map of `counts` (allowed inputs, or with `values` the steps to the target) over
+    the domain, and the boxes of `rects` drawn over it."""
     import matplotlib as mpl
+    from matplotlib.patches import Rectangle
 
     fig = _figure(6.4, 5.2)
     ax = fig.add_subplot()
     data = np.ma.masked_where(~dom, counts).T
-    top = max(int(counts[dom].max()) if dom.any() else 1, 1)
-    cmap = mpl.colormaps["viridis"].resampled(top).with_extremes(bad="#d9d9d9")
-    mesh = ax.pcolormesh(bounds[0], bounds[1], data, cmap=cmap, edgecolors="white",
-                         linewidth=0.3, vmin=0.5, vmax=top + 0.5)
-    bar = fig.colorbar(mesh, ax=ax, label="allowed inputs per cell (grey: not in the domain)")
-    bar.set_ticks(np.unique(np.linspace(1, top, min(top, 10)).round().astype(int)))
+    low = 0 if values else 1
+    top = max(int(counts[dom].max()) if dom.any() else low, low)
+    cmap = mpl.colormaps["viridis_r" if values else "viridis"].resampled(top - low + 1)
+    mesh = ax.pcolormesh(bounds[0], bounds[1], data, cmap=cmap.with_extremes(bad="#d9d9d9"),
+                         edgecolors="white", linewidth=0.3, vmin=low - 0.5, vmax=top + 0.5)
+    what = "steps to the target" if values else "allowed inputs per cell"
+    bar = fig.colorbar(mesh, ax=ax, label=f"{what} (grey: not in the domain)")
+    bar.set_ticks(np.unique(np.linspace(low, top, min(top - low + 1, 10)).round().astype(int)))
+    for kind, (x0, x1), (y0, y1) in rects or []:
+        if kind == "target":
+            patch = Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="#00a050",
+                              linewidth=2.0)
+        else:
+            patch = Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="#404040", edgecolor="black",
+                              hatch="///", alpha=0.8, linewidth=0.8)
+        ax.add_patch(patch)
+    ax.set_xlim(bounds[0][0], bounds[0][-1])
+    ax.set_ylim(bounds[1][0], bounds[1][-1])
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
     ax.set_title(title, fontsize=10)
     _save(fig, out)
-    return "2-D heat map"
+    return "2-D value map" if values else "2-D heat map"
 
 
 def _plot1(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels: list[str],
@@ -253,8 +302,15 @@ def _plot1(dom: np.ndarray, counts: np.ndarray, bounds: list[np.ndarray], labels
     return "1-D intervals"
 
 
+def _plain(text: str) -> str:
+    """A user string as literal text for matplotlib (a `$` would start mathtext, which a
+    name such as `$\\frac` could make fail)."""
+    return text.replace("$", r"\$")
+
+
 def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200) -> PlotInfo:
-    """Draw every state over time with its safe interval; violating runs in red.
+    """Draw every state over time with its safe interval (and the target's, for a reach
+    specification, in yellow); violating runs in red.
 
     Parameters
     ----------
@@ -267,6 +323,8 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
     PlotInfo.  BadInput, before anything is drawn, for a wrong suffix or an empty file.
     """
     out = picture_path(out)
+    if max_runs < 0:
+        raise BadInput(f"--max-runs must be >= 0, got {max_runs}")
     meta = traj.meta
     names = meta["states"]
     n = len(names)
@@ -279,6 +337,7 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
     safe_runs = [r for r, ok in enumerate(traj.safe) if ok][:max_runs]
     bad_runs = [r for r, ok in enumerate(traj.safe) if not ok]
     alpha = max(0.08, min(0.9, 8.0 / max(len(safe_runs), 1)))
+    target = (meta.get("specification") or {}).get("target")
     for i in range(rows * cols):
         ax = axes[i // cols][i % cols]
         if i >= n:
@@ -286,6 +345,9 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
             continue
         lo, hi = meta["x_lo"][i], meta["x_hi"][i]
         ax.axhspan(lo, hi, color="#e5f5e0", zorder=0)
+        goal = (target or {}).get(names[i])
+        if goal is not None:  # the target's interval of this state (reach specifications)
+            ax.axhspan(goal[0], goal[1], color="#fee391", alpha=0.7, zorder=0.5)
         ax.axhline(lo, color="#31a354", linestyle="--", linewidth=1)
         ax.axhline(hi, color="#31a354", linestyle="--", linewidth=1)
         for r in safe_runs:
@@ -294,8 +356,8 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
         for r in bad_runs:
             x = traj.runs[r][:, i]
             ax.plot(np.arange(x.size), x, color="#de2d26", linewidth=1.6)
-        ax.set_title(names[i], fontsize=9)
-        ax.set_ylabel(names[i])
+        ax.set_title(_plain(str(names[i])), fontsize=9)
+        ax.set_ylabel(_plain(str(names[i])))
         pad = 0.08 * (hi - lo)
         data = [traj.runs[r][:, i] for r in safe_runs + bad_runs]
         finite = np.concatenate(data)[np.isfinite(np.concatenate(data))] if data else np.array([])
@@ -307,10 +369,11 @@ def plot_trajectories(traj: TrajectoryFile, out: str | Path, max_runs: int = 200
     total = len(traj.runs)
     drawn = len(safe_runs) + len(bad_runs)
     shown = f"all {total} runs drawn" if drawn == total else f"{drawn} of {total} runs drawn"
-    plant = f", plant {meta['plant']}" if meta.get("plant") else ""
-    fig.suptitle(f"{meta.get('problem', '')}, {meta.get('decomposition', '')}: "
+    plant = f", plant {_plain(str(meta['plant']))}" if meta.get("plant") else ""
+    fig.suptitle(f"{_plain(str(meta.get('problem', '')))}, "
+                 f"{_plain(str(meta.get('decomposition', '')))}: "
                  f"{total - len(bad_runs)} of {total} runs stayed in X ({shown}; policy "
-                 f"{meta.get('policy', '?')}{plant})", fontsize=10)
+                 f"{_plain(str(meta.get('policy', '?')))}{plant})", fontsize=10)
     _trajectory_legend(fig, bool(safe_runs), bool(bad_runs))
     _save(fig, out)
     return PlotInfo(str(out), "trajectories", f"{drawn} of {total} runs drawn, "

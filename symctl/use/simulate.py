@@ -16,6 +16,19 @@ in dom C_c stays there, hence in X, forever.  A run is a *violation* when
 and it stops there (its later steps are NaN).  Both mean the controller file is
 wrong (or a floating-point tie in the abstraction was resolved unsoundly).
 
+Reach specifications add what their controllers guarantee from x(0) in dom C_c, within
+the bound ``value(x(0))`` (`symctl.use.controller.Controller.value`):
+
+* ``met an obstacle``: some x(t) lies in a closed obstacle (any kind with obstacles);
+* ``missed T``: at step bound the run is not where the guarantee puts it: for reach and
+  reach_avoid (centralized) H(x) is not yet a target cell, for reach_and_stay (and any
+  compositional reach) x is not in the closed target T;
+* ``left T`` (reach_and_stay): x(t) outside T at some step t after the bound.
+
+A reach or reach-avoid run ends, successfully, when H(x(t)) is a target cell (``reached
+T``: the controller has nothing left to do).  ``entered[r]`` is the first step with x in T;
+the runs last at least as long as their bound (``steps`` is raised to the largest).
+
 Disturbances: if the compiled problem declares some (``Problem.disturbance_names``
 with bounds ``Problem.w_lo``/``Problem.w_hi``, variables ``w<k>`` in the canonical
 trees), each step draws w(t) by the chosen mode: ``random`` (uniform in the box),
@@ -38,10 +51,9 @@ import numpy as np
 
 from symctl.codegen.step import load_step
 from symctl.errors import BadInput
-from symctl.files import atomic_open
+from symctl.files import atomic_open, read_limited
 from symctl.model.problem import Problem
 from symctl.use.controller import Controller
-from symctl.use.inputs import check_policy
 
 DISTURBANCE_MODES = ("random", "worst", "zero")
 TRAJECTORY_SUFFIXES = (".csv", ".json")
@@ -51,6 +63,11 @@ MAX_HISTORY = 200_000_000
 
 REASON_LEFT_X = "left X"
 REASON_LEFT_DOMAIN = "left dom C_c"
+REASON_OBSTACLE = "met an obstacle"
+REASON_MISSED_T = "missed T"
+REASON_LEFT_T = "left T"
+STATUS_REACHED = "reached T"
+"""The status of the last row of a reach run that ended at a target cell (not a violation)."""
 
 
 # --- the dynamics ----------------------------------------------------------------------------
@@ -97,7 +114,11 @@ class SimulationResult:
     ``states[t, r]`` is x(t) of run r (t = 0..K), ``inputs[t, r]`` the u(t) applied
     (t = 0..K-1), ``disturbances[t, r]`` the w(t) (None without disturbances); NaN after
     a run stopped.  ``fail_step[r]`` is -1 for a safe run, else the t of the offending
-    state x(t) and ``reason[r]`` says what happened (`REASON_LEFT_X`, `REASON_LEFT_DOMAIN`).
+    state x(t) and ``reason[r]`` says what happened (`REASON_LEFT_X`, `REASON_LEFT_DOMAIN`,
+    and for reach specifications `REASON_OBSTACLE`, `REASON_MISSED_T`, `REASON_LEFT_T`).
+    Reach specifications also give ``bound[r]`` (the guaranteed steps to T from x(0)),
+    ``entered[r]`` (the first t with x(t) in T, -1 if none) and ``done_step[r]`` (the t at
+    which a reach run ended at a target cell, -1 if it did not); None for safety.
     """
 
     states: np.ndarray
@@ -106,6 +127,9 @@ class SimulationResult:
     fail_step: np.ndarray
     reason: list[str]
     meta: dict[str, Any] = field(default_factory=dict)
+    bound: np.ndarray | None = None
+    entered: np.ndarray | None = None
+    done_step: np.ndarray | None = None
 
     @property
     def n_runs(self) -> int:
@@ -124,16 +148,34 @@ class SimulationResult:
         return int(self.safe.sum())
 
     def length(self, r: int) -> int:
-        """Number of recorded states of run r (K + 1 if safe)."""
-        return self.steps + 1 if self.fail_step[r] < 0 else int(self.fail_step[r]) + 1
+        """Number of recorded states of run r (K + 1 if safe and not ended at the target)."""
+        if self.fail_step[r] >= 0:
+            return int(self.fail_step[r]) + 1
+        if self.done_step is not None and self.done_step[r] >= 0:
+            return int(self.done_step[r]) + 1
+        return self.steps + 1
+
+    def status(self, r: int) -> str:
+        """What the last recorded state of run r is: the violation, `STATUS_REACHED`, or ok."""
+        if self.fail_step[r] >= 0:
+            return self.reason[r]
+        if self.done_step is not None and self.done_step[r] >= 0:
+            return STATUS_REACHED
+        return "ok"
 
 
 def check_simulation(ctl: Controller, steps: int, policy: str = "first",
-                     disturbance: str | None = None) -> str | None:
+                     disturbance: str | None = None, *, runs: int = 1,
+                     seed: int = 0) -> str | None:
     """Validate the settings of `simulate` (BadInput naming the option); returns the
     disturbance mode it will use ("random" by default for a problem with disturbances,
-    None for one without).  Cheap: call it before drawing initial states."""
-    check_policy(policy)
+    None for one without).  Cheap: call it before drawing initial states, so that a
+    history too large to keep (`--x0-random 10**8`) is refused before anything is drawn."""
+    ctl.check_policy(policy)
+    if seed < 0:
+        raise BadInput(f"--seed must be >= 0, got {seed}")
+    if runs < 1:
+        raise BadInput(f"--x0-random must be >= 1, got {runs}")
     problem = ctl.problem
     if disturbance_box(problem) is None:
         if disturbance is not None:
@@ -146,6 +188,11 @@ def check_simulation(ctl: Controller, steps: int, policy: str = "first",
                            f"{', '.join(DISTURBANCE_MODES)}")
     if steps < 0:
         raise BadInput(f"--steps must be >= 0, got {steps}")
+    n_w = 0 if disturbance_box(problem) is None else len(problem.disturbance_names)
+    size = (steps + 1) * runs * (problem.n_states + ctl.n_inputs + n_w)
+    if size > MAX_HISTORY:
+        raise BadInput(f"{runs:,} runs x {steps:,} steps would keep {size:,} numbers (more than "
+                       f"{MAX_HISTORY:,}); use fewer runs or steps, or split the simulation")
     return disturbance
 
 
@@ -173,11 +220,17 @@ def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
     """
     rng = rng if rng is not None else np.random.default_rng()
     problem = ctl.problem
-    disturbance = check_simulation(ctl, steps, policy, disturbance)
-    box = disturbance_box(problem)
     x0 = np.asarray(x0, dtype=np.float64)
+    if x0.ndim != 2 or x0.shape[1] != problem.n_states or not len(x0):
+        raise BadInput(f"expected initial states of shape (N >= 1, {problem.n_states}), got "
+                       f"{x0.shape}")
     n_runs, n = x0.shape
-    size = (steps + 1) * n_runs * (n + ctl.n_inputs + (0 if box is None else len(box[0])))
+    disturbance = check_simulation(ctl, steps, policy, disturbance, runs=n_runs)
+    box = disturbance_box(problem)
+    goal = _Goal(ctl, x0) if ctl.is_reach else None
+    if goal is not None and goal.bound.size:
+        steps = max(steps, int(goal.bound.max()))
+    size = (steps + 1) * n_runs * (n + ctl.n_inputs + (0 if box is None else len(box[0])))  # reach bound
     if size > MAX_HISTORY:
         raise BadInput(f"{n_runs} runs x {steps} steps would keep {size:,} numbers (more than "
                        f"{MAX_HISTORY:,}); use fewer runs or steps, or split the simulation")
@@ -193,14 +246,24 @@ def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
     first_out = ~ctl.in_safe_set(x0)
     for r in np.flatnonzero(first_out):
         fail[r], reason[r], alive[r] = 0, REASON_LEFT_X, False
-    for t in range(steps):
+
+    def stop(runs: np.ndarray, t: int, why: str) -> None:
+        for r in runs:
+            fail[r], reason[r], alive[r] = t, why, False
+
+    for t in range(steps + 1):
+        if goal is not None:
+            idx = np.flatnonzero(alive)
+            violations, finished = goal.check(idx, states[t, idx], t)
+            for why, runs in violations:
+                stop(runs, t, why)
+            alive[finished] = False
         idx = np.flatnonzero(alive)
-        if not idx.size:
+        if t == steps or not idx.size:
             break
         xs = states[t, idx]
         us, ok = ctl.choose(xs, policy, rng)
-        for r in idx[~ok]:
-            fail[r], reason[r], alive[r] = t, REASON_LEFT_DOMAIN, False
+        stop(idx[~ok], t, REASON_LEFT_DOMAIN)
         idx, xs, us = idx[ok], xs[ok], us[ok]
         ws = None
         if box is not None:
@@ -210,11 +273,44 @@ def simulate(ctl: Controller, x0: np.ndarray, steps: int, policy: str = "first",
         nxt = dyn(xs, us, ws)
         states[t + 1, idx] = nxt
         inputs[t, idx] = us
-        left = ~ctl.in_safe_set(nxt)
-        for r in idx[left]:
-            fail[r], reason[r], alive[r] = t + 1, REASON_LEFT_X, False
+        stop(idx[~ctl.in_safe_set(nxt)], t + 1, REASON_LEFT_X)
     return SimulationResult(states, inputs, dist, fail, reason,
-                            {"policy": policy, "steps": steps, "disturbance": disturbance})
+                            {"policy": policy, "steps": steps, "disturbance": disturbance},
+                            None if goal is None else goal.bound,
+                            None if goal is None else goal.entered,
+                            None if goal is None else goal.done)
+
+
+class _Goal:
+    """What a reach controller guarantees, checked run by run at every step."""
+
+    def __init__(self, ctl: Controller, x0: np.ndarray) -> None:
+        self.ctl = ctl
+        self.bound = ctl.values_of(x0)
+        self.entered = np.full(len(x0), -1, dtype=np.int64)
+        self.done = np.full(len(x0), -1, dtype=np.int64)
+
+    def check(self, idx: np.ndarray, xs: np.ndarray,
+              t: int) -> tuple[list[tuple[str, np.ndarray]], np.ndarray]:
+        """(violations, finished) of the runs `idx` at states `xs` = x(t): (reason, runs)
+        pairs, and the reach runs that end here, successfully, at a target cell."""
+        ctl, bad = self.ctl, []
+        inside = ctl.in_target(xs)
+        first = inside & (self.entered[idx] < 0)
+        self.entered[idx[first]] = t
+        hit = ctl.in_obstacle(xs)
+        bad.append((REASON_OBSTACLE, idx[hit]))
+        due = ~hit & (t >= self.bound[idx])
+        if ctl.stays:
+            missed = due & ~inside
+            late = t > self.bound[idx]
+            bad.append((REASON_LEFT_T, idx[missed & late]))
+            bad.append((REASON_MISSED_T, idx[missed & ~late]))
+            return bad, idx[:0]
+        done = ~hit & ctl.reached(xs)
+        self.done[idx[done]] = t
+        bad.append((REASON_MISSED_T, idx[due & ~done]))
+        return bad, idx[done]
 
 
 def _draw_disturbance(mode: str, box: tuple[list[str], np.ndarray, np.ndarray], xs: np.ndarray,
@@ -298,8 +394,20 @@ def trajectory_meta(ctl: Controller, **extra: Any) -> dict[str, Any]:
         "states": ctl.state_names, "inputs": ctl.input_names,
         "disturbances": [] if box is None else box[0],
         "x_lo": ctl.problem.x_lo.tolist(), "x_hi": ctl.problem.x_hi.tolist(),
+        "specification": specification_meta(ctl),
         **extra,
     }
+
+
+def specification_meta(ctl: Controller) -> dict[str, Any]:
+    """The specification as plain data: kind, target and obstacles as {state: [lo, hi]}."""
+    spec, names = ctl.specification, ctl.state_names
+
+    def box(b: Any) -> dict[str, list[float]]:
+        return {names[i]: [float(b.lo[m]), float(b.hi[m])] for m, i in enumerate(b.states)}
+
+    return {"kind": spec.kind, "target": None if spec.target is None else box(spec.target),
+            "avoid": [box(o) for o in spec.obstacles], "horizon": spec.horizon}
 
 
 def trajectory_path(path: str | Path) -> Path:
@@ -316,10 +424,13 @@ def write_trajectories(path: str | Path, result: SimulationResult, meta: dict[st
 
     CSV: ``# meta: {json}`` first, then a header ``run,step,<states>,<inputs>,
     <disturbances>,status`` and one row per recorded state (the inputs of a row are those
-    applied at that step; empty on a run's last row); status is ``ok``, ``left X`` or
-    ``left dom C_c`` (on the offending row).  JSON: ``{"meta": ..., "runs": [{"run",
-    "safe", "violation": null | {"step", "reason"}, "states", "inputs",
-    "disturbances"?}]}``.  BadInput for another suffix (`trajectory_path`).
+    applied at that step; empty on a run's last row); status is ``ok``, a violation
+    (``left X``, ``left dom C_c``, ``met an obstacle``, ``missed T``, ``left T``) on the
+    offending row, or ``reached T`` on the last row of a reach run that ended at a target
+    cell.  JSON: ``{"meta": ..., "runs": [{"run", "safe", "violation": null | {"step",
+    "reason"}, "states", "inputs", "disturbances"?, "bound"?, "entered"?}]}`` (``bound``
+    and ``entered``, the step of the first state in T or null, for reach specifications).
+    BadInput for another suffix (`trajectory_path`).
     """
     path = trajectory_path(path)
     runs = list(range(result.n_runs)) if runs is None else runs
@@ -341,14 +452,14 @@ def write_trajectories(path: str | Path, result: SimulationResult, meta: dict[st
                                                                               np.nan)
                     d = (result.disturbances[t, r] if result.disturbances is not None
                          and t < result.steps else np.full(len(dist_names), np.nan))
-                    status = result.reason[r] if (t == last and result.fail_step[r] >= 0) else "ok"
+                    status = result.status(r) if t == last else "ok"
                     w.writerow([r, t, *map(_num, result.states[t, r]), *map(_num, u),
                                 *map(_num, d), status])
 
 
 def _run_json(result: SimulationResult, r: int) -> dict[str, Any]:
     n = result.length(r)
-    m = min(n, result.steps) if result.fail_step[r] < 0 else n - 1
+    m = min(n, result.steps) if result.status(r) == "ok" else n - 1
 
     def rows(a: np.ndarray) -> list[list[float | None]]:
         return [[None if math.isnan(v) else float(v) for v in row] for row in a]
@@ -361,6 +472,9 @@ def _run_json(result: SimulationResult, r: int) -> dict[str, Any]:
     }
     if result.disturbances is not None:
         out["disturbances"] = rows(result.disturbances[:m, r])
+    if result.bound is not None and result.entered is not None:
+        out["bound"] = int(result.bound[r])
+        out["entered"] = None if result.entered[r] < 0 else int(result.entered[r])
     return out
 
 
@@ -373,28 +487,33 @@ class TrajectoryFile:
     safe: list[bool]
 
 
+MAX_TRAJECTORY_BYTES = 1 << 30
+"""Largest trajectory file `read_trajectories` reads."""
+
+
 def read_trajectories(path: str | Path) -> TrajectoryFile:
-    """Read a file written by `write_trajectories` (BadInput if it is not one)."""
+    """Read a file written by `write_trajectories` (BadInput if it is not one: every field it
+    uses is checked, so a file from elsewhere cannot cause an internal error)."""
     path = Path(path)
+    raw = read_limited(path, MAX_TRAJECTORY_BYTES, "trajectory file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot read ({exc.strerror})") from None
-    try:
+        text = raw.decode("utf-8")
         if path.suffix.lower() == ".json":
             data = json.loads(text)
-            meta = data["meta"]
-            runs = [np.array([[np.nan if v is None else v for v in row] for row in run["states"]],
-                             dtype=np.float64).reshape(-1, len(meta["states"]))
+            meta = _check_meta(data["meta"])
+            n = len(meta["states"])
+            runs = [np.array([[np.nan if v is None else _number(v) for v in row]
+                              for row in run["states"]], dtype=np.float64).reshape(-1, n)
                     for run in data["runs"]]
             safe = [bool(run["safe"]) for run in data["runs"]]
         else:
             first, _, rest = text.partition("\n")
             if not first.startswith("# meta: "):
                 raise ValueError("no '# meta:' line")
-            meta = json.loads(first[len("# meta: "):])
+            meta = _check_meta(json.loads(first[len("# meta: "):]))
             reader = csv.reader(rest.splitlines())
             header = next(reader)
+            status = header.index("status")
             n = len(meta["states"])
             by_run: dict[int, list[list[float]]] = {}
             bad: dict[int, bool] = {}
@@ -402,16 +521,38 @@ def read_trajectories(path: str | Path) -> TrajectoryFile:
                 if not row:
                     continue
                 r = int(row[0])
+                if len(row) < 2 + n or len(row) <= status:
+                    raise ValueError(f"a row of run {r} has {len(row)} columns")
                 by_run.setdefault(r, []).append([float(v) if v else np.nan for v in row[2:2 + n]])
-                bad[r] = bad.get(r, False) or row[header.index("status")] != "ok"
+                bad[r] = bad.get(r, False) or row[status] not in ("ok", STATUS_REACHED)
             runs = [np.array(by_run[r], dtype=np.float64).reshape(-1, n) for r in sorted(by_run)]
             safe = [not bad[r] for r in sorted(by_run)]
-    except (ValueError, KeyError, TypeError, IndexError, StopIteration) as exc:
+    except (ValueError, KeyError, TypeError, IndexError, StopIteration, RecursionError,
+            OverflowError) as exc:
         raise BadInput(f"{path}: not a trajectory file written by `symctl simulate` "
-                       f"({type(exc).__name__}: {exc})") from None
-    if meta.get("format") != "symctl-trajectories":
-        raise BadInput(f"{path}: not a trajectory file written by `symctl simulate`")
+                       f"({type(exc).__name__}: {str(exc)[:200]})") from None
     return TrajectoryFile(meta, runs, safe)
+
+
+def _number(v: object) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{v!r} is not a number")
+    return float(v)
+
+
+def _check_meta(meta: Any) -> dict[str, Any]:
+    """The meta of a trajectory file, with the fields `plot` reads checked."""
+    if not isinstance(meta, dict) or meta.get("format") != "symctl-trajectories":
+        raise ValueError("its meta does not say format symctl-trajectories")
+    names = meta.get("states")
+    if not (isinstance(names, list) and names and all(isinstance(v, str) for v in names)):
+        raise ValueError("meta.states must be a non-empty list of names")
+    for key in ("x_lo", "x_hi"):
+        bounds = meta.get(key)
+        if not (isinstance(bounds, list) and len(bounds) == len(names)
+                and all(math.isfinite(_number(v)) for v in bounds)):
+            raise ValueError(f"meta.{key} must be {len(names)} finite numbers")
+    return meta
 
 
 def violations_path(controller: str | Path, out: str | Path | None) -> Path:

@@ -140,3 +140,23 @@ def test_batch_usage_errors(tmp_path):
 def test_help_has_an_example():
     r = run("batch", "--help")
     assert r.exit_code == 0 and "Example:" in r.stdout
+
+
+def test_reach_problems_meet_their_expectations_and_max_steps_is_checked(tmp_path):
+    """The fast bundled reach problems, then a wrong `max_steps`: a fail with the diff."""
+    reach = [PROBLEMS / f for f in ("toy_reach_avoid.yaml", "paper_case1_reach.yaml")]
+    out_json = tmp_path / "batch.json"
+    r = run("batch", *reach, "--json", out_json)
+    assert r.exit_code == 0, r.output
+    data = json.loads(out_json.read_text())
+    got = {(c["problem"], c["decomposition"]): (c["domain"], c["steps"]) for c in data["cases"]}
+    assert got == {("toy-reach-avoid", "centralized"): (56, 5),
+                   ("toy-reach-avoid", "overlapping"): (34, 4),
+                   ("paper-case1-reach", "centralized"): (8900, 2),
+                   ("paper-case1-reach", "overlapping"): (0, None),
+                   ("paper-case1-reach", "local"): (0, None)}
+    wrong = tmp_path / "toy.yaml"
+    wrong.write_text(reach[0].read_text().replace("max_steps: 5", "max_steps: 4"))
+    r = run("batch", wrong)
+    assert r.exit_code == 1
+    assert "max_steps: expected 4, got 5" in r.stdout

@@ -56,7 +56,7 @@ def test_dcdc_growth_bound_agrees(tmp_path):
 def test_pendulum_needs_a_non_monotone_method():
     p = bundled("pendulum_pair.yaml")
     assert "not monotone in th1" in p.plan.reason
-    text = p.flat.text.replace("decompositions:", "reach: {method: monotone}\ndecompositions:")
+    text = p.flat.text.replace("reach: {rounding: nearest}", "reach: {method: monotone}")
     with pytest.raises(ProblemError, match="not monotone in th1"):
         compile_text(text)
     interval = compile_text(text.replace("method: monotone", "method: interval"))

@@ -129,14 +129,19 @@ def test_compare_json_is_one_documented_object(values):
     assert r.stderr == ""
     assert r.stdout.endswith("\n") and r.stdout.count("\n") == 1  # exactly one JSON line
     data = json.loads(r.stdout)
-    assert set(data) == {"problem", "cells", "inputs", "decompositions", "checks", "seconds"}
+    assert set(data) == {"problem", "cells", "inputs", "specification", "reach",
+                         "decompositions", "checks", "seconds"}
     assert set(data["seconds"]) == {"checks"} and data["seconds"]["checks"] >= 0
+    assert data["specification"] == "safety"
     assert data["problem"] == "paper-case1"
+    assert data["reach"] == {"method": "monotone", "rounding": "nearest"}   # as the file says
     assert data["cells"] == 5**4
     assert data["inputs"] == int(values or 4) ** 4
     assert [d["name"] for d in data["decompositions"]] == list(TABLE1_CELLS5)
     for d in data["decompositions"]:
-        assert set(d) == {"name", "subsystems", "domain", "subsystem_domains", "seconds"}
+        assert set(d) == {"name", "subsystems", "domain", "subsystem_domains", "steps",
+                          "seconds"}
+        assert d["steps"] is None  # safety: no steps to the target
         assert set(d["seconds"]) == {"abstract", "synthesize", "count"}
         assert all(isinstance(t, float | int) and t >= 0 for t in d["seconds"].values())
         assert isinstance(d["domain"], int)
@@ -274,7 +279,7 @@ def test_internal_error_exits_1_without_traceback(command, tiny, tmp_path, monke
 
 def test_failure_while_writing_leaves_no_file(tiny, tmp_path, monkeypatch):
     monkeypatch.delenv("SYMCTL_DEBUG", raising=False)
-    monkeypatch.setattr("symctl.io.hdf5._write_subsystem", _boom)
+    monkeypatch.setattr("symctl.io.hdf5.write_tree", _boom)   # fails while the file is built
     r = run("synthesize", tiny["ring3"], "-o", tmp_path / "out.h5")
     assert r.exit_code == 1, r.output
     assert "internal error: RuntimeError: boom" in r.output

@@ -209,7 +209,7 @@ def test_interval_overestimates_repeated_variables():
 
 def _case1(method: str, rounding: str = "nearest", cells: int = 10, values: int = 4):
     text = (PROBLEMS / "paper_case1.yaml").read_text()
-    text = text.replace("reach: {method: monotone}",
+    text = text.replace("reach: {method: monotone, rounding: nearest}",
                         f"reach: {{method: {method}, rounding: {rounding}}}")
     return compile_text(text, cells=cells, values=values)
 
@@ -242,11 +242,19 @@ def test_outward_rounding_case1(cells, centralized):
     assert run_decomposition(p, "overlapping").domain == 0
 
 
-def test_nearest_is_the_default_and_reproduces_table1():
+def test_outward_is_the_default_and_nearest_reproduces_table1():
+    text = (PROBLEMS / "paper_case1.yaml").read_text()
+    default = compile_text(text.replace("reach: {method: monotone, rounding: nearest}",
+                                        "reach: {method: monotone}"))
+    assert default.rounding == "outward"
+    assert run_decomposition(default, "overlapping").domain == 0      # as outward above
     p = _case1("monotone")
     assert p.rounding == "nearest"
-    assert run_decomposition(p, "overlapping").domain == 8710
+    assert run_decomposition(p, "overlapping").domain == 8710         # Table 1
 
 
-def test_case1_files_unchanged():
-    assert "reach: {method: monotone}" in Path(PROBLEMS / "paper_case1.yaml").read_text()
+@pytest.mark.parametrize("name", ["paper_case1.yaml", "paper_case1_matrix_order.yaml"])
+def test_paper_files_ask_for_nearest_and_say_why(name):
+    text = Path(PROBLEMS / name).read_text()
+    assert "reach: {method: monotone, rounding: nearest}" in text
+    assert "Table 1 was computed in plain float" in text

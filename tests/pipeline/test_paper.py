@@ -16,7 +16,7 @@ from symctl.pipeline.abstract import Abstraction, abstract_subsystem
 from symctl.pipeline.run import run_decomposition
 from symctl.pipeline.synthesize import synthesize_subsystem
 
-from conftest import bundled
+from conftest import PROBLEMS, bundled, compile_text
 
 # Table 1: (lambda_T, lambda_u) -> |dom C_c^1|, |dom C_c^2|, |dom C_c^3|
 TABLE1 = {(5, 3): (525, 0, 0), (5, 4): (525, 0, 0), (10, 3): (8900, 8710, 0),
@@ -42,8 +42,13 @@ def test_table1_textbook_order(cells, values):
     assert _domains("paper_case1.yaml", cells, values) == expected
 
 
-def test_case2_twenty_rooms():
-    problem = bundled("paper_case2.yaml")
+@pytest.mark.parametrize("rounding", ["outward", "nearest"])
+def test_case2_twenty_rooms(rounding):
+    """The paper's numbers, in certified arithmetic (the file's default) and in plain floats."""
+    problem = bundled("paper_case2.yaml") if rounding == "outward" else compile_text(
+        (PROBLEMS / "paper_case2.yaml").read_text().replace(
+            "reach: {method: monotone}", "reach: {method: monotone, rounding: nearest}"))
+    assert problem.rounding == rounding
     assert problem.total_cells() == 10**20
     assert run_decomposition(problem, "overlapping").domain == 10**20
     assert run_decomposition(problem, "local").domain == 0

@@ -17,7 +17,8 @@ from conftest import PROBLEMS, bundled
 QUICK = {"paper_case1.yaml": {"cells": 8}, "paper_case1_matrix_order.yaml": {"cells": 8},
          "paper_case2.yaml": {}, "dcdc_boost.yaml": {}, "pendulum_pair.yaml": {},
          "roomtemp3.yaml": {}, "traffic3.yaml": {}, "dcdc_scots_grid.yaml": {"cells": 120},
-         "chain3.yaml": {}}
+         "toy_reach_avoid.yaml": {}, "paper_case1_reach.yaml": {"cells": 8},
+         "vehicle.yaml": {"cells": 20}, "chain3.yaml": {}}
 
 
 def test_every_bundled_problem_is_covered():

@@ -35,6 +35,7 @@ dynamics:
   T1: "T1 + alpha*(T2 + T3 - 2*T1) + beta*(Te - T1) + gamma*(Th - T1)*u1"
   T2: "0.5*T2 + 0.05*(T1 + T3) + 8.25"
   T3: "T3 + alpha*(T1 + T2 - 2*T3) + beta*(Te - T3) + gamma*(Th - T3)*u3"
+reach: {rounding: nearest}   # the naive twins evaluate in plain floats
 decompositions:
   centralized:
     - {controlled: [T1, T2, T3], inputs: [u1, u3]}

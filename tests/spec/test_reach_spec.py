@@ -3,6 +3,8 @@ of `auto` and every refusal (field, message and fix)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -12,7 +14,7 @@ from symctl.errors import ProblemError
 from symctl.proofs.monotone import derivative_signs
 from symctl.spec.expand import load_problem_text
 
-from conftest import compile_text
+from conftest import PROBLEMS, compile_text
 
 BASE = """
 name: base
@@ -220,6 +222,24 @@ def test_check_prints_method_reason_and_status(tmp_path):
     assert result.exit_code == 0, result.output
     line = next(x for x in result.output.splitlines() if x.startswith("reach method"))
     assert "mixed_monotone" in line and "auto:" in line and "certified" in line
+
+
+@pytest.mark.parametrize(("source", "rounding", "phrase"), [
+    ("BASE", "outward", "certified"),
+    (str(PROBLEMS / "paper_case1.yaml"), "nearest", "NOT certified"),
+    (str(PROBLEMS / "dcdc_boost.yaml"), "nearest", "NOT bounded"),
+])
+def test_check_and_compare_print_the_rounding(source, rounding, phrase, tmp_path):
+    """Outward unless the file says nearest; sampled systems get nearest (RK4 is not bounded)."""
+    if source == "BASE":
+        source = str(tmp_path / "p.yaml")
+        Path(source).write_text(BASE)
+    commands = [["check", source], ["compare", source, "--cells", "3"]]
+    for command in commands[:1] if "dcdc" in source else commands:
+        result = CliRunner().invoke(app, command)
+        assert result.exit_code == 0, result.output
+        line = next(x for x in result.output.splitlines() if x.startswith("reach method"))
+        assert f"rounding {rounding}" in line and phrase in line, line
 
 
 def test_flat_problem_fields():

@@ -151,6 +151,45 @@ CASES: dict[str, tuple[str, str]] = {
     "family_dynamics_undeclared.yaml": ("dynamics.T[k]", "not a declared state family"),
     "family_index_size_zero.yaml": ("index.i.size", "greater than or equal to 1"),
     "family_duplicate_member.yaml": ("states", "T[2] is declared twice"),
+    "family_too_large.yaml": ("index", "expand to 200,000,000 states, inputs and disturbances"),
+    "family_index_floordiv_zero.yaml": ("dynamics.T[i] (for T[1])", "`i // 0` divides by zero"),
+    "family_index_mod_zero.yaml": ("decompositions.ring[0] (i=1).observed",
+                                   "`i % 0` divides by zero"),
+    # sizes and grids: refused before anything proportional to them is allocated
+    "cells_int_max.yaml": ("states", "the grids would hold 2,147,483,657 cell boundaries"),
+    "range_width_overflow.yaml": ("states.x2.range", "overflows a 64-bit float"),
+    "cells_below_ulps.yaml": ("states.x2.cells", "less than 4 ulps"),
+    "values_below_ulps.yaml": ("inputs.u2.values", "less than 4 ulps"),
+    "sampling_huge.yaml": ("time.sampling", "cannot bound the trajectories"),
+    "sampling_overflow.yaml": ("time.sampling", "finite number"),
+    "expr_int_too_large.yaml": ("dynamics.x2", "401 digits is beyond the range of a 64-bit float"),
+    "expr_float_overflow.yaml": ("dynamics.x2", "overflows to infinity"),
+    # YAML
+    "yaml_unhashable_key.yaml": ("line 3, column 29", "a mapping key must be a plain value"),
+    "yaml_merge_not_mapping.yaml": ("line 3, column 17", "expected a mapping or list of mappings"),
+    "yaml_alias_bomb.yaml": ("line 11, column 10", "expands to more than 2,000,000 values"),
+    # user strings: HDF5 names, terminal
+    "decomposition_name_empty.yaml": ("decompositions", "the name '' is empty"),
+    "decomposition_name_dot.yaml": ("decompositions", "the name '.' is not a name"),
+    "decomposition_name_slash.yaml": ("decompositions", "contains '/'"),
+    "decomposition_name_nul.yaml": ("decompositions", "holds the control character U+0000"),
+    "name_escape_sequence.yaml": ("name", "holds the control character U+001B"),
+    "description_bidi_override.yaml": ("description", "holds the control character U+202E"),
+    "label_control_char.yaml": ("decompositions.split[1].observed[0]",
+                                "holds the control character U+0007"),
+}
+
+# Cases too large to keep as files (a 300 kB expression, 10,000-deep YAML), written by the
+# `generated` fixture; tested exactly like the files above.
+_WIDE = "max(" + ", ".join(["x1"] * 50_000) + ")"
+GENERATED: dict[str, tuple[str, str, str]] = {
+    "expr_too_wide.yaml": (TINY.replace('"a*x2 + b*x1 + u2"', f'"{_WIDE}"'), "dynamics.x2",
+                           "characters long, more than 50,000"),
+    "expr_too_many_terms.yaml": (TINY.replace('"a*x2 + b*x1 + u2"', '"max(' + ", ".join(
+        ["x1"] * 6000) + ')"'), "dynamics.x2", "more than 5,000 terms"),
+    "yaml_too_deep.yaml": (TINY.replace("name: tiny2", "name: tiny2\ndescription: " + "[" * 10_000
+                                        + "]" * 10_000), "line 3, column 77",
+                           "nested more than 64 levels"),
 }
 
 runner = CliRunner()
@@ -160,14 +199,27 @@ def _issue_lines(output: str) -> list[str]:
     return [line[4:] for line in output.splitlines() if line.startswith("  - ")]
 
 
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("generated")
+    for name, (text, _, _) in GENERATED.items():
+        (root / name).write_text(text)
+    return root
+
+
+def _bad(name: str, generated: Path) -> tuple[Path, str, str]:
+    if name in GENERATED:
+        return generated / name, *GENERATED[name][1:]
+    return BAD / name, *CASES[name]
+
+
 def test_every_bad_file_is_in_the_table():
     assert sorted(p.name for p in BAD.glob("*.yaml")) == sorted(CASES)
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_cli_refuses_bad_file(name, tmp_path):
-    field, phrase = CASES[name]
-    src = BAD / name
+@pytest.mark.parametrize("name", sorted(CASES) + sorted(GENERATED))
+def test_cli_refuses_bad_file(name, tmp_path, generated):
+    src, field, phrase = _bad(name, generated)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     out = out_dir / "controller.h5"
@@ -185,10 +237,9 @@ def test_cli_refuses_bad_file(name, tmp_path):
     assert list(out_dir.iterdir()) == []  # no temporary file left either
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_spec_layer_reports_field_and_fix(name):
-    field, phrase = CASES[name]
-    src = BAD / name
+@pytest.mark.parametrize("name", sorted(CASES) + sorted(GENERATED))
+def test_spec_layer_reports_field_and_fix(name, generated):
+    src, field, phrase = _bad(name, generated)
     with pytest.raises(ProblemError) as info:
         compile_problem(load_problem(src))
     err = info.value
@@ -360,3 +411,30 @@ def test_overrides_through_the_cli(tmp_path):
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert (data["cells"], data["inputs"]) == (3**4, 2**4)
+
+
+# --- YAML features and user strings -------------------------------------------------------
+
+def test_merge_keys_work_and_explicit_keys_win():
+    text = TINY.replace("  x2: {range: [0, 1], cells: 3}", "  x2: {<<: *x1, cells: 3}").replace(
+        "  x1: {range: [0, 1], cells: 4}", "  x1: &x1 {range: [0, 1], cells: 4}")
+    flat = load_problem_text(text)
+    assert [(s.name, s.lo, s.hi, s.count) for s in flat.states] == [("x1", 0, 1, 4),
+                                                                     ("x2", 0, 1, 3)]
+
+
+def test_a_description_may_span_lines():
+    flat = load_problem_text(TINY.replace("name: tiny2", 'name: tiny2\ndescription: "a\\n\\tb"'))
+    assert flat.description == "a\n\tb"
+
+
+@pytest.mark.parametrize("command", ["check", "compare"])
+def test_markup_in_names_is_printed_as_written(command, tmp_path):
+    """Names are rich markup nowhere: `[/]` cannot crash a command, `[link=...]` is text."""
+    name = "[link=file:///etc/passwd]x[/link] [/] [bold]:warning:"
+    src = tmp_path / "markup.yaml"
+    src.write_text(TINY.replace("name: tiny2", f'name: "{name}"').replace(
+        "  split:", '  "[red]split[bold]":'))
+    result = runner.invoke(app, [command, str(src)])
+    assert result.exit_code == 0, result.output
+    assert name in result.output and "[red]split[bold]" in result.output

@@ -303,9 +303,12 @@ def test_policy_is_checked_by_the_controller(case1_file):
         ctl.inputs(xs[0]).pick("bogus")
     with pytest.raises(BadInput, match=re.escape(message)):
         ctl.choose(np.zeros((0, 4)), "bogus")                # even with nothing to choose for
-    assert POLICIES == ("first", "random", "center")
-    for policy in POLICIES:
+    assert POLICIES == ("first", "random", "center", "fastest")
+    for policy in POLICIES[:3]:
         assert ctl.inputs(xs[0]).pick(policy, np.random.default_rng(1)) in ctl.inputs(xs[0])
+    for refuse in (lambda: ctl.choose(xs, "fastest"), lambda: ctl.inputs(xs[0]).pick("fastest")):
+        with pytest.raises(BadInput, match="fastest needs a reach specification"):
+            refuse()  # a safety controller has no steps to go
 
 
 def test_an_empty_domain_is_refused_with_the_file_and_decomposition(case1_file):

@@ -37,7 +37,7 @@ from symctl.use.simulate import (
     write_trajectories,
 )
 
-from conftest import PROBLEMS, RING3, compile_text
+from conftest import PROBLEMS, RING3, compile_text, reseal
 from naive import evaluator
 
 runner = CliRunner()
@@ -137,6 +137,7 @@ def _flip_unsafe(src, dst, want_reason=REASON_LEFT_X):
                     bits = np.unpackbits(ds[()], axis=1, count=t.n_inputs).astype(bool)
                     bits[c, first], bits[c, v] = False, True
                     ds[...] = np.packbits(bits, axis=1)
+                reseal(dst)   # a consistent but wrong file: the hash cannot tell
                 return x[0]
     pytest.skip(f"no input of this kind ({want_reason}) to flip")
 
@@ -203,6 +204,8 @@ def test_a_state_outside_the_stored_domain_is_caught(case1_file, tmp_path):
         dom = g["domain"][()]
         dom[c] = False
         g["domain"][...] = dom
+        g.attrs["domain_size"] = int(dom.sum())
+    reseal(bad)   # a consistent but wrong file: the hash cannot tell
     x0_text = ",".join(f"T{i + 1}={float(v)!r}" for i, v in enumerate(x0[0]))
     r = run("simulate", bad, "-d", "overlapping", "--x0", x0_text, "--steps", "3", "-o",
             tmp_path / "t.csv")

@@ -1,0 +1,371 @@
+"""Subsystems, decompositions, batches and sweeps on dask.distributed (`symctl[distributed]`).
+
+The only module that imports dask, and only when ``--scheduler``/``--workers`` (or
+``SYMCTL_SCHEDULER``) chose a cluster (`symctl.app.cluster`).  The unit of work is
+one distinct subsystem (`symctl.pipeline.remote`): the client validates and compiles
+the problem once, sends each distinct subsystem as its YAML text, overrides and the
+client's reach plan, and gets back the compact controller tables; it counts |dom C_c|,
+runs the comparison checks and writes the files.  A batch sends each problem file x
+sweep point as one task (`symctl.app.batch.run_text`).
+
+Faults: a task whose worker dies is re-run by the scheduler on another worker (up to
+its ``allowed-failures``), a task that raises is retried (`RETRIES`); a problem error
+comes back as a value and is reported, never retried.  Nothing waits forever: a
+scheduler that does not answer in `CONNECT_TIMEOUT` seconds, or that has had no
+worker for `WORKER_WAIT` seconds, is an error.  Ctrl-C cancels every future; outputs
+are written only once every result is in (atomically, `symctl.files`).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from distributed import Client, Future, LocalCluster, fire_and_forget, wait
+from distributed.scheduler import KilledWorker
+
+from symctl.app.api import as_problem, select
+from symctl.app.batch import (
+    BatchReport,
+    Case,
+    Point,
+    batch_points,
+    batch_report,
+    load_error,
+    run_text,
+)
+from symctl.app.cluster import ClusterChoice
+from symctl.app.jobs import CompareReport, Written, default_output, source_path
+from symctl.errors import BadInput, ProblemError, ResourceError
+from symctl.model.problem import Problem
+from symctl.pipeline.remote import (
+    Group,
+    ProblemText,
+    SubsystemOutcome,
+    SubsystemTask,
+    assemble,
+    group_tasks,
+    plan_groups,
+    preload,
+    solve_subsystem,
+)
+from symctl.pipeline.resources import BASE_BYTES, estimate, guard_tasks, human
+from symctl.pipeline.run import DecompositionResult, Progress, no_progress
+from symctl.proofs.compile import compile_problem
+
+CONNECT_TIMEOUT = 3.0
+"""Seconds to reach a scheduler before giving up (a wrong address fails fast)."""
+WORKER_WAIT = 60.0
+"""Seconds a scheduler may have no worker at all before the run is given up."""
+RETRIES = 2
+"""Re-runs of a task that raised (a worker lost mid-task is re-run by the scheduler)."""
+POLL = 1.0
+
+
+@contextmanager
+def connect(choice: ClusterChoice) -> Iterator[Client]:
+    """A client of the chosen cluster: a `LocalCluster` of ``choice.workers`` processes on
+    127.0.0.1 (closed on exit), or the scheduler at ``choice.scheduler``.  BadInput naming
+    the address if it does not answer within `CONNECT_TIMEOUT` seconds."""
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)
+    try:
+        if choice.workers is not None:
+            threads = max(1, (os.cpu_count() or 1) // choice.workers)
+            with LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
+                              host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                              silence_logs=logging.CRITICAL,
+                              env={"NUMBA_NUM_THREADS": str(threads)}) as cluster, \
+                    Client(cluster) as client:
+                yield client
+            return
+        assert choice.scheduler is not None
+        try:
+            client = Client(choice.scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise BadInput(
+                f"{choice.origin} {choice.scheduler}: no dask scheduler answered within "
+                f"{CONNECT_TIMEOUT:g} s ({reason}); start one there (`dask scheduler`), check "
+                "the address, or use --workers N for a local cluster") from None
+        with client:
+            yield client
+    finally:
+        quiet.setLevel(level)
+
+
+def _no_workers(client: Client) -> ResourceError:
+    address = client.scheduler_info().get("address", "?")
+    return ResourceError(f"the dask scheduler at {address} has had no worker for "
+                         f"{WORKER_WAIT:g} s; start workers (`dask worker ADDRESS`) and run again")
+
+
+def worker_memory_limit(client: Client) -> int | None:
+    """The smallest memory limit of the workers (None: none is set), once at least one
+    worker is there (ResourceError after `WORKER_WAIT` seconds without any)."""
+    if not client.scheduler_info()["workers"]:
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT)
+        except TimeoutError:
+            raise _no_workers(client) from None
+    limits = [int(w.get("memory_limit") or 0)
+              for w in client.scheduler_info()["workers"].values()]
+    limits = [m for m in limits if m > 0]
+    return min(limits) if limits else None
+
+
+def stream(client: Client, futures: Sequence[Future[Any]],
+           on_done: Callable[[Future[Any]], None]) -> None:
+    """Call `on_done` on each future as it finishes.  ResourceError if the scheduler has
+    had no worker for `WORKER_WAIT` seconds; on any exception (Ctrl-C included) every
+    unfinished future is cancelled before it propagates."""
+    pending = set(futures)
+    alone_since: float | None = None
+    try:
+        while pending:
+            try:
+                done, still = wait(list(pending), timeout=POLL, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                if client.scheduler_info()["workers"]:
+                    alone_since = None
+                elif alone_since is None:
+                    alone_since = time.monotonic()
+                elif time.monotonic() - alone_since > WORKER_WAIT:
+                    raise _no_workers(client) from None
+                continue
+            pending = set(still)
+            for future in done:
+                on_done(future)
+    except BaseException:
+        if pending:
+            client.cancel(list(pending), force=True)
+        raise
+
+
+# --- decompositions: one task per distinct subsystem ---------------------------------------
+
+@dataclass(frozen=True)
+class DecompositionTask:
+    """Run decomposition `decomposition` of the problem given by its text and overrides."""
+
+    problem: ProblemText
+    decomposition: str
+
+
+def warm_up(client: Client) -> None:
+    """Let every worker import the task code while the client compiles the problem (one
+    small task per worker, not waited for)."""
+    for address in client.scheduler_info()["workers"]:
+        fire_and_forget(client.submit(preload, workers=[address], allow_other_workers=False,
+                                      pure=False))
+
+
+def compile_here(problem: ProblemText) -> Problem:
+    """Validate and compile a problem on the client (ProblemError naming the file)."""
+    return compile_problem(problem.flat())
+
+
+def run_decompositions(client: Client, tasks: Sequence[DecompositionTask], *,
+                       progress: Progress = no_progress, force: bool = False,
+                       keep_tables: bool = False) -> list[tuple[Problem, DecompositionResult]]:
+    """Abstract, synthesize and count each (problem text, overrides, decomposition) task,
+    the distinct subsystems of all of them spread over the cluster at once; returns the
+    compiled problem and the result of each task, in order.  Raises the first problem
+    error met (ProblemError), ResourceError before sending anything too large."""
+    warm_up(client)
+    problems: dict[ProblemText, Problem] = {}
+    for t in tasks:
+        if t.problem not in problems:
+            problems[t.problem] = compile_here(t.problem)
+    jobs = [(problems[t.problem], t.decomposition) for t in tasks]
+    results = solve(client, jobs, progress=progress, force=force, keep_tables=keep_tables)
+    return list(zip([p for p, _ in jobs], results, strict=True))
+
+
+def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
+          progress: Progress = no_progress, force: bool = False, keep_tables: bool = False,
+          on_outcome: Callable[[SubsystemOutcome], None] | None = None
+          ) -> list[DecompositionResult]:
+    """The decompositions `jobs` (compiled problem, name) of `run_decompositions`;
+    `on_outcome` sees each task's outcome (its worker and seconds: benchmarks)."""
+    plans = [plan_groups(problem, name) for problem, name in jobs]
+    limit = worker_memory_limit(client)
+    for (problem, _), groups in zip(jobs, plans, strict=True):
+        guard_tasks(problem, group_tasks(problem, groups), limit, force=force)
+    scattered: dict[int, tuple[Future[Any], Future[Any]]] = {}   # text and plan, once
+    futures: dict[str, Future[Any]] = {}
+    owners: dict[str, list[tuple[int, Group]]] = {}
+    for j, ((problem, name), groups) in enumerate(zip(jobs, plans, strict=True)):
+        if id(problem) not in scattered:
+            scattered[id(problem)] = (
+                client.scatter(ProblemText.of(problem), broadcast=True),
+                client.scatter(problem.plan, broadcast=True))
+        text, plan = scattered[id(problem)]
+        for g in groups:
+            owners.setdefault(g.key, []).append((j, g))
+            if g.key not in futures:
+                task = SubsystemTask(None, name, g.members[0], keep_tables)
+                futures[g.key] = client.submit(solve_subsystem, task, plan, text, key=g.key,
+                                               retries=RETRIES, pure=False)
+    outcomes: dict[str, SubsystemOutcome] = {}
+    done = [0] * len(jobs)
+    totals = [len(problem.decompositions[name]) for problem, name in jobs]
+    by_future = {str(f.key): k for k, f in futures.items()}
+
+    def finished(future: Future[Any]) -> None:
+        key = by_future[str(future.key)]
+        outcome = _outcome(future, owners[key][0][1], jobs[owners[key][0][0]][0])
+        outcomes[key] = outcome
+        if on_outcome is not None:
+            on_outcome(outcome)
+        for j, g in owners[key]:
+            done[j] += len(g.members)
+            progress(jobs[j][1], done[j], totals[j])
+
+    stream(client, list(futures.values()), finished)
+    return [assemble(problem, name, groups, outcomes)
+            for (problem, name), groups in zip(jobs, plans, strict=True)]
+
+
+def _outcome(future: Future[Any], group: Group, problem: Problem) -> SubsystemOutcome:
+    label = problem.decompositions[group.decomposition][group.members[0]].label
+    try:
+        outcome: SubsystemOutcome = future.result()
+    except KilledWorker as exc:
+        raise ResourceError(f"{problem.flat.file}: subsystem {label} of decomposition "
+                            f"{group.decomposition!r} was lost with every worker that ran it "
+                            f"(killed, e.g. out of memory): {exc}") from None
+    if outcome.error is not None:
+        raise outcome.error
+    return outcome
+
+
+# --- batches and sweeps: one task per problem file x sweep point ---------------------------
+
+def run_batch_on(client: Client, paths: list[str], sweep: list[str] | None = None, *,
+                 progress: Progress = no_progress) -> BatchReport:
+    """`symctl.app.batch.run_batch` with each file x sweep point a task on the cluster.
+
+    A file that cannot be read, does not load, needs more memory than the smallest
+    worker has, or whose task is lost, is reported as that file's error; the others run."""
+    points = batch_points(paths, sweep)
+    t0 = time.perf_counter()
+    limit = worker_memory_limit(client)
+    results: list[list[Case]] = [[] for _ in points]
+    owners: dict[str, list[int]] = {}    # a file and point given twice is one task
+    futures: list[Future[Any]] = []
+    for k, point in enumerate(points):
+        text = _read(point, limit, results, k)
+        if text is None:
+            continue
+        key = "symctl-batch-" + ProblemText(text, point.file, point.cells, point.values).token
+        if key not in owners:
+            futures.append(client.submit(run_text, point, text, key=key, retries=RETRIES,
+                                         pure=False))
+        owners.setdefault(key, []).append(k)
+    done = len(points) - sum(len(ks) for ks in owners.values())
+    if done:
+        progress("batch", done, len(points))
+
+    def finished(future: Future[Any]) -> None:
+        nonlocal done
+        for k in owners[str(future.key)]:
+            try:
+                results[k] = future.result()
+            except Exception as exc:   # a lost task: that file's error, the batch goes on
+                results[k] = load_error(points[k], exc, "(run)")
+            done += 1
+        progress("batch", done, len(points))
+
+    stream(client, futures, finished)
+    return batch_report(paths, results, time.perf_counter() - t0)
+
+
+def _read(point: Point, limit: int | None, results: list[list[Case]], k: int) -> str | None:
+    """The file's text, or None with its error case in ``results[k]``: unreadable, invalid,
+    or larger than the smallest worker's memory limit (it is not sent)."""
+    from symctl.model.problem import build_problem
+    from symctl.spec.expand import load_problem_text
+    from symctl.spec.yamlload import load_yaml_file
+
+    try:
+        _, text = load_yaml_file(point.file)
+        built = build_problem(load_problem_text(text, point.file, cells=point.cells,
+                                                values=point.values))
+    except ProblemError as exc:
+        results[k] = load_error(point, exc)
+        return None
+    need = BASE_BYTES + sum(estimate(built, n).synth_bytes for n in built.decompositions)
+    if limit and need > limit:
+        results[k] = load_error(point, ResourceError(
+            f"{point.file}: needs about {human(need)} of memory, more than the smallest "
+            f"worker's memory limit of {human(limit)}; not sent (give the workers more memory "
+            "or sweep a coarser grid)"))
+        return None
+    return text
+
+
+# --- the jobs of `symctl compare`, `synthesize` and `batch` on a cluster --------------------
+
+def _source_problem(client: Client, source: Problem | str | Path, cells: int | None,
+                    values: int | None) -> Problem:
+    """The compiled problem; a file is read here, once: it travels to the workers as text."""
+    from symctl.spec.yamlload import load_yaml_file
+
+    warm_up(client)
+    if isinstance(source, Problem):
+        return as_problem(source, cells, values)
+    _, text = load_yaml_file(source)
+    return compile_here(ProblemText(text, str(source), cells, values))
+
+
+def compare_on(choice: ClusterChoice, source: Problem | str | Path, names: list[str] | None, *,
+               cells: int | None = None, values: int | None = None,
+               progress: Progress = no_progress, force: bool = False) -> CompareReport:
+    """`symctl.app.jobs.compare_job` with the subsystems spread over the cluster."""
+    from symctl.pipeline.compare import compare_all
+    from symctl.pipeline.remote import needs_tables
+    from symctl.pipeline.resources import guard_results
+
+    with connect(choice) as client:
+        problem = _source_problem(client, source, cells, values)
+        chosen = select(problem, names)
+        guard_results(problem, chosen, force=force)
+        results = solve(client, [(problem, n) for n in chosen], progress=progress, force=force,
+                        keep_tables=needs_tables(problem, chosen))
+    return CompareReport(problem, results, compare_all(problem, results))
+
+
+def synthesize_on(choice: ClusterChoice, source: Problem | str | Path, names: list[str] | None,
+                  out: str | Path | None, *, cells: int | None = None, values: int | None = None,
+                  progress: Progress = no_progress, force: bool = False) -> Written:
+    """`symctl.app.jobs.synthesize_job` (from a problem file) on the cluster."""
+    from symctl.files import check_output
+    from symctl.io import schema as S
+    from symctl.io.hdf5 import write_results
+    from symctl.pipeline.resources import guard_results
+
+    target = check_output(out if out is not None
+                          else default_output(source_path(source), ".controller.h5"))
+    with connect(choice) as client:
+        problem = _source_problem(client, source, cells, values)
+        chosen = select(problem, names)
+        guard_results(problem, chosen, force=force)
+        results = solve(client, [(problem, n) for n in chosen], progress=progress, force=force)
+    write_results(target, problem, results, kind=S.KIND_CONTROLLER)
+    return Written(target, S.KIND_CONTROLLER, problem, results)
+
+
+def batch_on(choice: ClusterChoice, paths: list[str], sweep: list[str] | None = None, *,
+             progress: Progress = no_progress) -> BatchReport:
+    """`run_batch_on` on a client of the chosen cluster."""
+    batch_points(paths, sweep)   # a malformed sweep fails before a cluster starts
+    with connect(choice) as client:
+        return run_batch_on(client, paths, sweep, progress=progress)
