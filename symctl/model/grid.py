@@ -16,7 +16,9 @@ import numpy as np
 def cell_boundaries(lo: float, hi: float, cells: int) -> np.ndarray:
     """Boundaries b_0 < ... < b_cells of `cells` equal cells of [lo, hi]."""
     width = (hi - lo) / cells
-    bounds = np.array([lo + k * width for k in range(cells + 1)], dtype=np.float64)
+    # the same two IEEE operations as `lo + k * width` for each k (k < 2**53 is exact in a
+    # double), vectorised: no Python list the size of the grid
+    bounds = lo + np.arange(cells + 1, dtype=np.float64) * width
     bounds[-1] = hi
     return bounds
 
