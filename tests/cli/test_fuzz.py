@@ -12,6 +12,7 @@ tests/io/test_tamper.py (a crash there would not take the test run with it).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import shutil
 import tempfile
@@ -128,7 +129,7 @@ def mutated_problem(draw: st.DrawFn) -> str:
         elif op == "delete":
             del parent[path[-1]]
         elif op == "add" and isinstance(parent, dict):
-            parent[draw(st.sampled_from(ODD_TEXT + ["extra", "cells"]))] = draw(value)
+            parent[draw(st.sampled_from([*ODD_TEXT, "extra", "cells"]))] = draw(value)
         elif op == "nest":
             deep: Any = parent[path[-1]]
             for _ in range(draw(st.sampled_from([2, 10, 70]))):
@@ -272,11 +273,9 @@ def _controller_case(controller: tuple[Path, list[str], list[tuple[str, str]]],
                             fh[obj].attrs[key] = data.draw(attr_values)
                         elif key in fh[obj].attrs:
                             del fh[obj].attrs[key]
-        if data.draw(st.booleans()):
-            try:
+        if data.draw(st.booleans()):   # (too broken to reseal: refused before any hash)
+            with contextlib.suppress(FormatError, KeyError, OSError, ValueError, TypeError):
                 reseal(path)
-            except (FormatError, KeyError, OSError, ValueError, TypeError):
-                pass   # too broken to reseal: refused before any hash is computed
         command = data.draw(st.sampled_from([
             ["export", str(path), "--format", "json", "--force", "-o", tmp],
             ["export", str(path), "--format", "c", "--force", "-o", tmp],
