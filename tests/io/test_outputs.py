@@ -159,10 +159,12 @@ for line in sys.stdin.read().splitlines():
 """
 
 
-def test_a_full_disk_is_exit_2_for_every_writer(tmp_path):
+@pytest.mark.parametrize("writers", ["syn.h5,tr.csv", pytest.param("all", marks=pytest.mark.slow)])
+def test_a_full_disk_is_exit_2_for_every_writer(tmp_path, writers):
     """A file size limit (RLIMIT_FSIZE, SIGXFSZ ignored) hits each writer in one child
-    process: synthesize and abstract (HDF5: closed properly, no crash), simulate, export,
-    plot.  Each says "no space left writing X"; the old file is intact; no temporary."""
+    process: synthesize and abstract (HDF5: no crash), simulate, export, plot.  Each says
+    "no space left writing X"; the old file is intact; no temporary.  (The default run
+    tries an HDF5 and a text writer; `-m slow` all of them.)"""
     problem = tmp_path / "ring3.yaml"
     problem.write_text(RING3)
     ctl = tmp_path / "ctl.h5"
@@ -177,6 +179,8 @@ def test_a_full_disk_is_exit_2_for_every_writer(tmp_path):
         "pic.png": ["plot", str(ctl), "-d", "centralized", "-o", str(out / "pic.png")],
         "symctl.h,symctl.c": ["export", str(ctl), "-d", "centralized", "-o", str(out)],
     }
+    if writers != "all":
+        jobs = {k: v for k, v in jobs.items() if k in writers.split(",")}
     for names in jobs:
         for name in names.split(","):
             (out / name).write_bytes(b"old")

@@ -364,7 +364,8 @@ print("CODES", codes)
 """
 
 
-@pytest.mark.parametrize("flips", [15, pytest.param(300, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("flips", [300])
 def test_random_bit_flips_never_crash(good, tmp_path, flips):
     """Bit flips anywhere in the raw file, read in a child process (a crash of the HDF5
     library would show as a signal): every read ends in exit 2, or exit 0 when the flip hit

@@ -303,7 +303,7 @@ def test_outward_default_has_no_violation_on_ring3():
 
 
 @pytest.mark.parametrize(("name", "overrides"), [
-    ("paper_case1.yaml", {}),
+    pytest.param("paper_case1.yaml", {}, marks=pytest.mark.slow),
     pytest.param("paper_case1_matrix_order.yaml", {}, marks=pytest.mark.slow),
     ("traffic3.yaml", {}),
     ("roomtemp3.yaml", {"cells": 10}),
@@ -311,9 +311,9 @@ def test_outward_default_has_no_violation_on_ring3():
     pytest.param("paper_case2.yaml", {}, marks=pytest.mark.slow),
 ])
 def test_outward_has_no_violation_on_bundled_problems(name, overrides):
-    """Every bundled discrete-time problem with rational rows, at its own grid (the second
-    case 1 file, roomtemp3's 20^3 grid and case 2's 20 rooms are slow; pendulum_pair has sin,
-    the dcdc files are sampled)."""
+    """Every bundled discrete-time problem with rational rows, at its own grid (the case 1
+    files at 10 cells, roomtemp3's 20^3 grid and case 2's 20 rooms are slow, case 1 at 5
+    cells runs above; pendulum_pair has sin, the dcdc files are sampled)."""
     p = _bundled_outward(name, **overrides)
     checked = 0
     cache: Cache = {}
