@@ -40,7 +40,6 @@ from symctl.codegen.loader import load_generated
 from symctl.codegen.slots import Stepped
 from symctl.errors import BadInput
 from symctl.files import cache_root, write_text
-from symctl.model.expr import disturbance_var, input_var, state_var
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.proofs.cache import plan_key
@@ -67,20 +66,30 @@ def reach_layout(problem: Problem, sub: Subsystem) -> ReachLayout:
     for i in sub.modeled:
         used |= problem.row_variables(i)
     n_in = len(problem.input_names)
-    extra_x = sorted(int(v[1:]) for v in used if v[0] == "x" and int(v[1:]) not in sub.modeled)
-    extra_u = sorted(int(v[1:]) for v in used if v[0] == "u" and int(v[1:]) not in sub.inputs)
-    extra_w = sorted(n_in + int(v[1:]) for v in used if v[0] == "w")
-    return ReachLayout(tuple(sub.modeled) + tuple(extra_x),
-                       tuple(sub.inputs) + tuple(extra_u) + tuple(extra_w),
+    modeled, inputs = set(sub.modeled), set(sub.inputs)
+    extra_x, extra_u, extra_w = [], [], []
+    for v in used:  # one pass: a subsystem of a million-member family is laid out often
+        k = int(v[1:])
+        if v[0] == "x":
+            if k not in modeled:
+                extra_x.append(k)
+        elif v[0] == "u":
+            if k not in inputs:
+                extra_u.append(k)
+        else:
+            extra_w.append(n_in + k)
+    return ReachLayout(sub.modeled + tuple(sorted(extra_x)),
+                       sub.inputs + tuple(sorted(extra_u)) + tuple(sorted(extra_w)),
                        len(sub.modeled), len(sub.inputs))
 
 
 def slot_maps(problem: Problem, layout: ReachLayout) -> tuple[dict[str, int], dict[str, int]]:
     """Canonical variable -> local state slot, and -> local input/disturbance slot."""
-    n_in = len(problem.input_names)
-    x_slot = {state_var(g): k for k, g in enumerate(layout.states)}
-    u_slot = {(input_var(g) if g < n_in else disturbance_var(g - n_in)): k
-              for k, g in enumerate(layout.inputs)}
+    x_names, uw_names = problem.slot_names
+    x_slot = dict(zip(map(x_names.__getitem__, layout.states), range(len(layout.states)),
+                      strict=True))
+    u_slot = dict(zip(map(uw_names.__getitem__, layout.inputs), range(len(layout.inputs)),
+                      strict=True))
     return x_slot, u_slot
 
 

@@ -48,6 +48,8 @@ class Symbols:
     constants: Mapping[str, float]
     families: Mapping[str, Family]
     disturbances: Mapping[str, int] = field(default_factory=dict)
+    canonical: Mapping[str, str] = field(default_factory=dict)
+    """State, input and disturbance names -> their canonical variables (``x3``, ...)."""
 
 
 def state_var(k: int) -> str:

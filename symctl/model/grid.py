@@ -38,8 +38,11 @@ def cell_index_dtype(max_cells: int) -> np.dtype:
 
 def count_of(sizes: Iterable[int | np.integer]) -> int:
     """The exact product of `sizes` as a Python int (|P|, |V|, cells or inputs of a subsystem):
-    numpy's products overflow int64 silently on large grids."""
-    total = 1
-    for n in sizes:
-        total *= int(n)
-    return total
+    numpy's products overflow int64 silently on large grids.  Multiplied pairwise, so the
+    10^1000000 cells of a million-room ring take milliseconds, not the quadratic time of
+    multiplying them in one by one."""
+    terms = [int(n) for n in sizes]
+    while len(terms) > 1:
+        terms = [terms[k] * terms[k + 1] if k + 1 < len(terms) else terms[k]
+                 for k in range(0, len(terms), 2)]
+    return terms[0] if terms else 1

@@ -10,8 +10,9 @@ it and returns a copy of the problem that carries it (`Problem.reach`).
 
 from __future__ import annotations
 
-import ast
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -25,8 +26,9 @@ from symctl.model.expr import (
     state_var,
 )
 from symctl.model.functions import CALLABLE
-from symctl.model.grid import cell_boundaries, input_values
+from symctl.model.grid import cell_boundaries, count_of, input_values
 from symctl.model.plan import ReachPlan
+from symctl.model.rows import Entry, Rows, Template, family_template, member_leaves
 from symctl.model.specification import Specification, build_specification
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.expand import FlatProblem
@@ -52,7 +54,7 @@ class Problem:
     values: np.ndarray         # int64, number of values per input component
     boundaries: tuple[np.ndarray, ...]
     input_grid: tuple[np.ndarray, ...]
-    dynamics: tuple[ast.expr, ...]   # canonical tree of f_i, in state order
+    dynamics: Rows                   # canonical tree of f_i, in state order
     decompositions: dict[str, tuple[Subsystem, ...]] = field(default_factory=dict)
     disturbance_names: tuple[str, ...] = ()
     w_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -88,17 +90,41 @@ class Problem:
 
     def total_cells(self) -> int:
         """|P| as an exact integer."""
-        total = 1
-        for c in self.cells.tolist():
-            total *= int(c)
-        return total
+        return count_of(self.cells.tolist())
 
     def total_inputs(self) -> int:
         """|V| as an exact integer."""
-        total = 1
-        for v in self.values.tolist():
-            total *= int(v)
-        return total
+        return count_of(self.values.tolist())
+
+    @cached_property
+    def grid_classes(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+        """(per state, per input) a small int naming its cell boundaries / values: equal
+        grids get equal ints (an index family's members share one array, looked at once)."""
+        def classes(arrays: tuple[np.ndarray, ...]) -> tuple[int, ...]:
+            by_id: dict[int, int] = {}
+            by_bytes: dict[bytes, int] = {}
+            out = []
+            for a in arrays:
+                k = by_id.get(id(a))
+                if k is None:
+                    k = by_id[id(a)] = by_bytes.setdefault(a.tobytes(), len(by_bytes))
+                out.append(k)
+            return tuple(out)
+
+        return classes(self.boundaries), classes(self.input_grid)
+
+    @cached_property
+    def slot_names(self) -> tuple[list[str], list[str]]:
+        """The canonical variable of every state, and of every reach parameter slot
+        (inputs, then disturbances, as `uw_lo` orders them)."""
+        return ([state_var(k) for k in range(self.n_states)],
+                [input_var(k) for k in range(len(self.input_names))]
+                + [disturbance_var(k) for k in range(len(self.disturbance_names))])
+
+    @cached_property
+    def slot_ranges(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """x_lo, x_hi, uw_lo, uw_hi as Python floats (read per subsystem, per slot)."""
+        return self.x_lo.tolist(), self.x_hi.tolist(), self.uw_lo.tolist(), self.uw_hi.tolist()
 
     def box(self) -> dict[str, tuple[float, float]]:
         """Safe box times input box times disturbance box, keyed by canonical names."""
@@ -156,6 +182,45 @@ def function_name_issues(flat: FlatProblem) -> list[Issue]:
     return issues
 
 
+def _rows(flat: FlatProblem, symbols: Symbols) -> tuple[Rows, list[Issue]]:
+    """The canonical tree of every row: a family's members from one template
+    (`symctl.model.rows`), other rows (and members whose subscripts fail) parsed alone;
+    with the rows' messages, raised by the caller after the specification's own."""
+    issues: list[Issue] = []
+    entries: list[Entry] = []
+    templates: dict[tuple[str, tuple[str, ...]], Template | None] = {}
+    for row in flat.rows:
+        if row.binding:
+            key = (row.text, tuple(sorted(row.binding)))
+            if key not in templates:
+                templates[key] = family_template(row.text, symbols, row.binding)
+            template = templates[key]
+            leaves = None if template is None else member_leaves(template, symbols, row.binding)
+            if template is not None and leaves is not None:
+                entries.append((template, leaves))
+                continue
+        try:
+            entries.append(parse_expression(row.text, symbols, row.binding))
+        except ExpressionError as exc:
+            where = row.field + (f" (for {row.state})" if row.binding else "")
+            issues.append(Issue(where, str(exc), "fix the expression"))
+    return Rows(entries), issues
+
+
+def _shared(make: Callable[[float, float, int], np.ndarray],
+            params: Iterable[tuple[float, float, int]]) -> tuple[np.ndarray, ...]:
+    """`make(*p)` for every p, one array per distinct p (a family's members share theirs)."""
+    made: dict[tuple[float, float, int], np.ndarray] = {}
+    out = []
+    for p in params:
+        grid = made.get(p)
+        if grid is None:
+            grid = made[p] = make(*p)
+            grid.flags.writeable = False
+        out.append(grid)
+    return tuple(out)
+
+
 def build_problem(flat: FlatProblem) -> Problem:
     """Grids, parsed dynamics and index sets of a flat problem (no reach plan yet);
     ProblemError on a name taken by a function or an expression outside the whitelist."""
@@ -166,16 +231,12 @@ def build_problem(flat: FlatProblem) -> Problem:
     s_index = {s.name: k for k, s in enumerate(states)}
     u_index = {u.name: k for k, u in enumerate(inputs)}
     w_index = {w.name: k for k, w in enumerate(flat.disturbances)}
-    symbols = Symbols(s_index, u_index, flat.constants, flat.families, w_index)
-    issues: list[Issue] = []
-    dynamics: list[ast.expr] = []
-    for row in flat.rows:
-        try:
-            dynamics.append(parse_expression(row.text, symbols, row.binding))
-        except ExpressionError as exc:
-            where = row.field + (f" (for {row.state})" if row.binding else "")
-            issues.append(Issue(where, str(exc), "fix the expression"))
-    boundaries = tuple(cell_boundaries(s.lo, s.hi, s.count) for s in states)
+    canonical = {name: state_var(k) for name, k in s_index.items()}
+    canonical.update({name: input_var(k) for name, k in u_index.items()})
+    canonical.update({name: disturbance_var(k) for name, k in w_index.items()})
+    symbols = Symbols(s_index, u_index, flat.constants, flat.families, w_index, canonical)
+    dynamics, issues = _rows(flat, symbols)
+    boundaries = _shared(cell_boundaries, ((s.lo, s.hi, s.count) for s in states))
     specification = build_specification(flat.specification, s_index, boundaries,
                                         [s.name for s in states])
     if issues:
@@ -202,8 +263,10 @@ def build_problem(flat: FlatProblem) -> Problem:
         values=np.array([u.count for u in inputs], dtype=np.int64),
         boundaries=boundaries,
         input_grid=tuple(np.array(u.points, dtype=np.float64) if u.points is not None
-                         else input_values(u.lo, u.hi, u.count) for u in inputs),
-        dynamics=tuple(dynamics),
+                         else grid for u, grid in zip(inputs, _shared(
+                             input_values, ((u.lo, u.hi, u.count) for u in inputs)),
+                             strict=True)),
+        dynamics=dynamics,
         decompositions=decompositions,
         disturbance_names=tuple(w.name for w in flat.disturbances),
         w_lo=w_lo,

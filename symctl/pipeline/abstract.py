@@ -84,15 +84,19 @@ class Abstraction:
         return cls(sub, shape, input_shape, tables, (succ_lo, succ_hi, out))
 
 
-def subsystem_key(problem: Problem, sub: Subsystem, source: str, states: np.ndarray,
-                  inputs: np.ndarray) -> tuple[object, ...]:
+def subsystem_key(problem: Problem, sub: Subsystem, source: object,
+                  layout: ReachLayout) -> tuple[object, ...]:
     """Everything S_sigma depends on, up to renaming: the reach source (over local slots),
     the grids of the modeled states and inputs, the fixed ranges of the other slots and
     which modeled states are controlled.  Equal keys give identical abstractions."""
-    grids = tuple(problem.boundaries[i].tobytes() for i in sub.modeled)
-    vals = tuple(problem.input_grid[j].tobytes() for j in sub.inputs)
-    return (source, grids, vals, problem.x_lo[states].tobytes(), problem.x_hi[states].tobytes(),
-            problem.uw_lo[inputs].tobytes(), problem.uw_hi[inputs].tobytes(), sub.controlled)
+    grid_of, values_of = problem.grid_classes
+    x_lo, x_hi, u_lo, u_hi = problem.slot_ranges
+    states, inputs = layout.states, layout.inputs
+    return (source, tuple(map(grid_of.__getitem__, sub.modeled)),
+            tuple(map(values_of.__getitem__, sub.inputs)),
+            tuple(map(x_lo.__getitem__, states)), tuple(map(x_hi.__getitem__, states)),
+            tuple(map(u_lo.__getitem__, inputs)), tuple(map(u_hi.__getitem__, inputs)),
+            sub.controlled)
 
 
 def sharing_key(problem: Problem, sub: Subsystem) -> tuple[object, ...]:
@@ -115,36 +119,36 @@ def abstract_subsystem(problem: Problem, sub: Subsystem,
     (see `subsystem_key`) shares its tables instead of recomputing them: a
     homogeneous ring costs a handful of subsystems, whatever its length."""
     layout = reach_layout(problem, sub)
-    states = np.array(layout.states, dtype=np.int64)
-    inputs = np.array(layout.inputs, dtype=np.int64)
     fast = _structural_source(problem, sub, layout) if memo is not None else None
     if memo is not None and fast is not None:
-        hit = memo.get(subsystem_key(problem, sub, fast, states, inputs))
+        hit = memo.get(subsystem_key(problem, sub, fast, layout))
         if hit is not None:
             return Abstraction(sub, hit.shape, hit.input_shape, hit.tables, hit._boxes)
     source = reach_source(problem, sub, layout)
     result = _abstract(problem, sub, layout, source, parallel)
     if memo is not None:
-        memo[subsystem_key(problem, sub, fast or source, states, inputs)] = result
+        memo[subsystem_key(problem, sub, fast or source, layout)] = result
     return result
 
 
-def _structural_source(problem: Problem, sub: Subsystem, layout: ReachLayout) -> str | None:
+def _structural_source(problem: Problem, sub: Subsystem,
+                       layout: ReachLayout) -> tuple[object, ...] | None:
     """A stand-in for the reach source that is cheap to compute: each modeled row's signature
     (its expression up to renaming and the ranges of its variables, see
-    `symctl.model.expr.row_signature`) with the local slot of each variable, plus the
-    method.  Every discrete-time reach method generates a row's code from exactly these, so
-    equal stand-ins mean equal sources.  None for sampled systems (their rows read the
-    transitive closure), which then key on the generated source itself."""
+    `symctl.model.expr.row_signature`) with the local slot of each variable (input slots
+    counted from -1 down), plus the method.  Every discrete-time reach method generates a
+    row's code from exactly these, so equal stand-ins mean equal sources.  None for sampled
+    systems (their rows read the transitive closure), which then key on the generated
+    source itself."""
     if problem.sampling is not None:
         return None
     x_slot, u_slot = slot_maps(problem, layout)
+    signatures = problem.plan.signatures
     rows = []
     for i in sub.modeled:
-        sig, order = problem.plan.signatures[i]
-        rows.append((sig, tuple(("x", x_slot[v]) if v in x_slot else ("u", u_slot[v])
-                                for v in order)))
-    return repr((problem.plan.method, problem.rounding, rows))
+        sig, order = signatures[i]
+        rows.append((sig, tuple(x_slot[v] if v in x_slot else -1 - u_slot[v] for v in order)))
+    return (problem.plan.method, problem.rounding, tuple(rows))
 
 
 def _abstract(problem: Problem, sub: Subsystem, layout: ReachLayout, source: str,

@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from symctl.collect import paused_collection
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem
@@ -63,6 +64,12 @@ def run_decomposition(problem: Problem, name: str, *, synthesize: bool = True,
 
     Subsystems identical up to renaming share one abstraction (`symctl.pipeline.abstract.
     subsystem_key`), and one controller when their target and unsafe cells agree too."""
+    with paused_collection():  # `symctl.collect`: a result per subsystem, maybe millions
+        return _run(problem, name, synthesize, count, progress)
+
+
+def _run(problem: Problem, name: str, synthesize: bool, count: bool,
+         progress: Progress) -> DecompositionResult:
     subs = problem.decompositions[name]
     result = DecompositionResult(name, [])
     t_abs = t_syn = 0.0
@@ -106,10 +113,22 @@ def _shared_controller(problem: Problem, sub: Subsystem, abstraction: Abstractio
 
 
 def composed_domain_size(problem: Problem, result: DecompositionResult) -> int:
-    """|dom C_c| of eq. (9), exactly, by variable elimination over the subsystem domains."""
+    """|dom C_c| of eq. (9), exactly, by variable elimination over the subsystem domains.
+
+    A domain that holds every cell is the factor 1 and one that holds none makes the count
+    0; both are seen once per shared controller (a ring's subsystems share a few), before
+    the elimination looks at the others."""
     factors = []
+    full: dict[int, bool | None] = {}  # id of a shared domain mask -> all / none / neither
     for r in result.subsystems:
         assert r.controller is not None
-        shape = r.subsystem.shape(problem.cells)
-        factors.append((r.subsystem.modeled, r.controller.domain.reshape(shape)))
+        domain = r.controller.domain
+        kind = full.get(id(domain), ...)
+        if kind is ...:
+            kind = full[id(domain)] = True if domain.all() else (False if not domain.any()
+                                                                   else None)
+        if kind is False:
+            return 0
+        if kind is None:
+            factors.append((r.subsystem.modeled, domain.reshape(r.subsystem.shape(problem.cells))))
     return count_domain(problem.cells.tolist(), factors)

@@ -26,7 +26,7 @@ from symctl.files import cache_root, write_text
 from symctl.model.plan import PLAN_FORMAT, ReachPlan, plan_from_data, plan_to_data
 from symctl.model.problem import Problem
 
-CACHED_ROWS = 20_000
+CACHED_ROWS = 2_000
 """Problems with more dynamics rows than this are not cached."""
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from symctl.collect import paused_collection
 from symctl.model.problem import Problem, build_problem
 from symctl.proofs.cache import load_plan, store_plan
 from symctl.spec.expand import FlatProblem
@@ -20,11 +21,12 @@ from symctl.spec.expand import FlatProblem
 def compile_problem(flat: FlatProblem) -> Problem:
     """Grids, parsed dynamics, index sets and reach plan of a flat problem (ProblemError on
     bad input)."""
-    problem = build_problem(flat)
-    plan = load_plan(problem)
-    if plan is None:
-        from symctl.proofs.reach import plan_reach
+    with paused_collection():  # `symctl.collect`
+        problem = build_problem(flat)
+        plan = load_plan(problem)
+        if plan is None:
+            from symctl.proofs.reach import plan_reach
 
-        plan = plan_reach(problem)
-        store_plan(problem, plan)
-    return dataclasses.replace(problem, reach=plan)
+            plan = plan_reach(problem)
+            store_plan(problem, plan)
+        return dataclasses.replace(problem, reach=plan)

@@ -23,13 +23,13 @@ disturbance box.
 
 from __future__ import annotations
 
-import ast
 import math
 
 from symctl.errors import Issue, ProblemError
-from symctl.model.expr import input_var, rename_variables, row_signature, state_var, variables
+from symctl.model.expr import input_var, rename_variables, row_signature, state_var
 from symctl.model.plan import Partial, ReachPlan, RowSignature, ValuePartials
 from symctl.model.problem import Problem
+from symctl.model.rows import Rows
 from symctl.proofs.enclose import Box, DomainProblem, enclose, evaluate
 from symctl.proofs.interval import Interval, IntervalDomainError
 from symctl.proofs.monotone import (
@@ -71,8 +71,9 @@ def plan_reach(problem: Problem) -> ReachPlan:
 def _plan_discrete(problem: Problem, method: str) -> ReachPlan:
     file = problem.flat.file
     box = problem.box()
-    reads = tuple(frozenset(variables(e)) for e in problem.dynamics)
-    sigs = tuple(row_signature(e, box) for e in problem.dynamics)
+    rows = problem.dynamics
+    reads = tuple(rows.variables(i) for i in range(len(rows)))
+    sigs = _signatures(problem, box)
     where = _box_words(problem)
 
     def plan(chosen: str, reason: str, signs: tuple[dict[str, int], ...] = (),
@@ -88,24 +89,24 @@ def _plan_discrete(problem: Problem, method: str) -> ReachPlan:
         return plan("monotone", f"every partial derivative proved sign-definite on {where}; "
                     "each bound is f at one corner", _verify_monotone(problem, sigs))
     if method == "interval":
-        _check_interval(problem)
+        _check_interval(problem, sigs)
         return plan("interval", f"natural interval extension; every operation proved inside "
                     f"its domain on {where}")
     if method == "mixed_monotone":
-        partials = _partials(problem)
+        partials = _partials(problem, sigs)
         return plan("mixed_monotone", _mixed_reason(partials, where), _signs(partials),
                     partials)
     assert method == "auto", method
-    failure = _first_non_monotone(problem)
+    failure = _first_non_monotone(problem, sigs)
     if failure is None:
         return plan("monotone", f"auto: every partial derivative proved sign-definite on "
                     f"{where}, so monotone (one corner per bound)",
                     _verify_monotone(problem, sigs))
     try:
-        partials = _partials(problem)
+        partials = _partials(problem, sigs)
     except ProblemError as exc:
         try:
-            _check_interval(problem)
+            _check_interval(problem, sigs)
         except ProblemError as exc2:
             raise ProblemError(file, [*exc2.issues, Issue(
                 "reach.method", "auto found no applicable reach method (monotone: "
@@ -132,18 +133,17 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
     signs: list[dict[str, int]] = []
     issues: list[Issue] = []
     done: dict[RowSignature, dict[str, int] | NotMonotoneError] = {}
-    for row, expr, (sig, order) in zip(problem.flat.rows, problem.dynamics, sigs, strict=True):
+    for i, (row, (sig, order)) in enumerate(zip(problem.flat.rows, sigs, strict=True)):
         to_template = {v: f"v{k}" for k, v in enumerate(order)}
         if sig not in done:
             try:
-                found = derivative_signs(expr, {v: box[v] for v in order})
+                found = derivative_signs(problem.dynamics[i], {v: box[v] for v in order})
                 done[sig] = {to_template[v]: sgn for v, sgn in found.items() if v in to_template}
             except NotMonotoneError as exc:
                 exc.variable = to_template.get(exc.variable, exc.variable)
                 exc.derivative = rename_variables(exc.derivative, to_template)
                 done[sig] = exc
         result = done[sig]
-        from_template = dict(enumerate(order))
         if isinstance(result, UndefinedOnBoxError):
             issues.append(Issue(f"dynamics.{row.state}", f"f cannot be enclosed on "
                                 f"{_box_words(problem)}: {result.reason}",
@@ -152,7 +152,7 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
                                 "`reach: {method: auto}`"))
             signs.append({})
         elif isinstance(result, NotMonotoneError):
-            local = {f"v{k}": names.get(v, v) for k, v in from_template.items()}
+            local = {f"v{k}": names.get(v, v) for k, v in enumerate(order)}
             var = local.get(result.variable, result.variable)
             issues.append(Issue(f"dynamics.{row.state}",
                                 f"not monotone in {var}: d/d{var} = "
@@ -164,25 +164,30 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
                                 "`reach: {method: auto}`"))
             signs.append({})
         else:
-            signs.append({from_template[int(t[1:])]: sgn for t, sgn in result.items()})
+            signs.append({order[int(t[1:])]: sgn for t, sgn in result.items()})
     if issues:
         raise ProblemError(problem.flat.file, issues)
     return tuple(signs)
 
 
-def _first_non_monotone(problem: Problem) -> str | None:
-    """None if every row is provably monotone, else a phrase saying which is not."""
+def _first_non_monotone(problem: Problem, sigs: Signatures) -> str | None:
+    """None if every row is provably monotone, else a phrase saying which is not (the
+    proof runs once per row signature: a failure is one of every row that has it)."""
     box = problem.box()
     names = problem.user_names()
-    for row, expr in zip(problem.flat.rows, problem.dynamics, strict=True):
+    proved: set[RowSignature] = set()
+    for i, (row, (sig, order)) in enumerate(zip(problem.flat.rows, sigs, strict=True)):
+        if sig in proved:
+            continue
         try:
-            derivative_signs(expr, box)
+            derivative_signs(problem.dynamics[i], {v: box[v] for v in order})
         except UndefinedOnBoxError as exc:
             return f"{row.state}'s dynamics cannot be enclosed on the box ({exc.reason})"
         except NotMonotoneError as exc:
             var = names.get(exc.variable, exc.variable)
             rng = f" (d/d{var} in [{exc.lo:.3g}, {exc.hi:.3g}])" if math.isfinite(exc.lo) else ""
             return f"{row.state}'s dynamics are not monotone in {var}{rng}"
+        proved.add(sig)
     return None
 
 
@@ -193,17 +198,31 @@ def _mixed_reason(partials: tuple[dict[str, Partial], ...], where: str) -> str:
             f"({mixed} of {total} partial derivatives take both signs)")
 
 
-def _partials(problem: Problem, box: Box | None = None,
+def _partials(problem: Problem, sigs: Signatures, box: Box | None = None,
               where: str | None = None) -> tuple[dict[str, Partial], ...]:
-    """Jacobian facts of every row on `box` (default: the whole box), or a ProblemError."""
+    """Jacobian facts of every row on `box` (default: the whole box; `sigs` the rows'
+    signatures on it), or a ProblemError.  Proved once per signature and renamed for the
+    other rows that have it; a row that fails is proved alone, for its own message."""
     box = box if box is not None else problem.box()
     where = where or _box_words(problem)
     names = problem.user_names()
     issues: list[Issue] = []
     out: list[dict[str, Partial]] = []
-    for row, expr in zip(problem.flat.rows, problem.dynamics, strict=True):
+    done: dict[RowSignature, dict[str, Partial] | None] = {}
+    for i, (row, (sig, order)) in enumerate(zip(problem.flat.rows, sigs, strict=True)):
+        if sig not in done:
+            try:
+                found = partial_bounds(problem.dynamics[i], box)
+                position = {v: k for k, v in enumerate(order)}
+                done[sig] = {f"v{position[v]}": p for v, p in found.items()}
+            except (UndefinedOnBoxError, JacobianError):
+                done[sig] = None
+        shared = done[sig]
+        if shared is not None:
+            out.append({order[int(t[1:])]: p for t, p in shared.items()})
+            continue
         try:
-            out.append(partial_bounds(expr, box))
+            out.append(partial_bounds(problem.dynamics[i], box))
         except UndefinedOnBoxError as exc:
             issues.append(Issue(f"dynamics.{row.state}", f"cannot be enclosed on {where}: "
                                 f"{exc.reason}", "shrink the ranges or change the model"))
@@ -223,14 +242,19 @@ def _signs(partials: tuple[dict[str, Partial], ...]) -> tuple[dict[str, int], ..
                  for row in partials)
 
 
-def _check_interval(problem: Problem) -> None:
-    """Every operation of every row's interval extension in its domain on the whole box."""
+def _check_interval(problem: Problem, sigs: Signatures) -> None:
+    """Every operation of every row's interval extension in its domain on the whole box
+    (proved once per row signature; a row that fails is checked alone, for its message)."""
     box = problem.box()
     names = problem.user_names()
     issues = []
-    for row, expr in zip(problem.flat.rows, problem.dynamics, strict=True):
+    proved: set[RowSignature] = set()
+    for i, (row, (sig, _)) in enumerate(zip(problem.flat.rows, sigs, strict=True)):
+        if sig in proved:
+            continue
         try:
-            enclose(expr, box, names)
+            enclose(problem.dynamics[i], box, names)
+            proved.add(sig)
         except DomainProblem as exc:
             issues.append(Issue(f"dynamics.{row.state}", f"in `{exc.text}`: {exc.message} on "
                                 f"{_box_words(problem)}",
@@ -240,14 +264,32 @@ def _check_interval(problem: Problem) -> None:
         raise ProblemError(problem.flat.file, issues)
 
 
+def _signatures(problem: Problem, box: Box) -> Signatures:
+    """Every row up to renaming (`symctl.model.expr.row_signature`) on `box`, a family's
+    members read from their template (`symctl.model.rows.Rows.shape`); equal signatures
+    are one object."""
+    rows = problem.dynamics
+    interned: dict[RowSignature, RowSignature] = {}
+    out = []
+    for i in range(len(rows)):
+        shape = rows.shape(i)
+        if shape is None:
+            sig, order = row_signature(rows[i], box)
+        else:
+            source, order = shape
+            sig = (source, tuple(box[v] for v in order))
+        out.append((interned.setdefault(sig, sig), order))
+    return tuple(out)
+
+
 # --- sampled continuous time ---------------------------------------------------------------
 
 
-def closures(dynamics: tuple[ast.expr, ...]) -> tuple[frozenset[str], ...]:
+def closures(rows: Rows) -> tuple[frozenset[str], ...]:
     """Row i's transitive dependencies, including x_i itself (x_i(tau) depends on x_i(0))."""
-    direct = [variables(e) for e in dynamics]
+    direct = [rows.variables(i) for i in range(len(rows))]
     out = []
-    for i in range(len(dynamics)):
+    for i in range(len(rows)):
         seen = set(direct[i]) | {state_var(i)}
         stack = [i]
         done: set[int] = set()
@@ -279,7 +321,7 @@ def _plan_sampled(problem: Problem, method: str) -> ReachPlan:
     substeps = problem.flat.substeps or DEFAULT_SUBSTEPS
     domain = a_priori_domain(problem)
     where = "the a-priori enclosure D of one period's trajectories"
-    partials = _partials(problem, domain, where)
+    partials = _partials(problem, _signatures(problem, domain), domain, where)
     chosen = "mixed_monotone" if method in ("auto", "mixed_monotone") else "growth_bound"
     if chosen == "growth_bound":
         names = problem.user_names()
@@ -311,9 +353,9 @@ def _value_partials(problem: Problem, domain: Box) -> tuple[tuple[ValuePartials,
     sub-box where that input is the point [value, value], so it holds for every pair whose
     modeled input has that value.  A failed proof only means no facts for that value."""
     out = []
-    for expr in problem.dynamics:
+    for i, expr in enumerate(problem.dynamics):
         row: list[ValuePartials] = []
-        used = variables(expr)
+        used = problem.dynamics.variables(i)
         for j, grid in enumerate(problem.input_grid):
             v = input_var(j)
             if v not in used or grid.size > VALUE_PROOFS_LIMIT:

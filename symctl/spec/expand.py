@@ -11,7 +11,7 @@ names are taken by functions) is the model's business: `symctl.model.problem`.
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
@@ -19,6 +19,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from symctl.collect import paused_collection
 from symctl.errors import Issue, ProblemError
 from symctl.spec.models import (
     MAX_COUNT,
@@ -30,7 +31,14 @@ from symctl.spec.models import (
     SubsystemSpec,
     default_rounding,
 )
-from symctl.spec.names import Family, NameError_, OutOfRange, resolve_name_string, split_family
+from symctl.spec.names import (
+    Family,
+    NameError_,
+    OutOfRange,
+    member_names,
+    resolve_name_string,
+    split_family,
+)
 from symctl.spec.specification import FlatSpecification, expand_specification
 from symctl.spec.strings import string_issues
 from symctl.spec.validation import render_validation_error
@@ -137,7 +145,8 @@ def expand_problem(data: Mapping[str, Any], text: str, file: str, *, cells: int 
         spec = ProblemSpec.model_validate(dict(data))
     except ValidationError as exc:
         raise ProblemError(file, render_validation_error(exc)) from None
-    return _Expander(spec, text, file).run(cells, values)
+    with paused_collection():  # `symctl.collect`: a family's members are many small objects
+        return _Expander(spec, text, file).run(cells, values)
 
 
 class _Expander:
@@ -392,8 +401,14 @@ class _Expander:
                 ispec = self.spec.index[sub.for_]
                 assert not isinstance(ispec, int)
                 bindings = [{sub.for_: i} for i in range(1, ispec.size + 1)]
-            for binding in bindings:
+            fast = self._member_columns(sub, len(bindings), state_set, input_set) \
+                if sub.for_ is not None else None
+            for m, binding in enumerate(bindings):
                 where = f"{path}" + (f" ({sub.for_}={binding[sub.for_]})" if sub.for_ else "")
+                member = None if fast is None else fast(m)
+                if member is not None:
+                    flat.append(FlatSubsystem(*member, where))
+                    continue
                 controlled = self._names(sub.controlled, binding, state_set, f"{where}.controlled",
                                          "state", drop_out_of_range=False)
                 observed = self._names(sub.observed, binding, state_set, f"{where}.observed",
@@ -410,6 +425,34 @@ class _Expander:
         self._check_partition(f"decompositions.{dname}", "inputs", input_names,
                               [s.inputs for s in flat], "inputs")
         return flat
+
+    def _member_columns(self, sub: SubsystemSpec, size: int, states: frozenset[str],
+                 inputs: frozenset[str]) -> Callable[[int], Member | None] | None:
+        """For a `for:` subsystem: member m's (controlled, observed, inputs) when it needs no
+        message (every name known, none listed twice, none both controlled and observed),
+        else None, and the caller takes the path that reports why.  Every name is resolved
+        for all members at once (`member_names`); None if some name cannot be."""
+        assert sub.for_ is not None
+        groups = []
+        for names, known in ((sub.controlled, states), (sub.observed, states),
+                             (sub.inputs, inputs)):
+            columns = [member_names(str(t), sub.for_, size, self.families) for t in names]
+            if any(c is None or not known.issuperset(c) for c in columns):
+                return None
+            groups.append([c for c in columns if c is not None])
+        ctl, obs, used = groups
+        width = len(ctl) + len(obs)
+
+        rows_c, rows_o, rows_u = (list(zip(*g, strict=True)) if g else [()] * size
+                                  for g in (ctl, obs, used))
+
+        def member(m: int) -> Member | None:
+            c, o, u = rows_c[m], rows_o[m], rows_u[m]
+            if len(set(c + o)) != width or len(set(u)) != len(u):
+                return None
+            return c, o, u
+
+        return member
 
     def _names(self, raw: list[str], binding: dict[str, int], known: Collection[str], path: str,
                kind: str, *, drop_out_of_range: bool) -> list[str]:
@@ -452,6 +495,10 @@ class _Expander:
                       f"{_short(twice)} in more than one subsystem",
                       f"keep each in exactly one subsystem's `{key}` (use `observed` to share "
                       "a state)" if key == "controlled" else "keep each in one subsystem")
+
+
+Member = tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]
+"""(controlled, observed, inputs) of one subsystem, by name."""
 
 
 def _short(names: list[str], most: int = 6) -> str:
