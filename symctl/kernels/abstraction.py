@@ -337,7 +337,7 @@ def row_tables(reach: Any, grid: Grid, reads: Sequence[Reads], *, dtype: npt.DTy
     d, q = grid.shape.size, grid.in_shape.size
     reads = _checked_reads(reads, d, q)
     dt = np.dtype(dtype)
-    if dt.kind not in "iu" or np.iinfo(dt).max < max(1, int(grid.shape.max(initial=0))):
+    if dt.kind not in "iu" or np.iinfo(dt.name).max < max(1, int(grid.shape.max(initial=0))):
         raise ValueError(f"dtype must be an integer dtype holding cell indices up to "
                          f"{int(grid.shape.max(initial=0))}, got {dt}")
     if not isinstance(work, int) or work < 0:

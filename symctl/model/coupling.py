@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import ast
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 from symctl.model.functions import FUNCTIONS
@@ -197,7 +197,7 @@ class CouplingGraph:
 
 
 def coupling_graph(state_names: tuple[str, ...], input_names: tuple[str, ...],
-                   dynamics: tuple[ast.expr, ...]) -> CouplingGraph:
+                   dynamics: Sequence[ast.expr]) -> CouplingGraph:
     """The exact coupling graph of canonical rows (see the module docstring)."""
     states, inputs = [], []
     for expr in dynamics:

@@ -104,10 +104,8 @@ def sharing_key(problem: Problem, sub: Subsystem) -> tuple[object, ...]:
     without abstracting anything (the structural stand-in, or the generated source for
     sampled systems): subsystems with equal keys share one abstraction and one controller."""
     layout = reach_layout(problem, sub)
-    states = np.array(layout.states, dtype=np.int64)
-    inputs = np.array(layout.inputs, dtype=np.int64)
     source = _structural_source(problem, sub, layout) or reach_source(problem, sub, layout)
-    return subsystem_key(problem, sub, source, states, inputs)
+    return subsystem_key(problem, sub, source, layout)
 
 
 def abstract_subsystem(problem: Problem, sub: Subsystem,
