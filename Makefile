@@ -17,12 +17,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/symctl compare problems/paper_case1.yaml
 
+# the default suite on every core (pytest-xdist; `pytest -q` alone runs it in one process)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
 # everything, the large cases behind the `slow` marker included
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m ''
+	SYMCTL_THOROUGH=1 $(BIN)/python -m pytest -q -n auto --dist worksteal -m ''
 
 # the fast bundled problems against their `expect:` blocks (also run by `make test`)
 FAST_PROBLEMS := problems/paper_case1.yaml problems/paper_case1_matrix_order.yaml problems/paper_case2.yaml \

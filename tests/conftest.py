@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from symctl.model.problem import Problem
 from symctl.proofs.compile import compile_problem
@@ -12,6 +14,20 @@ from symctl.spec.expand import load_problem, load_problem_text
 
 ROOT = Path(__file__).resolve().parent.parent
 PROBLEMS = ROOT / "problems"
+
+THOROUGH = os.environ.get("SYMCTL_THOROUGH") == "1"
+"""`make test-all` sets SYMCTL_THOROUGH=1: every property test draws its full number of
+examples; `make test` draws a fifth of them (at least 20), so it stays near a minute."""
+
+
+def examples(n: int) -> int:
+    """The number of hypothesis examples for a property written for `n` (see THOROUGH)."""
+    return n if THOROUGH else max(20, n // 5)
+
+
+settings.register_profile("symctl", deadline=None, max_examples=examples(100),
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("symctl")
 
 # A 3-room ring with the paper's model, small enough to brute force everything.
 RING3 = """

@@ -31,14 +31,14 @@ from typer.testing import CliRunner
 from symctl.cli.app import app
 from symctl.errors import FormatError
 
-from conftest import RING3, reseal
+from conftest import RING3, examples, reseal
 
 runner = CliRunner()
 _HEALTH = [HealthCheck.too_slow, HealthCheck.data_too_large,
            HealthCheck.function_scoped_fixture]
-FUZZ = settings(max_examples=40, deadline=None, print_blob=True, suppress_health_check=_HEALTH)
+FUZZ = settings(max_examples=examples(40), deadline=None, print_blob=True, suppress_health_check=_HEALTH)
 """The default run: 40 + 40 cases (a few seconds each); `-m slow` runs 400 + 400."""
-FUZZ_SLOW = settings(FUZZ, max_examples=400)
+FUZZ_SLOW = settings(FUZZ, max_examples=examples(400))
 
 TINY = {
     "name": "tiny", "constants": {"a": 0.5, "b": 0.2},

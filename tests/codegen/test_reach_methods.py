@@ -27,7 +27,7 @@ from symctl.codegen.reach import reach_layout, reach_source
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.pipeline.run import run_decomposition
 
-from conftest import DECREASING2, PROBLEMS, compile_text
+from conftest import DECREASING2, PROBLEMS, compile_text, examples
 from reach_support import Reach, exact_eval, float_eval, whole_subsystem
 
 # Every whitelisted function, a disturbance, non-monotone rows.
@@ -130,7 +130,7 @@ def test_random_points_map_inside_the_reach_box(template, method, rounding):
     reach = _reach(_TEMPLATES[template], method, rounding)
     problem = reach.problem
 
-    @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(box_and_point(reach))
     def check(case):
         box, point = case

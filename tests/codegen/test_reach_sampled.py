@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.proofs.reach import closures
 
-from conftest import bundled, compile_text
+from conftest import bundled, compile_text, examples
 from reach_support import Reach, reference_flow, whole_subsystem
 
 PENDULUM = """
@@ -112,7 +112,7 @@ def test_sampled_points_end_inside_the_box(name, method):
     reach = _reach(PENDULUM, method) if name == "pendulum" else _dcdc(method)
     p = reach.problem
 
-    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(cell_box(reach, 0.1))
     def check(case):
         box, point = case

@@ -24,6 +24,7 @@ from symctl.kernels.attractor import (
 )
 from symctl.kernels.worklist import Tables
 
+from conftest import examples
 from naive import naive_attractor, naive_table_pairs, random_row_tables
 
 Case = tuple[Tables, np.ndarray, np.ndarray, int | None]
@@ -81,7 +82,7 @@ def _both(args: Tables, safe: np.ndarray, target: np.ndarray,
     return allowed, value
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(reach_cases())
 def test_both_methods_equal_the_naive_attractor(case: Case) -> None:
     args, safe, target, horizon = case
@@ -94,7 +95,7 @@ def test_both_methods_equal_the_naive_attractor(case: Case) -> None:
     np.testing.assert_array_equal(target, kept[1])
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(reach_cases())
 def test_the_controller_decreases_the_value(case: Case) -> None:
     """Every allowed input of a cell leads only to cells of strictly smaller value; every cell
@@ -117,7 +118,7 @@ def test_the_controller_decreases_the_value(case: Case) -> None:
         assert value.max() <= horizon
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(reach_cases(), st.integers(0, 2**32 - 1))
 def test_order_properties(case: Case, seed: int) -> None:
     """A larger target never shrinks the attractor nor raises a value; fewer safe cells never

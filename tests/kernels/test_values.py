@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.values import successor_values, value_dtype
 
+from conftest import examples
 from naive import naive_successor_values, random_row_tables
 
 
@@ -30,7 +31,7 @@ def _tables(args: tuple[np.ndarray, ...]) -> RowTables:
                      in_off=in_off)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(cases(), st.booleans())
 def test_the_kernel_equals_its_naive_twin(case, parallel):
     args, value, allowed = case

@@ -28,6 +28,7 @@ from symctl.kernels.worklist import (
     worklist_bytes,
 )
 
+from conftest import examples
 from naive import naive_safety_tables, naive_table_pairs, random_row_tables
 
 Result = tuple[np.ndarray, np.ndarray, Any]
@@ -151,7 +152,7 @@ def test_dcdc_takes_the_seeded_worklist() -> None:
     assert info.sweeps == SWEEPS_FIRST + 1
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(factored_tables())
 def test_worklist_equals_sweeps_and_naive_on_random_tables(args: Tables) -> None:
     got = safety_worklist(*args)
@@ -174,7 +175,7 @@ def seeded_tables(draw: st.DrawFn) -> tuple[Tables, np.ndarray]:
     return args, start
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(seeded_tables())
 def test_a_seed_gives_the_greatest_fixed_point_inside_it(case: tuple[Tables, np.ndarray]) -> None:
     args, start = case
@@ -196,7 +197,7 @@ def test_a_seed_gives_the_greatest_fixed_point_inside_it(case: tuple[Tables, np.
     assert safety_worklist(*args, start=full[1])[2] == 0
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(seeded_tables())
 def test_every_thread_gives_the_same_result(case: tuple[Tables, np.ndarray]) -> None:
     """One chunk of cells per thread, some chunks empty: the CSR and the result are the same.
@@ -209,7 +210,7 @@ def test_every_thread_gives_the_same_result(case: tuple[Tables, np.ndarray]) -> 
                  safety_game(*args, parallel=False, first_sweeps=1))
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(factored_tables())
 def test_fallback_to_sweeps_gives_the_same_result(args: Tables) -> None:
     want = _sweeps(args)
@@ -266,7 +267,7 @@ def test_bad_arguments_are_refused() -> None:
             safety_game(*good, **kwargs)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(st.lists(st.integers(1, 5), min_size=1, max_size=4), st.integers(0, 2**32 - 1))
 def test_summed_area_table_is_numpy_s(shape: list[int], seed: int) -> None:
     """The summed-area table of the sweeps equals numpy's cumulative sums over the grid
@@ -283,7 +284,7 @@ def test_summed_area_table_is_numpy_s(shape: list[int], seed: int) -> None:
     np.testing.assert_array_equal(strides, np.array(want.strides) // want.itemsize)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(factored_tables())
 def test_large_boxes_bounds_every_box(args: Tables) -> None:
     """When `large_boxes` says no, no usable pair has more than 2^d cells (so the sweeps may

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from symctl.model.expr import ExpressionError, Symbols, parse_expression, to_source
 from symctl.spec.names import Family
 
+from conftest import examples
 from naive import evaluator
 
 SYMBOLS = Symbols({"x": 0, "y": 1, "T[1]": 2, "T[2]": 3, "T[3]": 4}, {"u": 0},
@@ -56,7 +57,7 @@ def test_constants_inlined_and_negative_constants_parenthesised():
 _numbers = st.floats(-3, 3, allow_nan=False).filter(lambda v: abs(v) > 1e-3)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(x=_numbers, y=_numbers, u=_numbers)
 def test_generated_source_evaluates_as_python_would(x, y, u):
     """The canonical source keeps the order written: same float as Python on the original."""

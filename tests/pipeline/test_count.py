@@ -21,6 +21,8 @@ from hypothesis import strategies as st
 from symctl.pipeline import count as count_mod
 from symctl.pipeline.count import count_domain
 
+from conftest import examples
+
 # ---------------------------------------------------------------------------
 # independent reference implementations
 
@@ -148,14 +150,14 @@ def decompositions(draw: st.DrawFn) -> tuple[list[int], list[tuple[tuple[int, ..
     return sizes, factors
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(decompositions())
 def test_hypothesis_matches_bruteforce(dec: tuple[list[int], list]) -> None:
     sizes, factors = dec
     assert count_domain(sizes, factors) == _count_bruteforce(sizes, factors)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(decompositions())
 def test_hypothesis_tiny_arithmetic_matches_bruteforce(dec: tuple[list[int], list]) -> None:
     sizes, factors = dec
@@ -387,7 +389,7 @@ def test_scalar_factor_and_int_masks() -> None:
     assert count_domain([3, 2], [([0, 1], [[True, False], [True, True], [False, False]])]) == 3
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(80), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(decompositions())
 def test_hypothesis_without_einsum_matches_bruteforce(dec: tuple[list[int], list]) -> None:
     # force the batched-matmul / broadcasting contraction for every representation

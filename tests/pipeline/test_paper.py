@@ -67,6 +67,7 @@ def _f_exact(i: int, t: list[Fraction], u: Fraction) -> Fraction:
             + GAMMA * (TH - t[i]) * u)
 
 
+@pytest.mark.slow
 def test_row_orders_differ_only_on_exact_ties():
     """At lambda_T = 20 the two row orders give different successor cells for some pairs; every
     such pair has its exact (rational) reach bound exactly on a cell boundary: a tie, where
@@ -127,7 +128,8 @@ def _exact_centralized(cells: int, values: int) -> Abstraction:
     return Abstraction.from_boxes(sub, (cells,) * 4, (values,) * 4, succ_lo, succ_hi, out)
 
 
-@pytest.mark.parametrize(("cells", "values"), [(5, 4), (10, 3), (10, 4), (20, 3),
+@pytest.mark.parametrize(("cells", "values"), [(5, 4), (10, 3), (10, 4),
+                                               pytest.param(20, 3, marks=pytest.mark.slow),
                                                pytest.param(20, 4, marks=pytest.mark.slow)])
 def test_exact_arithmetic_centralized_domain(cells, values):
     """Exact arithmetic agrees with Table 1 at lambda_T = 5, 10 and gives 145200 at 20: the

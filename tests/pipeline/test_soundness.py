@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from symctl.pipeline.abstract import abstract_subsystem
 
-from conftest import DECREASING2, RING3, bundled, compile_text
+from conftest import DECREASING2, RING3, bundled, compile_text, examples
 from naive import evaluator
 
 
@@ -68,7 +68,7 @@ def cases(draw):
     return problem, sub, a, c, v, x, u
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=examples(400), deadline=None)
 @given(cases())
 def test_sampled_successors_are_covered(case):
     problem, sub, a, c, v, x, u = case

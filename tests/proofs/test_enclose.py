@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 from symctl.proofs.enclose import DomainProblem, enclose, evaluate, intervals
 from symctl.proofs.interval import IntervalDomainError
 
+from conftest import examples
+
 
 def parse(src: str) -> ast.expr:
     return ast.parse(src, mode="eval").body
@@ -45,7 +47,7 @@ def _squares(expr: ast.expr) -> bool:
                and n.left.id == n.right.id for n in ast.walk(expr))
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(EXPRS)
 def test_the_generated_rules_enclose_within_the_real_rules(src):
     """Where both succeed, the generated code's enclosure is inside the real one, and equal

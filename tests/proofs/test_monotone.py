@@ -12,7 +12,7 @@ from fractions import Fraction
 
 import mpmath
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from symctl.proofs import interval as iv
@@ -26,12 +26,11 @@ from symctl.proofs.monotone import (
     to_sympy,
 )
 
+from conftest import examples
+
 mpmath.mp.prec = 200
 mpf = mpmath.mpf
 FLOAT_MAX = Fraction(1.7976931348623157e308)
-settings.register_profile("symctl", deadline=None, max_examples=100,
-                          suppress_health_check=[HealthCheck.too_slow])
-settings.load_profile("symctl")
 
 
 def parse(src: str) -> ast.expr:
@@ -403,7 +402,7 @@ def test_eval_interval_division_by_zero():
 COEF = st.floats(-2, 2, allow_nan=False).map(lambda c: round(c, 2))
 
 
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 @given(st.lists(COEF, min_size=5, max_size=5), st.data())
 def test_reported_signs_hold_between_sampled_points(c, data):
     src = (f"{c[0]}*x + {c[1]}*y + {c[2]}*x*y + {c[3]}*sin(x) + {c[4]}*exp(y/4)"
