@@ -48,7 +48,7 @@ from numba import njit, prange
 
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.checks import Shape
-from symctl.kernels.digits import c_strides, cell_offsets
+from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.synthesis import box_safe_count
 from symctl.kernels.threads import threads_for
 from symctl.kernels.worklist import (
@@ -116,24 +116,12 @@ def _counters(shape: Index, cstr: Index, tables: RowTables, alive: Mask, count: 
                 counter[p] = -1
                 continue
             pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
-            flat, n = 0, 0
-            for k in range(d):
-                pos[k] = lo[k]
-                flat += lo[k] * cstr[k]
-            while True:  # odometer over the box, in C order
+            n = 0
+            flat = box_first(cstr, d, lo, pos)
+            while flat >= 0:  # the box's cells, in C order
                 if not win[flat]:
                     n += 1
-                k = d - 1
-                while k >= 0:
-                    if pos[k] < hi[k]:
-                        pos[k] += 1
-                        flat += cstr[k]
-                        break
-                    flat -= (pos[k] - lo[k]) * cstr[k]
-                    pos[k] = lo[k]
-                    k -= 1
-                if k < 0:
-                    break
+                flat = box_next(cstr, d, lo, hi, pos, flat)
             counter[p] = n
             total += n
         entries[c] = total

@@ -6,7 +6,8 @@ Inputs are numbered the same way over their grid of values.  A factored row
 table (`symctl.kernels.abstraction.RowTables`) is indexed by such a sum over the
 digits its row reads, which `cell_offsets` forms for every row at once.
 
-Both functions are Numba kernels, callable from Python too.
+Every function here is a Numba kernel, callable from Python too; `box_first` and `box_next`
+are the one odometer over a successor box that the fixed-point kernels share.
 """
 
 from __future__ import annotations
@@ -40,3 +41,32 @@ def cell_offsets(c: int, shape: npt.NDArray[np.int64], x_stride: npt.NDArray[np.
         rem //= shape[p]
         for k in range(d):
             coff[k] += j * x_stride[k, p]
+
+
+@njit(cache=True, inline="always")
+def box_first(cstr: npt.NDArray[np.int64], d: int, lo: npt.NDArray[np.int64],
+              pos: npt.NDArray[np.int64]) -> int:
+    """Start an odometer over the box lo..hi of a C-order grid with strides `cstr`: `pos`
+    is set to the corner lo; returns its flat index.  With `box_next`, every scan of a
+    successor box (eq. 5) visits its cells in C order without a division per cell."""
+    flat = 0
+    for k in range(d):
+        pos[k] = lo[k]
+        flat += lo[k] * cstr[k]
+    return flat
+
+
+@njit(cache=True, inline="always")
+def box_next(cstr: npt.NDArray[np.int64], d: int, lo: npt.NDArray[np.int64],
+             hi: npt.NDArray[np.int64], pos: npt.NDArray[np.int64], flat: int) -> int:
+    """The flat index of the cell after `pos` (at `flat`) in the box lo..hi, in C order
+    (`pos` advanced), or -1 after its last cell."""
+    k = d - 1
+    while k >= 0:
+        if pos[k] < hi[k]:
+            pos[k] += 1
+            return flat + cstr[k]
+        flat -= (pos[k] - lo[k]) * cstr[k]
+        pos[k] = lo[k]
+        k -= 1
+    return -1

@@ -28,7 +28,7 @@ from numba import njit, prange
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape
-from symctl.kernels.digits import c_strides, cell_offsets
+from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.threads import threads_for
 
 
@@ -97,24 +97,12 @@ def _pair_box(coff, in_off_v, t_lo, t_hi, t_out, d, lo, hi):
 @njit(cache=True, inline="always")
 def box_scanned_safe(safe, cstr, d, lo, hi, pos):
     """Every cell of the box lo..hi is safe, by a scan of the mask with an early exit."""
-    flat = 0
-    for k in range(d):
-        pos[k] = lo[k]
-        flat += lo[k] * cstr[k]
-    while True:
+    flat = box_first(cstr, d, lo, pos)
+    while flat >= 0:
         if not safe[flat]:
             return False
-        k = d - 1
-        while k >= 0:
-            if pos[k] < hi[k]:
-                pos[k] += 1
-                flat += cstr[k]
-                break
-            flat -= (pos[k] - lo[k]) * cstr[k]
-            pos[k] = lo[k]
-            k -= 1
-        if k < 0:
-            return True
+        flat = box_next(cstr, d, lo, hi, pos, flat)
+    return True
 
 
 @njit(cache=True, inline="always")

@@ -18,7 +18,7 @@ from numba import njit, prange
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, integer_array
-from symctl.kernels.digits import c_strides, cell_offsets
+from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.threads import threads_for
 from symctl.kernels.worklist import pair_box
 
@@ -38,28 +38,15 @@ def _successor_values(shape, cstr, tables, value, allowed, after):
             after[c, v] = -1
             if not allowed[c, v] or pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) == 0:
                 continue
-            flat = 0
-            for k in range(d):
-                pos[k] = lo[k]
-                flat += lo[k] * cstr[k]
+            flat = box_first(cstr, d, lo, pos)
             top = np.int64(-1)
-            while True:  # odometer over the box, in C order
+            while flat >= 0:  # the box's cells, in C order
                 w = np.int64(value[flat])
                 if w < 0:
                     top = np.int64(-1)
                     break
                 top = max(top, w)
-                k = d - 1
-                while k >= 0:
-                    if pos[k] < hi[k]:
-                        pos[k] += 1
-                        flat += cstr[k]
-                        break
-                    flat -= (pos[k] - lo[k]) * cstr[k]
-                    pos[k] = lo[k]
-                    k -= 1
-                if k < 0:
-                    break
+                flat = box_next(cstr, d, lo, hi, pos, flat)
             after[c, v] = top
 
 

@@ -47,7 +47,7 @@ from numba import njit, prange
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape
-from symctl.kernels.digits import c_strides, cell_offsets
+from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.synthesis import (
     allowed_pass,
     box_safe_count,
@@ -239,26 +239,13 @@ def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
                     continue
                 pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
                 p = c * n_inputs + v
-                flat = 0
-                for k in range(d):
-                    pos[k] = lo[k]
-                    flat += lo[k] * cstr[k]
-                while True:  # odometer over the box, in C order
+                flat = box_first(cstr, d, lo, pos)
+                while flat >= 0:  # the box's cells, in C order
                     if cells.size == 0 or cells[flat]:
                         if fill:
                             pre[row[flat]] = p
                         row[flat] += 1
-                    k = d - 1
-                    while k >= 0:
-                        if pos[k] < hi[k]:
-                            pos[k] += 1
-                            flat += cstr[k]
-                            break
-                        flat -= (pos[k] - lo[k]) * cstr[k]
-                        pos[k] = lo[k]
-                        k -= 1
-                    if k < 0:
-                        break
+                    flat = box_next(cstr, d, lo, hi, pos, flat)
 
 
 @njit(cache=True)
