@@ -65,7 +65,7 @@ def box_next(cstr: npt.NDArray[np.int64], d: int, lo: npt.NDArray[np.int64],
     while k >= 0:
         if pos[k] < hi[k]:
             pos[k] += 1
-            return flat + cstr[k]
+            return int(flat + cstr[k])
         flat -= (pos[k] - lo[k]) * cstr[k]
         pos[k] = lo[k]
         k -= 1
