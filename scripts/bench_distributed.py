@@ -84,7 +84,7 @@ def ring_workers(spec: dict) -> dict:
         text = Path(spec["file"]).read_text()
         problem = compile_here(ProblemText(text, spec["file"]))
         t2 = time.perf_counter()
-        (res,) = solve(client, [(problem, "overlapping")], on_outcome=outcomes.append)
+        (res,) = solve(client, [(problem, "overlapping")], on_outcome=lambda _key, o: outcomes.append(o))
         t3 = time.perf_counter()
     t4 = time.perf_counter()
     busy: dict[str, dict[str, float]] = {}

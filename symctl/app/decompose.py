@@ -2,7 +2,9 @@
 
 The job reads the problem, builds the coupling graph (`symctl.model.coupling`), the
 candidates and their predicted cost (`symctl.pipeline.decompose`), and with ``run``
-synthesizes every affordable candidate (in `jobs` processes), ranks them by the exact
+synthesizes every affordable candidate (in `jobs` processes, or with a cluster chosen by
+``scheduler``/``workers``/``SYMCTL_SCHEDULER`` their distinct subsystems as tasks on
+dask, `symctl.app.distributed.candidates_on`), ranks them by the exact
 |dom C_c| against the measured time and memory, marks the Pareto front and runs the
 paper's Theorem 5 / Corollary 6 checks between candidates related by Assumption 2
 (`symctl.pipeline.compare`).  With an output path it writes a copy of the problem file
@@ -16,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from symctl.app.cluster import SCHEDULER_ENV, ClusterChoice, choose_cluster
 from symctl.app.decompose_run import Measured, comparison_checks, refinement_order, run_all
 from symctl.bigint import short
 from symctl.errors import BadInput
@@ -100,13 +103,16 @@ def find_decompositions(source: Problem | str | Path, *, overlap: str = "0,1,2",
                         output: str | Path | None = None, pick: list[str] | None = None,
                         show_graph: bool = False, graph_picture: str | Path | None = None,
                         cells: int | None = None, values: int | None = None,
-                        force: bool = False, progress: Progress | None = None
+                        force: bool = False, progress: Progress | None = None,
+                        scheduler: str | None = None, workers: int | None = None
                         ) -> DecomposeReport:
-    """Candidates and their cost; with `run` their results; with `output` the copy."""
+    """Candidates and their cost; with `run` their results (on a dask cluster with
+    `scheduler` or `workers`, or ``SYMCTL_SCHEDULER``); with `output` the copy."""
     depths, pairs_budget = parse_depths(overlap), parse_budget(budget)
     check_choice("--shared-inputs", shared_inputs, SHARED_INPUTS)
     if jobs < 1:
         raise BadInput(f"--jobs {jobs}: must be at least 1, e.g. --jobs 2")
+    cluster = _cluster(scheduler, workers, run, jobs)
     target = _check_target(source, output, run, pick)
     picture = None
     if graph_picture is not None:
@@ -121,7 +127,7 @@ def find_decompositions(source: Problem | str | Path, *, overlap: str = "0,1,2",
                              shared_inputs, depths, pairs_budget, rows, show_graph)
     chosen = _picked(rows, pick)
     if run:
-        _run(report, jobs, force, progress)
+        _run(report, jobs, force, progress, cluster)
     if target is not None:
         _write(report, target, chosen or [r.name for r in rows if r.pareto])
     if picture is not None:
@@ -129,6 +135,24 @@ def find_decompositions(source: Problem | str | Path, *, overlap: str = "0,1,2",
 
         report.picture = plot_coupling(graph, picture)
     return report
+
+
+def _cluster(scheduler: str | None, workers: int | None, run: bool,
+             jobs: int) -> ClusterChoice | None:
+    """Where the candidates run: None in this process (the default variable
+    ``SYMCTL_SCHEDULER`` gives way to an explicit --jobs, and applies only with --run)."""
+    if not run and scheduler is None and workers is None:
+        return None
+    if not run:
+        raise BadInput("--scheduler/--workers run the candidates on a dask cluster: add --run, "
+                       "or drop the option")
+    cluster = choose_cluster(scheduler, workers)
+    if cluster is not None and cluster.origin == SCHEDULER_ENV and jobs != 1:
+        return None
+    if cluster is not None and jobs != 1:
+        raise BadInput("--jobs runs local processes, --scheduler/--workers a dask cluster: "
+                       "choose one")
+    return cluster
 
 
 def _check_target(source: Problem | str | Path, output: str | Path | None, run: bool,
@@ -195,8 +219,9 @@ def _picked(rows: list[Row], pick: list[str] | None) -> list[str]:
 
 # --- running ---------------------------------------------------------------------------------
 
-def _run(report: DecomposeReport, jobs: int, force: bool, progress: Progress | None) -> None:
-    avail = None if force else available_bytes()
+def _run(report: DecomposeReport, jobs: int, force: bool, progress: Progress | None,
+         cluster: ClusterChoice | None = None) -> None:
+    avail = None if force or cluster is not None else available_bytes()
     for r in report.rows:
         if r.status == OK and avail is not None and r.cost.memory > avail:
             r.status = OVER_MEMORY
@@ -204,8 +229,22 @@ def _run(report: DecomposeReport, jobs: int, force: bool, progress: Progress | N
     report.ran = True
     if not todo:
         return
-    results = run_all(report.problem, [(r.name, r.candidate.subsystems) for r in todo], jobs,
-                       progress)
+    tasks = [(r.name, r.candidate.subsystems) for r in todo]
+    if cluster is None:
+        results = run_all(report.problem, tasks, jobs, progress)
+    else:
+        from symctl.app.distributed import candidates_on
+        from symctl.pipeline.run import no_progress
+
+        got = candidates_on(cluster, report.problem, tasks, progress=progress or no_progress,
+                            force=force)
+        for r, one in zip(todo, got, strict=True):
+            if one is None:       # a subsystem larger than the smallest worker's memory
+                r.status = OVER_MEMORY
+        results = [one for one in got if one is not None]
+        todo = [r for r in todo if r.status == OK]
+        if not todo:
+            return
     for r, (_, measured) in zip(todo, results, strict=True):
         r.measured = measured
     front = pareto_front({r.name: (m.domain, m.seconds, m.memory)

@@ -17,8 +17,10 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import TYPE_CHECKING
 
+from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
+from symctl.pipeline.resources import peak_rss, reset_peak
 
 if TYPE_CHECKING:
     from symctl.pipeline.compare import Check
@@ -120,47 +122,28 @@ def run_candidate(problem: Problem, name: str,
     from symctl.pipeline.run import run_decomposition
 
     with_it = dataclasses.replace(problem, decompositions={name: subs})
-    before = _reset_peak()
+    before = reset_peak()
     t0 = time.perf_counter()
     result = run_decomposition(with_it, name)
     seconds = time.perf_counter() - t0
-    peak = _peak_bytes()
+    peak = peak_rss()
+    growth = None if before is None or peak is None else max(0, peak - before)
+    return result, measured(problem, result, seconds, growth)
+
+
+def measured(problem: Problem, result: DecompositionResult, seconds: float,
+             growth: int | None) -> Measured:
+    """What a run of `result` cost: `seconds`, the peak RSS `growth`, and the bytes its row
+    tables and controllers hold (shared ones once)."""
     assert result.domain is not None
     held = {id(r.abstraction.tables): sum(a.nbytes for a in r.abstraction.tables)
             for r in result.subsystems if r.abstraction is not None}
     held.update({id(r.controller.allowed): r.controller.allowed.nbytes + r.controller.domain.nbytes
                  for r in result.subsystems if r.controller is not None})
-    built = sum(r.abstraction.n_cells * r.abstraction.n_inputs for r in result.subsystems
-                if r.abstraction is not None)
-    growth = None if before is None or peak is None else max(0, peak - before)
-    return result, Measured(result.domain, result.subsystem_domains, seconds,
-                            sum(held.values()), growth, built)
-
-
-def _status_bytes(key: str) -> int | None:
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith(key):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError):
-        return None
-    return None
-
-
-def _reset_peak() -> int | None:
-    """Reset the process's peak RSS (Linux: /proc/self/clear_refs) and return the RSS now;
-    None where that is not possible."""
-    try:
-        with open("/proc/self/clear_refs", "w", encoding="ascii") as fh:
-            fh.write("5")
-    except OSError:
-        return None
-    return _status_bytes("VmRSS:")
-
-
-def _peak_bytes() -> int | None:
-    return _status_bytes("VmHWM:")
+    built = sum(count_of(r.subsystem.shape(problem.cells)) *
+                count_of(r.subsystem.input_shape(problem.values)) for r in result.subsystems)
+    return Measured(result.domain, result.subsystem_domains, seconds, sum(held.values()),
+                    growth, built)
 
 
 def refinement_order(found: list[tuple[str, tuple[Subsystem, ...]]]) -> list[tuple[str, str]]:

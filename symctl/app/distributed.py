@@ -18,6 +18,7 @@ are written only once every result is in (atomically, `symctl.files`).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import time
@@ -41,9 +42,11 @@ from symctl.app.batch import (
     run_text,
 )
 from symctl.app.cluster import ClusterChoice
+from symctl.app.decompose_run import Measured, measured
 from symctl.app.jobs import CompareReport, Written, default_output, source_path
 from symctl.errors import BadInput, ProblemError, ResourceError
 from symctl.model.problem import Problem
+from symctl.model.subsystem import Subsystem
 from symctl.pipeline.remote import (
     Group,
     ProblemText,
@@ -191,29 +194,34 @@ def run_decompositions(client: Client, tasks: Sequence[DecompositionTask], *,
 
 def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
           progress: Progress = no_progress, force: bool = False, keep_tables: bool = False,
-          on_outcome: Callable[[SubsystemOutcome], None] | None = None
-          ) -> list[DecompositionResult]:
+          on_outcome: Callable[[str, SubsystemOutcome], None] | None = None,
+          warm: str | None = None) -> list[DecompositionResult]:
     """The decompositions `jobs` (compiled problem, name) of `run_decompositions`;
-    `on_outcome` sees each task's outcome (its worker and seconds: benchmarks)."""
+    `on_outcome` sees each task's key and outcome (its worker, seconds and peak memory).
+    With `warm`, every worker first runs that decomposition of the first job's problem
+    once, untimed (it loads the kernels, as `symctl.app.decompose_run.run_all` does)."""
     plans = [plan_groups(problem, name) for problem, name in jobs]
     limit = worker_memory_limit(client)
     for (problem, _), groups in zip(jobs, plans, strict=True):
         guard_tasks(problem, group_tasks(problem, groups), limit, force=force)
     scattered: dict[int, tuple[Future[Any], Future[Any]]] = {}   # text and plan, once
-    futures: dict[str, Future[Any]] = {}
-    owners: dict[str, list[tuple[int, Group]]] = {}
-    for j, ((problem, name), groups) in enumerate(zip(jobs, plans, strict=True)):
+    for problem, _ in jobs:
         if id(problem) not in scattered:
             scattered[id(problem)] = (
                 client.scatter(ProblemText.of(problem), broadcast=True),
                 client.scatter(problem.plan, broadcast=True))
+    if warm is not None and jobs:
+        _warm_workers(client, jobs[0][0], warm, *scattered[id(jobs[0][0])])
+    futures: dict[str, Future[Any]] = {}
+    owners: dict[str, list[tuple[int, Group]]] = {}
+    for j, ((problem, _), groups) in enumerate(zip(jobs, plans, strict=True)):
         text, plan = scattered[id(problem)]
         for g in groups:
             owners.setdefault(g.key, []).append((j, g))
             if g.key not in futures:
-                task = SubsystemTask(None, name, g.members[0], keep_tables)
-                futures[g.key] = client.submit(solve_subsystem, task, plan, text, key=g.key,
-                                               retries=RETRIES, pure=False)
+                futures[g.key] = client.submit(solve_subsystem, _task(problem, g, keep_tables),
+                                               plan, text, key=g.key, retries=RETRIES,
+                                               pure=False)
     outcomes: dict[str, SubsystemOutcome] = {}
     done = [0] * len(jobs)
     totals = [len(problem.decompositions[name]) for problem, name in jobs]
@@ -224,7 +232,7 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
         outcome = _outcome(future, owners[key][0][1], jobs[owners[key][0][0]][0])
         outcomes[key] = outcome
         if on_outcome is not None:
-            on_outcome(outcome)
+            on_outcome(key, outcome)
         for j, g in owners[key]:
             done[j] += len(g.members)
             progress(jobs[j][1], done[j], totals[j])
@@ -232,6 +240,26 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
     stream(client, list(futures.values()), finished)
     return [assemble(problem, name, groups, outcomes)
             for (problem, name), groups in zip(jobs, plans, strict=True)]
+
+
+def _task(problem: Problem, group: Group, keep_tables: bool) -> SubsystemTask:
+    """The task of `group`; its subsystem travels as index sets (a worker builds the
+    problem from the file's text, which need not hold this decomposition)."""
+    subs = problem.decompositions[group.decomposition]
+    return SubsystemTask(None, group.decomposition, group.members[0], keep_tables,
+                         subsystem=subs[group.members[0]], count=len(subs))
+
+
+def _warm_workers(client: Client, problem: Problem, name: str, text: Future[Any],
+                  plan: Future[Any]) -> None:
+    """Run decomposition `name` once on every worker (pinned there), untimed; its errors
+    are left to the real run to report."""
+    futures = [client.submit(solve_subsystem, _task(problem, g, False), plan, text,
+                             key=f"{g.key}-warm-{k}", workers=[address],
+                             allow_other_workers=False, pure=False)
+               for k, address in enumerate(client.scheduler_info()["workers"])
+               for g in plan_groups(problem, name)]
+    stream(client, futures, lambda future: None)
 
 
 def _outcome(future: Future[Any], group: Group, problem: Problem) -> SubsystemOutcome:
@@ -245,6 +273,52 @@ def _outcome(future: Future[Any], group: Group, problem: Problem) -> SubsystemOu
     if outcome.error is not None:
         raise outcome.error
     return outcome
+
+
+# --- the candidates of `symctl decompose --run` -----------------------------------------------
+
+def candidates_on(choice: ClusterChoice, problem: Problem,
+                  tasks: Sequence[tuple[str, tuple[Subsystem, ...]]], *,
+                  progress: Progress = no_progress, force: bool = False
+                  ) -> list[tuple[DecompositionResult, Measured] | None]:
+    """`symctl.app.decompose_run.run_all` on the cluster: the distinct subsystems of every
+    candidate are tasks, all candidates at once (a subsystem two candidates share runs
+    once); each worker first runs the first (cheapest) candidate untimed.  None for a
+    candidate with a subsystem larger than the smallest worker's memory limit (not sent).
+
+    A candidate's seconds are its distinct subsystems' abstract and synthesize seconds on
+    the workers plus the count here (what the candidate costs alone, not the cluster's
+    wall time); its peak is the largest growth of a worker's peak RSS over its tasks."""
+    from symctl.pipeline.resources import subsystem_need
+
+    with connect(choice) as client:
+        warm_up(client)
+        limit = worker_memory_limit(client)
+        fits = [force or not limit or all(subsystem_need(problem, s).total() <= limit
+                                          for s in subs) for _, subs in tasks]
+        chosen = [t for t, ok in zip(tasks, fits, strict=True) if ok]
+        if not chosen:
+            return [None] * len(tasks)
+        with_all = dataclasses.replace(problem, decompositions=dict(chosen))
+        names = [name for name, _ in chosen]
+        peaks: dict[str, int | None] = {}
+        finished: set[str] = set()
+
+        def seen(name: str, done: int, total: int) -> None:
+            if done == total:
+                finished.add(name)
+                progress("decompose --run", len(finished), len(names))
+
+        results = solve(client, [(with_all, n) for n in names], progress=seen, force=force,
+                        keep_tables=len(names) > 1, warm=names[0],
+                        on_outcome=lambda key, out: peaks.__setitem__(key, out.peak_growth))
+    by_name = {}
+    for name, result in zip(names, results, strict=True):
+        growths = [peaks[g.key] for g in plan_groups(with_all, name)]
+        known = [g for g in growths if g is not None]
+        by_name[name] = (result, measured(with_all, result, sum(result.seconds.values()),
+                                          max(known) if known else None))
+    return [by_name[name] if ok else None for (name, _), ok in zip(tasks, fits, strict=True)]
 
 
 # --- batches and sweeps: one task per problem file x sweep point ---------------------------

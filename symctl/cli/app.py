@@ -256,9 +256,12 @@ def decompose(
                          ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     cells: CellsOpt = None, values: ValuesOpt = None, quiet: QuietOpt = False,
-    force: ForceOpt = False,
+    force: ForceOpt = False, scheduler: SchedulerOpt = None, workers: WorkersOpt = None,
 ) -> None:
     """Find decompositions from the coupling graph, predict their cost, and (--run) rank them.
+
+    With --run and --workers N or --scheduler ADDRESS, each distinct subsystem of the
+    candidates is a task on a dask cluster.
 
     Example: symctl decompose problems/paper_case1.yaml --overlap 0,1,2 --run -o case1.found.yaml
     """
@@ -270,7 +273,8 @@ def decompose(
         report = decompose_job(problem, overlap=overlap, budget=budget, group=group,
                                shared_inputs=shared_inputs, run=run_, jobs=jobs, output=output,
                                pick=pick, show_graph=graph, graph_picture=graph_png,
-                               cells=cells, values=values, force=force, progress=bar)
+                               cells=cells, values=values, force=force, progress=bar,
+                               scheduler=scheduler, workers=workers)
     if as_json:
         console.show_json(decompose_json(report))
     else:

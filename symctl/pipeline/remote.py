@@ -40,6 +40,7 @@ from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem, sharing_key
 from symctl.pipeline.attract import subsystem_masks, synthesize_for
 from symctl.pipeline.compare import ENUMERATION_LIMIT
+from symctl.pipeline.resources import peak_rss, reset_peak
 from symctl.pipeline.run import DecompositionResult, SubsystemResult, composed_domain_size
 from symctl.pipeline.steps import worst_case_steps
 from symctl.pipeline.synthesize import SubsystemController
@@ -110,13 +111,19 @@ def compiled(problem: ProblemText, plan: ReachPlan | None = None) -> Problem:
 @dataclass(frozen=True)
 class SubsystemTask:
     """Abstract and synthesize subsystem `index` of `decomposition` (file order) of
-    `problem` (None: the text is sent apart, once per worker, see `solve_subsystem`)."""
+    `problem` (None: the text is sent apart, once per worker, see `solve_subsystem`).
+
+    A decomposition the file does not hold (a candidate of `symctl decompose`) travels as
+    its index sets: `subsystem`, one of `count` subsystems (a reach specification's
+    controllers depend on how many there are)."""
 
     problem: ProblemText | None
     decomposition: str
     index: int
     keep_tables: bool = False
     version: str = __version__
+    subsystem: Subsystem | None = None
+    count: int = 0
 
 
 @dataclass
@@ -134,6 +141,7 @@ class SubsystemOutcome:
     error: UserError | None = None
     value: np.ndarray | None = None          # reach specifications: steps to go per cell
     after: np.ndarray | None = None          # ... and after each allowed pair
+    peak_growth: int | None = None           # growth of the worker's peak RSS (None: unknown)
 
     def controller(self, abstraction: Abstraction | None) -> SubsystemController:
         """C*_sigma unpacked: ``allowed[c, v]`` and ``domain[c]`` as booleans."""
@@ -162,22 +170,28 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
         source = text if text is not None else task.problem
         if source is None:
             raise BadInput("a subsystem task without its problem text")
-        t0, cpu0 = time.perf_counter(), time.thread_time()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         problem = compiled(source, plan)
-        sub = problem.decompositions[task.decomposition][task.index]
+        if task.subsystem is not None:
+            sub, count = task.subsystem, task.count
+        else:
+            sub = problem.decompositions[task.decomposition][task.index]
+            count = len(problem.decompositions[task.decomposition])
+        before = reset_peak()
         t1 = time.perf_counter()
         abstraction = abstract_subsystem(problem, sub)
         t2 = time.perf_counter()
-        ctl = synthesize_for(problem, sub, abstraction,
-                             len(problem.decompositions[task.decomposition]))
+        ctl = synthesize_for(problem, sub, abstraction, count)
         t3 = time.perf_counter()
+        peak = peak_rss()
     except (ProblemError, BadInput, FormatError, ResourceError) as exc:
         return SubsystemOutcome(worker=where, error=exc)
     return SubsystemOutcome(
         abstraction.shape, abstraction.input_shape, np.packbits(ctl.allowed, axis=1),
         np.packbits(ctl.domain), ctl.sweeps, abstraction.tables if task.keep_tables else None,
         {"compile": t1 - t0, "abstract": t2 - t1, "synthesize": t3 - t2,
-         "cpu": time.thread_time() - cpu0}, where, value=ctl.value, after=ctl.after)
+         "cpu": time.process_time() - cpu0}, where, value=ctl.value, after=ctl.after,
+        peak_growth=None if before is None or peak is None else max(0, peak - before))
 
 
 def preload() -> None:

@@ -91,6 +91,33 @@ def available_bytes() -> int | None:
     return None
 
 
+def _status_bytes(key: str) -> int | None:
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith(key):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError):
+        return None
+    return None
+
+
+def reset_peak() -> int | None:
+    """Reset this process's peak RSS (Linux: /proc/self/clear_refs) and return the RSS now;
+    None where that is not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w", encoding="ascii") as fh:
+            fh.write("5")
+    except OSError:
+        return None
+    return _status_bytes("VmRSS:")
+
+
+def peak_rss() -> int | None:
+    """This process's peak RSS since the last `reset_peak` (None: not readable)."""
+    return _status_bytes("VmHWM:")
+
+
 def guard(problem: Problem, names: list[str], *, materialize: bool, force: bool) -> None:
     """Raise ResourceError if a chosen decomposition's estimate exceeds available memory."""
     if force:

@@ -32,6 +32,7 @@ distributed = pytest.importorskip("distributed")
 
 runner = CliRunner()
 CASE1 = PROBLEMS / "paper_case1.yaml"
+CHAIN3 = PROBLEMS / "chain3.yaml"
 NOT_MONOTONE = RING3.replace("name: ring3", "name: broken").replace(
     "T1 + alpha*(T2 + T3 - 2*T1)", "T1 + alpha*(T2 + T3 - 2*T1) + 0.5*(T1 - 20)*(T1 - 20)"
 ) + "reach: {method: monotone}\n"
@@ -158,10 +159,73 @@ def test_a_scheduler_that_is_not_there_is_exit_2_within_seconds():
     assert "tcp://127.0.0.1:1" in r.output and "no dask scheduler answered" in r.output
 
 
+def _ranked(report) -> list[tuple]:
+    """The candidates as ranked, with what does not depend on timing: status, exact
+    domains, the pairs built and the bytes the tables and controllers hold."""
+    return [(r.name, r.status, r.same_as, None if r.measured is None else (
+        r.measured.domain, r.measured.subsystem_domains, r.measured.pairs_built,
+        r.measured.held_bytes)) for r in report.rows]
+
+
+def _same_ranking(here, there, tie: int) -> None:
+    """The same candidates, statuses, domains, sizes, order and checks; candidates of
+    domain `tie` may swap places (the ranking breaks ties by the measured time)."""
+    domains = [r.measured.domain for r in there.rows]
+    assert domains == sorted(domains, reverse=True)
+    assert sorted(_ranked(there), key=lambda t: (-t[3][0], t[0])) == \
+        sorted(_ranked(here), key=lambda t: (-t[3][0], t[0]))
+    assert [r.name for r in there.rows if r.measured.domain != tie] == \
+        [r.name for r in here.rows if r.measured.domain != tie]
+    assert there.order == here.order
+    assert [(c.name, c.holds, c.detail) for c in there.checks] == \
+        [(c.name, c.holds, c.detail) for c in here.checks]
+    assert there.checks and all(c.holds for c in there.checks)
+    assert all(r.measured.seconds > 0 and r.measured.memory >= r.measured.held_bytes > 0
+               for r in there.rows)
+    assert any(r.pareto for r in there.rows)
+
+
+def test_decompose_run_on_a_scheduler_ranks_as_in_process(cluster, tmp_path):
+    """decompose --run with each distinct subsystem of the candidates a task (chain3: the
+    candidates' domains 202, 202, 156, 144): the in-process ranking, order, checks and
+    measured sizes, and the same copy of the problem file written (-o)."""
+    a, b = tmp_path / "here.yaml", tmp_path / "there.yaml"
+    here = jobs.decompose_job(CHAIN3, run=True, output=a)
+    there = jobs.decompose_job(CHAIN3, run=True, output=b, scheduler=cluster.scheduler_address)
+    assert sorted(r.measured.domain for r in here.rows) == [144, 156, 202, 202]
+    _same_ranking(here, there, tie=202)
+    if set(here.added) == set(there.added):    # the Pareto front depends on the times
+        assert a.read_text() == b.read_text()
+
+
+@pytest.mark.slow
+def test_decompose_run_of_case1_on_local_workers(cluster):
+    """Case 1 (Table 1: 8,710 for S_c^2, 8,900 for S_c^1) through the CLI's --workers 2."""
+    here = jobs.decompose_job(CASE1, overlap="0,1,2", run=True)
+    there = jobs.decompose_job(CASE1, overlap="0,1,2", run=True, workers=2)
+    assert {r.name: r.measured.domain for r in there.rows}["depth1"] == 8710
+    _same_ranking(here, there, tie=-1)
+    r = run("decompose", CASE1, "--run", "--json", "--overlap", "1", "--scheduler",
+            cluster.scheduler_address)
+    assert r.exit_code == 0, r.output
+    cand = {c["name"]: c["run"]["domain"] for c in json.loads(r.output)["candidates"]}
+    assert cand == {"depth1": 8710, "centralized": 8900}
+
+
+def test_decompose_on_a_scheduler_that_is_not_there_is_exit_2_within_seconds():
+    t0 = time.monotonic()
+    r = run("decompose", CASE1, "--run", "--scheduler", "tcp://127.0.0.1:1")
+    assert r.exit_code == 2
+    assert time.monotonic() - t0 < 10
+    assert "--scheduler tcp://127.0.0.1:1: no dask scheduler answered" in r.output
+
+
 def test_the_in_process_path_never_imports_dask(tmp_path):
     script = ("import sys\nfrom symctl.cli.app import app\n"
               f"app(['compare', {str(CASE1)!r}, '--cells', '5', '--json'], standalone_mode=False)\n"
               f"app(['batch', {str(CASE1)!r}, '--sweep', 'cells=5'], standalone_mode=False)\n"
+              f"app(['decompose', {str(CASE1)!r}, '--cells', '5', '--run', '--overlap', '1'], "
+              "standalone_mode=False)\n"
               "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n")
     env = {k: v for k, v in os.environ.items() if k != "SYMCTL_SCHEDULER"}
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,

@@ -67,6 +67,10 @@ def test_run_and_write(tmp_path):
     (["--graph-png", "OUT.gif"], "must end in .png, .svg or .pdf"),
     (["--cells", "0"], "--cells: must be between 1"),
     (["--pick", "depth1"], "--pick depth1: picks the candidates -o writes; add -o FILE"),
+    (["--workers", "2"], "--scheduler/--workers run the candidates on a dask cluster: add --run"),
+    (["--scheduler", "tcp://127.0.0.1:1"], "add --run, or drop the option"),
+    (["--run", "--jobs", "2", "--workers", "2"], "--jobs runs local processes"),
+    (["--run", "--workers", "0"], "--workers must be >= 1, got 0"),
 ])
 def test_bad_input_exits_2_naming_the_option_and_the_fix(tmp_path, args, words):
     target = tmp_path / "out.yaml"
@@ -92,6 +96,21 @@ def test_a_bad_problem_file_names_the_field(tmp_path):
     r = run(bad)
     assert r.exit_code == 2
     assert "states.T1.cells" in r.output
+
+
+def test_the_default_scheduler_variable(monkeypatch):
+    """SYMCTL_SCHEDULER is a default: it is used by --run (a scheduler that is not there is
+    exit 2 naming the variable), not without --run, and an explicit --jobs wins over it."""
+    from symctl.app.decompose import _cluster
+
+    monkeypatch.setenv("SYMCTL_SCHEDULER", "tcp://127.0.0.1:1")
+    assert run(CHAIN3).exit_code == 0
+    assert _cluster(None, None, True, 2) is None
+    pytest.importorskip("distributed")
+    r = run(CHAIN3, "--run")
+    assert r.exit_code == 2, r.output
+    assert "SYMCTL_SCHEDULER tcp://127.0.0.1:1: no dask scheduler answered" in \
+        " ".join(r.output.split())
 
 
 def test_help_has_an_example():
