@@ -125,10 +125,12 @@ def worker_memory_limit(client: Client) -> int | None:
 
 
 def stream(client: Client, futures: Sequence[Future[Any]],
-           on_done: Callable[[Future[Any]], None]) -> None:
-    """Call `on_done` on each future as it finishes.  ResourceError if the scheduler has
-    had no worker for `WORKER_WAIT` seconds; on any exception (Ctrl-C included) every
-    unfinished future is cancelled before it propagates."""
+           on_done: Callable[[Future[Any], Any], None]) -> None:
+    """Call ``on_done(future, value)`` on each future as it finishes, `value` its result or,
+    if it failed, its exception.  The results of the futures that finished together are
+    fetched in one request (not one round trip per future).  ResourceError if the
+    scheduler has had no worker for `WORKER_WAIT` seconds; on any exception (Ctrl-C
+    included) every unfinished future is cancelled before it propagates."""
     pending = set(futures)
     alone_since: float | None = None
     try:
@@ -144,12 +146,25 @@ def stream(client: Client, futures: Sequence[Future[Any]],
                     raise _no_workers(client) from None
                 continue
             pending = set(still)
+            ok = [f for f in done if f.status == "finished"]
+            for future, value in zip(ok, client.gather(ok) if ok else [], strict=True):
+                on_done(future, value)
             for future in done:
-                on_done(future)
+                if future.status != "finished":
+                    on_done(future, _failure(future))
     except BaseException:
         if pending:
             client.cancel(list(pending), force=True)
         raise
+
+
+def _failure(future: Future[Any]) -> BaseException:
+    """The exception of a future that did not finish (a cancelled one: CancelledError)."""
+    try:
+        exc = future.exception()
+    except BaseException as cancelled:
+        return cancelled
+    return exc if isinstance(exc, BaseException) else RuntimeError(f"{future.key} failed")
 
 
 # --- decompositions: one task per distinct subsystem ---------------------------------------
@@ -227,9 +242,9 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
     totals = [len(problem.decompositions[name]) for problem, name in jobs]
     by_future = {str(f.key): k for k, f in futures.items()}
 
-    def finished(future: Future[Any]) -> None:
+    def finished(future: Future[Any], value: Any) -> None:
         key = by_future[str(future.key)]
-        outcome = _outcome(future, owners[key][0][1], jobs[owners[key][0][0]][0])
+        outcome = _outcome(value, owners[key][0][1], jobs[owners[key][0][0]][0])
         outcomes[key] = outcome
         if on_outcome is not None:
             on_outcome(key, outcome)
@@ -259,17 +274,20 @@ def _warm_workers(client: Client, problem: Problem, name: str, text: Future[Any]
                              allow_other_workers=False, pure=False)
                for k, address in enumerate(client.scheduler_info()["workers"])
                for g in plan_groups(problem, name)]
-    stream(client, futures, lambda future: None)
+    stream(client, futures, lambda future, value: None)
 
 
-def _outcome(future: Future[Any], group: Group, problem: Problem) -> SubsystemOutcome:
+def _outcome(value: Any, group: Group, problem: Problem) -> SubsystemOutcome:
+    """The outcome a task returned; its user error, or an error naming the subsystem if the
+    task was lost, is raised."""
     label = problem.decompositions[group.decomposition][group.members[0]].label
-    try:
-        outcome: SubsystemOutcome = future.result()
-    except KilledWorker as exc:
+    if isinstance(value, KilledWorker):
         raise ResourceError(f"{problem.flat.file}: subsystem {label} of decomposition "
                             f"{group.decomposition!r} was lost with every worker that ran it "
-                            f"(killed, e.g. out of memory): {exc}") from None
+                            f"(killed, e.g. out of memory): {value}") from None
+    if isinstance(value, BaseException):
+        raise value
+    outcome: SubsystemOutcome = value
     if outcome.error is not None:
         raise outcome.error
     return outcome
@@ -348,13 +366,15 @@ def run_batch_on(client: Client, paths: list[str], sweep: list[str] | None = Non
     if done:
         progress("batch", done, len(points))
 
-    def finished(future: Future[Any]) -> None:
+    def finished(future: Future[Any], value: Any) -> None:
         nonlocal done
         for k in owners[str(future.key)]:
-            try:
-                results[k] = future.result()
-            except Exception as exc:   # a lost task: that file's error, the batch goes on
-                results[k] = load_error(points[k], exc, "(run)")
+            if isinstance(value, Exception):   # a lost task: that file's error, the batch goes on
+                results[k] = load_error(points[k], value, "(run)")
+            elif isinstance(value, BaseException):
+                raise value
+            else:
+                results[k] = value
             done += 1
         progress("batch", done, len(points))
 
