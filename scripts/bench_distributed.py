@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import pickle
+import resource
 import subprocess
 import sys
 import time
@@ -62,9 +63,12 @@ def ring_inprocess(spec: dict) -> dict:
     t0 = time.perf_counter()
     problem = load(spec["file"])
     t1 = time.perf_counter()
+    c1 = time.process_time()
     res = run_decomposition(problem, "overlapping")
+    c2 = time.process_time()
     t2 = time.perf_counter()
     return {"mode": "in-process", "load": t1 - t0, "run": t2 - t1, "total": t2 - t0,
+            "run_cpu": c2 - c1,
             "phases": res.seconds, "domain_digits": len(str(res.domain)),
             "subsystem_domains_sum": sum(res.subsystem_domains)}
 
@@ -84,7 +88,12 @@ def ring_workers(spec: dict) -> dict:
         text = Path(spec["file"]).read_text()
         problem = compile_here(ProblemText(text, spec["file"]))
         t2 = time.perf_counter()
-        (res,) = solve(client, [(problem, "overlapping")], on_outcome=lambda _key, o: outcomes.append(o))
+        cpu_before = client.run(time.process_time)
+        c2 = time.process_time()
+        (res,) = solve(client, [(problem, "overlapping")],
+                       on_outcome=lambda _key, o: outcomes.append(o))
+        c3 = time.process_time()
+        cpu_after = client.run(time.process_time)
         t3 = time.perf_counter()
     t4 = time.perf_counter()
     busy: dict[str, dict[str, float]] = {}
@@ -107,6 +116,8 @@ def ring_workers(spec: dict) -> dict:
             "run": t3 - t1, "tasks": len(outcomes), "busy_per_worker": per_worker,
             "busy_detail": busy, "cpu_per_worker": cpu_per_worker, "first_task_compile": first_compile,
             "bytes_back": back, "pickle_back_seconds": s1 - s0, "bytes_sent_estimate": sent,
+            "client_scheduler_cpu": c3 - c2,
+            "worker_process_cpu": {w: cpu_after[w] - cpu_before[w] for w in cpu_after},
             "phases": res.seconds, "domain_digits": len(str(res.domain)),
             "subsystem_domains_sum": sum(res.subsystem_domains)}
 
@@ -119,7 +130,9 @@ def in_subprocess(kind: str, spec: dict, threads: int | None = None) -> dict:
                           capture_output=True, text=True, check=False, env=env)
     if proc.returncode != 0:
         raise SystemExit(f"{kind} failed:\n{proc.stderr[-3000:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    result["load_average_after"] = os.getloadavg()   # the machine is shared: note its load
+    return result
 
 
 def bench_ring(rooms: int, cells: int, values: int) -> dict:
@@ -130,22 +143,29 @@ def bench_ring(rooms: int, cells: int, values: int) -> dict:
     print(f"ring of {rooms} rooms, lambda_T={cells}, lambda_u={values}: first run "
           "(--workers 2, fills the Numba cache if it is cold) ...", flush=True)
     cold = in_subprocess("workers", spec)
-    print(f"  {cold['total']:.1f} s; in-process ...", flush=True)
+    print(f"  {cold['total']:.1f} s (load {os.getloadavg()[0]:.1f}); in-process ...", flush=True)
     here = in_subprocess("inprocess", spec)
-    print(f"  {here['total']:.1f} s; in-process, one Numba thread ...", flush=True)
+    print(f"  {here['total']:.1f} s (load {os.getloadavg()[0]:.1f}); in-process, one Numba "
+          "thread ...", flush=True)
     single = in_subprocess("inprocess", spec, threads=1)
-    print(f"  {single['total']:.1f} s; --workers 2 ...", flush=True)
+    print(f"  {single['total']:.1f} s (load {os.getloadavg()[0]:.1f}); --workers 2 ...",
+          flush=True)
     there = in_subprocess("workers", spec)
-    print(f"  {there['total']:.1f} s", flush=True)
+    print(f"  {there['total']:.1f} s (load {os.getloadavg()[0]:.1f})", flush=True)
     assert here["subsystem_domains_sum"] == there["subsystem_domains_sum"] == \
         cold["subsystem_domains_sum"] == single["subsystem_domains_sum"], "the runs disagree"
     busiest = max(there["busy_per_worker"].values())
     rest = there["solve"] - busiest
+    # what the run would take with two free cores: its serial parts, and the busier
+    # worker's CPU seconds (a core of its own), the client's CPU beside it
+    free = there["cluster_start"] + there["load"] + max(there["worker_process_cpu"].values()) \
+        + there["cluster_close"]
     return {"rooms": rooms, "cells": cells, "values": values, "cold_workers": cold,
             "in_process": here, "in_process_one_thread": single, "workers": there,
             "ratio_total": here["total"] / there["total"],
             "ratio_run": here["total"] / there["run"],
-            "solve_rest_seconds": rest}
+            "solve_rest_seconds": rest, "workers_free_cores_estimate": free,
+            "ratio_free_cores_estimate": (here["load"] + here["run_cpu"]) / free}
 
 
 def bench_sweep() -> dict:
@@ -157,16 +177,21 @@ def bench_sweep() -> dict:
     subprocess.run([*base, "--jobs", "2"], capture_output=True, env=env, check=False)
     for name, extra in (("--jobs 2", ["--jobs", "2"]), ("--workers 2", ["--workers", "2"])):
         json_out = ROOT / "bench" / f"sweep{name.replace(' ', '').replace('-', '_')}.json"
-        t0 = time.perf_counter()
+        t0, r0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.run([*base, *extra, "--json", str(json_out)], capture_output=True,
                               text=True, env=env, check=False)
         seconds = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
         data = json.loads(json_out.read_text())
-        out[name] = {"seconds": seconds, "exit": proc.returncode, "counts": data["counts"],
+        out[name] = {"seconds": seconds, "cpu": cpu, "exit": proc.returncode,
+                     "counts": data["counts"],
                      "cases": len(data["cases"]),
                      "domains": [[c["file"], c["overrides"], c["decomposition"], c["domain"]]
                                  for c in data["cases"]]}
-        print(f"  {name}: {seconds:.1f} s, {len(data['cases'])} cases", flush=True)
+        out[name]["load_average_after"] = os.getloadavg()
+        print(f"  {name}: {seconds:.1f} s ({cpu:.1f} s CPU), {len(data['cases'])} cases, "
+              f"load {os.getloadavg()[0]:.1f}", flush=True)
     assert out["--jobs 2"]["domains"] == out["--workers 2"]["domains"], "the sweeps disagree"
     for v in out.values():
         v.pop("domains")
@@ -195,11 +220,18 @@ def report(results: dict) -> None:
                   f"{there['load']:.1f}")
         t.add_row("  subsystems s", f"{here['run']:.1f}", f"{single['run']:.1f}",
                   f"{there['solve']:.1f}")
+        t.add_row("  subsystems, CPU s (every process and thread)", f"{here['run_cpu']:.1f}",
+                  f"{single['run_cpu']:.1f}",
+                  f"{sum(there['worker_process_cpu'].values()) + there['client_scheduler_cpu']:.1f}")
         busy = there["busy_per_worker"]
         t.add_row("    busy per worker s", "", "",
                   " / ".join(f"{v:.1f}" for v in busy.values()))
-        t.add_row("    CPU of those, per worker s", "", "",
+        t.add_row("    CPU of those (worker process, in tasks) s", "", "",
                   " / ".join(f"{v:.1f}" for v in there["cpu_per_worker"].values()))
+        t.add_row("    CPU of each worker process in all s", "", "",
+                  " / ".join(f"{v:.1f}" for v in there["worker_process_cpu"].values()))
+        t.add_row("    CPU of the client + scheduler process s", "", "",
+                  f"{there['client_scheduler_cpu']:.1f}")
         comp = there["first_task_compile"]
         t.add_row("    compile on each worker s (first task)", "", "",
                   " / ".join(f"{v:.1f}" for v in comp.values()))
@@ -207,17 +239,23 @@ def report(results: dict) -> None:
                   f"{ring['solve_rest_seconds']:.1f}")
         t.add_row("    bytes back (packed tables)", "", "", f"{there['bytes_back']:,}")
         t.add_row("ratio (in-process / distributed)", "", "", f"{ring['ratio_total']:.2f}x")
+        t.add_row("two free cores (estimate from CPU seconds) s",
+                  f"{here['load'] + here['run_cpu']:.1f}", "",
+                  f"{ring['workers_free_cores_estimate']:.1f}")
+        t.add_row("ratio on two free cores (estimate)", "", "",
+                  f"{ring['ratio_free_cores_estimate']:.2f}x")
         t.add_row("first run (fills a cold cache), --workers 2 s", "", "",
                   f"{cold['total']:.1f}")
         console.print(t)
     sweep = results.get("sweep")
     if sweep:
         t = Table(title="24-point sweep of the paper problems (batch, whole command)")
-        for col in ("", "seconds", "cases"):
+        for col in ("", "seconds", "CPU s (all processes)", "cases"):
             t.add_column(col, justify="left" if not col else "right")
         for name in ("--jobs 2", "--workers 2"):
-            t.add_row(name, f"{sweep[name]['seconds']:.1f}", str(sweep[name]["cases"]))
-        t.add_row("ratio (jobs / workers)", f"{sweep['ratio_jobs_over_workers']:.2f}x", "")
+            t.add_row(name, f"{sweep[name]['seconds']:.1f}", f"{sweep[name]['cpu']:.1f}",
+                      str(sweep[name]["cases"]))
+        t.add_row("ratio (jobs / workers)", f"{sweep['ratio_jobs_over_workers']:.2f}x", "", "")
         console.print(t)
 
 
@@ -240,6 +278,7 @@ def main() -> None:
         results["ring"] = bench_ring(args.rooms, args.cells, args.values)
     if not args.skip_sweep:
         results["sweep"] = bench_sweep()
+    results["load_average_at_end"] = os.getloadavg()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2))

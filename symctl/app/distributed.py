@@ -19,6 +19,7 @@ are written only once every result is in (atomically, `symctl.files`).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import logging
 import os
 import time
@@ -45,6 +46,7 @@ from symctl.app.cluster import ClusterChoice
 from symctl.app.decompose_run import Measured, measured
 from symctl.app.jobs import CompareReport, Written, default_output, source_path
 from symctl.errors import BadInput, ProblemError, ResourceError
+from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.remote import (
@@ -57,6 +59,7 @@ from symctl.pipeline.remote import (
     plan_groups,
     preload,
     solve_subsystem,
+    solve_subsystems,
 )
 from symctl.pipeline.resources import BASE_BYTES, estimate, guard_tasks, human
 from symctl.pipeline.run import DecompositionResult, Progress, no_progress
@@ -227,34 +230,74 @@ def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
                 client.scatter(problem.plan, broadcast=True))
     if warm is not None and jobs:
         _warm_workers(client, jobs[0][0], warm, *scattered[id(jobs[0][0])])
-    futures: dict[str, Future[Any]] = {}
     owners: dict[str, list[tuple[int, Group]]] = {}
-    for j, ((problem, _), groups) in enumerate(zip(jobs, plans, strict=True)):
-        text, plan = scattered[id(problem)]
+    for j, groups in enumerate(plans):
         for g in groups:
             owners.setdefault(g.key, []).append((j, g))
-            if g.key not in futures:
-                futures[g.key] = client.submit(solve_subsystem, _task(problem, g, keep_tables),
-                                               plan, text, key=g.key, retries=RETRIES,
-                                               pure=False)
+    members: dict[str, list[str]] = {}     # a chunk's key -> its groups' keys
+    futures: list[Future[Any]] = []
+    for chunk in _chunks([(key, jobs[js[0][0]][0], js[0][1]) for key, js in owners.items()],
+                         len(client.scheduler_info()["workers"])):
+        problem = chunk[0][1]
+        text, plan = scattered[id(problem)]
+        tasks = [_task(problem, g, keep_tables) for _, _, g in chunk]
+        keys = [key for key, _, _ in chunk]
+        ckey = keys[0] if len(keys) == 1 else "symctl-chunk-" + hashlib.sha256(
+            " ".join(keys).encode()).hexdigest()[:32]
+        futures.append(client.submit(solve_subsystems, tasks, plan, text, key=ckey,
+                                     retries=RETRIES, pure=False))
+        members[ckey] = keys
     outcomes: dict[str, SubsystemOutcome] = {}
     done = [0] * len(jobs)
     totals = [len(problem.decompositions[name]) for problem, name in jobs]
-    by_future = {str(f.key): k for k, f in futures.items()}
 
     def finished(future: Future[Any], value: Any) -> None:
-        key = by_future[str(future.key)]
-        outcome = _outcome(value, owners[key][0][1], jobs[owners[key][0][0]][0])
-        outcomes[key] = outcome
-        if on_outcome is not None:
-            on_outcome(key, outcome)
-        for j, g in owners[key]:
-            done[j] += len(g.members)
+        keys = members[str(future.key)]
+        values = value if isinstance(value, list) else [value] * len(keys)
+        for key, one in zip(keys, values, strict=True):
+            outcome = _outcome(one, owners[key][0][1], jobs[owners[key][0][0]][0])
+            outcomes[key] = outcome
+            if on_outcome is not None:
+                on_outcome(key, outcome)
+            for j, g in owners[key]:
+                done[j] += len(g.members)
+        for j in sorted({j for key in keys for j, _ in owners[key]}):
             progress(jobs[j][1], done[j], totals[j])
 
-    stream(client, list(futures.values()), finished)
+    stream(client, futures, finished)
     return [assemble(problem, name, groups, outcomes)
             for (problem, name), groups in zip(jobs, plans, strict=True)]
+
+
+CHUNK_PAIRS = 10**6
+"""(cell, input) pairs of small subsystems run as one task (about a second of work): the
+scheduler's and the client's cost per task is then paid per chunk, not per subsystem."""
+CHUNKS_PER_WORKER = 4
+"""Chunks are also kept to at most 1/(this x workers) of the subsystems, so that every
+worker has several to take (a worker that is slower, or lost, holds less back)."""
+
+
+def _chunks(groups: list[tuple[str, Problem, Group]],
+            workers: int) -> list[list[tuple[str, Problem, Group]]]:
+    """The distinct subsystems (key, problem, group) cut into tasks, in order: consecutive
+    small subsystems of one problem share a task up to `CHUNK_PAIRS` pairs; a larger one
+    is a task alone."""
+    most = max(1, len(groups) // (CHUNKS_PER_WORKER * max(1, workers)))
+    out: list[list[tuple[str, Problem, Group]]] = []
+    pairs = 0
+    for item in groups:
+        _, problem, g = item
+        sub = problem.decompositions[g.decomposition][g.members[0]]
+        n = count_of(sub.shape(problem.cells)) * count_of(sub.input_shape(problem.values))
+        last = out[-1] if out else None
+        if (last is None or last[0][1] is not problem or len(last) >= most
+                or pairs + n > CHUNK_PAIRS):
+            out.append([item])
+            pairs = n
+        else:
+            last.append(item)
+            pairs += n
+    return out
 
 
 def _task(problem: Problem, group: Group, keep_tables: bool) -> SubsystemTask:

@@ -194,6 +194,12 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
         peak_growth=None if before is None or peak is None else max(0, peak - before))
 
 
+def solve_subsystems(tasks: list[SubsystemTask], plan: ReachPlan | None = None,
+                     text: ProblemText | None = None) -> list[SubsystemOutcome]:
+    """`solve_subsystem` on each of `tasks` in turn: small subsystems travel as one task."""
+    return [solve_subsystem(task, plan, text) for task in tasks]
+
+
 def preload() -> None:
     """A task that does nothing: unpickling it imports this module (numpy, numba, the
     kernels' modules) on a worker before its first real task arrives."""
