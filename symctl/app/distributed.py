@@ -465,8 +465,10 @@ def _source_problem(client: Client, source: Problem | str | Path, cells: int | N
 
 def compare_on(choice: ClusterChoice, source: Problem | str | Path, names: list[str] | None, *,
                cells: int | None = None, values: int | None = None,
-               progress: Progress = no_progress, force: bool = False) -> CompareReport:
-    """`symctl.app.jobs.compare_job` with the subsystems spread over the cluster."""
+               progress: Progress = no_progress, force: bool = False,
+               checks: bool = True) -> CompareReport:
+    """`symctl.app.jobs.compare_job` with the subsystems spread over the cluster (the
+    checks, unless `checks` is False, run here)."""
     from symctl.pipeline.compare import compare_all
     from symctl.pipeline.remote import needs_tables
     from symctl.pipeline.resources import guard_results
@@ -476,8 +478,12 @@ def compare_on(choice: ClusterChoice, source: Problem | str | Path, names: list[
         chosen = select(problem, names)
         guard_results(problem, chosen, force=force)
         results = solve(client, [(problem, n) for n in chosen], progress=progress, force=force,
-                        keep_tables=needs_tables(problem, chosen))
-    return CompareReport(problem, results, compare_all(problem, results))
+                        keep_tables=checks and needs_tables(problem, chosen))
+    if not checks:
+        return CompareReport(problem, results, [], checked=False)
+    t0 = time.perf_counter()
+    found = compare_all(problem, results, progress)
+    return CompareReport(problem, results, found, {"checks": time.perf_counter() - t0})
 
 
 def synthesize_on(choice: ClusterChoice, source: Problem | str | Path, names: list[str] | None,

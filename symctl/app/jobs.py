@@ -178,7 +178,7 @@ def compare_job(source: Problem | str | Path, names: list[str] | None, *, cells:
         from symctl.app.distributed import compare_on
 
         return compare_on(cluster, source, names, cells=cells, values=values,
-                          progress=progress, force=force)
+                          progress=progress, force=force, checks=checks)
     return api.compare(as_problem(source, cells, values), names, checks=checks,
                        progress=progress, force=force)
 

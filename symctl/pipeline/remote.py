@@ -39,7 +39,7 @@ from symctl.model.problem import Problem, build_problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem, sharing_key
 from symctl.pipeline.attract import subsystem_masks, synthesize_for
-from symctl.pipeline.compare import ENUMERATION_LIMIT
+from symctl.pipeline.compare import assumption2_map
 from symctl.pipeline.resources import peak_rss, reset_peak
 from symctl.pipeline.run import DecompositionResult, SubsystemResult, composed_domain_size
 from symctl.pipeline.steps import worst_case_steps
@@ -244,10 +244,12 @@ def group_tasks(problem: Problem, groups: list[Group]) -> list[tuple[str, Subsys
 
 
 def needs_tables(problem: Problem, names: list[str]) -> bool:
-    """Whether `symctl.pipeline.compare.compare_all` will enumerate pairs, and so needs the
-    row tables back (more than one decomposition, |P| x |V| small enough)."""
-    size = problem.total_cells() * problem.total_inputs()
-    return len(names) > 1 and size <= ENUMERATION_LIMIT
+    """Whether `symctl.pipeline.compare.compare_all` will check a pair of the decompositions
+    `names` (two related by Assumption 2), and so needs the row tables back: its checks
+    count from them (factored, whatever the size of P, or by enumerating P x V)."""
+    subs = [list(problem.decompositions[n]) for n in names]
+    return any(a != b and assumption2_map(subs[b], subs[a]) is not None
+               for a in range(len(subs)) for b in range(len(subs)))
 
 
 def assemble(problem: Problem, name: str, groups: list[Group],

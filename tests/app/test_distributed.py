@@ -149,6 +149,8 @@ def test_a_batch_on_a_scheduler_reports_each_file(cluster, tmp_path):
     here, there = (run("compare", CASE1, "--cells", "5", "--json", *w)
                    for w in ([], ["--scheduler", address]))
     assert without_seconds(json.loads(there.stdout)) == without_seconds(json.loads(here.stdout))
+    quick = run("compare", CASE1, "--cells", "5", "--json", "--no-checks", "--scheduler", address)
+    assert quick.exit_code == 0 and json.loads(quick.stdout)["checks"] == []
 
 
 def test_a_scheduler_that_is_not_there_is_exit_2_within_seconds():
@@ -307,6 +309,19 @@ def test_ctrl_c_cancels_the_futures_and_writes_nothing(cluster, tmp_path):
         while any(client.processing().values()) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not any(client.processing().values())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", [["synthesize", CASE1, "-o", "out.h5"],
+                                     ["batch", CASE1, "--json", "out.json"]])
+def test_every_command_on_a_scheduler_that_is_not_there_is_exit_2(command, tmp_path,
+                                                                  monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    t0 = time.monotonic()
+    r = run(*command, "--scheduler", "tcp://127.0.0.1:1")
+    assert r.exit_code == 2 and time.monotonic() - t0 < 10
+    assert "--scheduler tcp://127.0.0.1:1: no dask scheduler answered" in r.output
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.slow

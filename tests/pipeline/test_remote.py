@@ -101,11 +101,13 @@ def test_user_errors_come_back_as_values_and_pickle_whole():
     assert pickle.loads(pickle.dumps(err)).issues == err.issues
 
 
-def test_tables_come_back_only_when_the_comparison_enumerates():
+def test_tables_come_back_only_when_a_pair_is_checked():
+    """The checks count from the row tables (factored whatever |P|, or enumerated): they
+    come back when two of the decompositions are related by Assumption 2."""
     case1 = bundled("paper_case1.yaml", cells=5)
     assert needs_tables(case1, ["centralized", "overlapping"])
     assert not needs_tables(case1, ["overlapping"])
-    assert not needs_tables(bundled("paper_case2.yaml"), ["overlapping", "local"])  # 10**20 cells
+    assert needs_tables(bundled("paper_case2.yaml"), ["overlapping", "local"])  # 10**20 cells
     got, _ = _through_tasks(case1, "overlapping", keep_tables=False)
     assert all(r.abstraction is None for r in got.subsystems)
     assert_same_result(got, run_decomposition(case1, "overlapping"))
