@@ -135,15 +135,18 @@ def in_subprocess(kind: str, spec: dict, threads: int | None = None) -> dict:
     return result
 
 
-def bench_ring(rooms: int, cells: int, values: int) -> dict:
+def bench_ring(rooms: int, cells: int, values: int, skip_cold: bool = False) -> dict:
     GENERATED.mkdir(parents=True, exist_ok=True)
     path = GENERATED / f"hetring{rooms}_c{cells}_v{values}.yaml"
     path.write_text(heterogeneous_ring(rooms, cells, values))
     spec = {"file": str(path), "workers": 2}
-    print(f"ring of {rooms} rooms, lambda_T={cells}, lambda_u={values}: first run "
-          "(--workers 2, fills the Numba cache if it is cold) ...", flush=True)
-    cold = in_subprocess("workers", spec)
-    print(f"  {cold['total']:.1f} s (load {os.getloadavg()[0]:.1f}); in-process ...", flush=True)
+    print(f"ring of {rooms} rooms, lambda_T={cells}, lambda_u={values}", flush=True)
+    cold = None
+    if not skip_cold:
+        print("first run (--workers 2, fills the Numba cache if it is cold) ...", flush=True)
+        cold = in_subprocess("workers", spec)
+        print(f"  {cold['total']:.1f} s (load {os.getloadavg()[0]:.1f})", flush=True)
+    print("in-process ...", flush=True)
     here = in_subprocess("inprocess", spec)
     print(f"  {here['total']:.1f} s (load {os.getloadavg()[0]:.1f}); in-process, one Numba "
           "thread ...", flush=True)
@@ -153,7 +156,8 @@ def bench_ring(rooms: int, cells: int, values: int) -> dict:
     there = in_subprocess("workers", spec)
     print(f"  {there['total']:.1f} s (load {os.getloadavg()[0]:.1f})", flush=True)
     assert here["subsystem_domains_sum"] == there["subsystem_domains_sum"] == \
-        cold["subsystem_domains_sum"] == single["subsystem_domains_sum"], "the runs disagree"
+        single["subsystem_domains_sum"], "the runs disagree"
+    assert cold is None or cold["subsystem_domains_sum"] == here["subsystem_domains_sum"]
     busiest = max(there["busy_per_worker"].values())
     rest = there["solve"] - busiest
     # what the run would take with two free cores: its serial parts, and the busier
@@ -165,7 +169,8 @@ def bench_ring(rooms: int, cells: int, values: int) -> dict:
             "ratio_total": here["total"] / there["total"],
             "ratio_run": here["total"] / there["run"],
             "solve_rest_seconds": rest, "workers_free_cores_estimate": free,
-            "ratio_free_cores_estimate": (here["load"] + here["run_cpu"]) / free}
+            "ratio_free_cores_estimate": (single["load"] + single["run_cpu"]) / free,
+            "ratio_one_thread": single["total"] / there["total"]}
 
 
 def bench_sweep() -> dict:
@@ -206,7 +211,7 @@ def report(results: dict) -> None:
     console = Console(width=150)
     ring = results.get("ring")
     if ring:
-        here, there, cold = ring["in_process"], ring["workers"], ring["cold_workers"]
+        here, there, cold = ring["in_process"], ring["workers"], ring["cold_workers"] or {}
         single = ring["in_process_one_thread"]
         t = Table(title=f"heterogeneous ring, {ring['rooms']} rooms, λT={ring['cells']}, "
                   f"λu={ring['values']}, overlapping (warm Numba cache)")
@@ -239,13 +244,16 @@ def report(results: dict) -> None:
                   f"{ring['solve_rest_seconds']:.1f}")
         t.add_row("    bytes back (packed tables)", "", "", f"{there['bytes_back']:,}")
         t.add_row("ratio (in-process / distributed)", "", "", f"{ring['ratio_total']:.2f}x")
-        t.add_row("two free cores (estimate from CPU seconds) s",
-                  f"{here['load'] + here['run_cpu']:.1f}", "",
+        t.add_row("two free cores (estimate from CPU seconds) s", "",
+                  f"{single['load'] + single['run_cpu']:.1f}",
                   f"{ring['workers_free_cores_estimate']:.1f}")
-        t.add_row("ratio on two free cores (estimate)", "", "",
+        t.add_row("ratio on two free cores (estimate, against 1 thread)", "", "",
                   f"{ring['ratio_free_cores_estimate']:.2f}x")
-        t.add_row("first run (fills a cold cache), --workers 2 s", "", "",
-                  f"{cold['total']:.1f}")
+        t.add_row("ratio (in-process 1 thread / distributed)", "", "",
+                  f"{ring['ratio_one_thread']:.2f}x")
+        if cold:
+            t.add_row("first run (fills a cold cache), --workers 2 s", "", "",
+                      f"{cold['total']:.1f}")
         console.print(t)
     sweep = results.get("sweep")
     if sweep:
@@ -266,6 +274,8 @@ def main() -> None:
     ap.add_argument("--values", type=int, default=5)
     ap.add_argument("--skip-ring", action="store_true")
     ap.add_argument("--skip-sweep", action="store_true")
+    ap.add_argument("--skip-cold", action="store_true",
+                    help="no first run to fill the Numba cache (it is warm already)")
     ap.add_argument("--out", default=str(ROOT / "bench" / "distributed.json"))
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -275,7 +285,7 @@ def main() -> None:
         return
     results: dict = {}
     if not args.skip_ring:
-        results["ring"] = bench_ring(args.rooms, args.cells, args.values)
+        results["ring"] = bench_ring(args.rooms, args.cells, args.values, args.skip_cold)
     if not args.skip_sweep:
         results["sweep"] = bench_sweep()
     results["load_average_at_end"] = os.getloadavg()

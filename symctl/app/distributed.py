@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import dask
 from distributed import Client, Future, LocalCluster, fire_and_forget, wait
 from distributed.scheduler import KilledWorker
 
@@ -85,10 +86,13 @@ def connect(choice: ClusterChoice) -> Iterator[Client]:
     try:
         if choice.workers is not None:
             threads = max(1, (os.cpu_count() or 1) // choice.workers)
-            with LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
-                              host="127.0.0.1", scheduler_port=0, dashboard_address=None,
-                              silence_logs=logging.CRITICAL,
-                              env={"NUMBA_NUM_THREADS": str(threads)}) as cluster, \
+            # dask's statistical profiler samples each task's stack every 10 ms (holding
+            # the GIL): about a tenth of a small subsystem's time on a busy worker
+            with dask.config.set({"distributed.worker.profile.enabled": False}), \
+                    LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
+                                 host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                                 silence_logs=logging.CRITICAL,
+                                 env={"NUMBA_NUM_THREADS": str(threads)}) as cluster, \
                     Client(cluster) as client:
                 yield client
             return

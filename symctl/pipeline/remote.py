@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from symctl.collect import paused_collection
 from symctl.errors import BadInput, FormatError, ProblemError, ResourceError
 from symctl.kernels.abstraction import RowTables
 from symctl.model.plan import ReachPlan
@@ -97,7 +98,8 @@ def compiled(problem: ProblemText, plan: ReachPlan | None = None) -> Problem:
     if plan is None:
         result = compile_problem(flat)
     else:
-        built = build_problem(flat)
+        with paused_collection():  # `symctl.collect`, as compile_problem does
+            built = build_problem(flat)
         if len(plan.reads) != len(built.dynamics):
             raise BadInput(f"{problem.file}: the reach plan sent along does not fit this "
                            "problem (a client and a worker of different symctl versions?)")
@@ -196,8 +198,11 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
 
 def solve_subsystems(tasks: list[SubsystemTask], plan: ReachPlan | None = None,
                      text: ProblemText | None = None) -> list[SubsystemOutcome]:
-    """`solve_subsystem` on each of `tasks` in turn: small subsystems travel as one task."""
-    return [solve_subsystem(task, plan, text) for task in tasks]
+    """`solve_subsystem` on each of `tasks` in turn: small subsystems travel as one task.
+    The cyclic collector is paused meanwhile, as `run_decomposition` pauses it in-process
+    (`symctl.collect`: a worker holds the built problem, many small objects)."""
+    with paused_collection():
+        return [solve_subsystem(task, plan, text) for task in tasks]
 
 
 def preload() -> None:
