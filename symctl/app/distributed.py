@@ -18,6 +18,8 @@ are written only once every result is in (atomically, `symctl.files`).
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import logging
 import os
 import time
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import dask
 from distributed import Client, Future, LocalCluster, fire_and_forget, wait
 from distributed.scheduler import KilledWorker
 
@@ -41,9 +44,12 @@ from symctl.app.batch import (
     run_text,
 )
 from symctl.app.cluster import ClusterChoice
+from symctl.app.decompose_run import Measured, measured
 from symctl.app.jobs import CompareReport, Written, default_output, source_path
 from symctl.errors import BadInput, ProblemError, ResourceError
+from symctl.model.grid import count_of
 from symctl.model.problem import Problem
+from symctl.model.subsystem import Subsystem
 from symctl.pipeline.remote import (
     Group,
     ProblemText,
@@ -54,6 +60,7 @@ from symctl.pipeline.remote import (
     plan_groups,
     preload,
     solve_subsystem,
+    solve_subsystems,
 )
 from symctl.pipeline.resources import BASE_BYTES, estimate, guard_tasks, human
 from symctl.pipeline.run import DecompositionResult, Progress, no_progress
@@ -79,10 +86,13 @@ def connect(choice: ClusterChoice) -> Iterator[Client]:
     try:
         if choice.workers is not None:
             threads = max(1, (os.cpu_count() or 1) // choice.workers)
-            with LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
-                              host="127.0.0.1", scheduler_port=0, dashboard_address=None,
-                              silence_logs=logging.CRITICAL,
-                              env={"NUMBA_NUM_THREADS": str(threads)}) as cluster, \
+            # dask's statistical profiler samples each task's stack every 10 ms (holding
+            # the GIL): about a tenth of a small subsystem's time on a busy worker
+            with dask.config.set({"distributed.worker.profile.enabled": False}), \
+                    LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
+                                 host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                                 silence_logs=logging.CRITICAL,
+                                 env={"NUMBA_NUM_THREADS": str(threads)}) as cluster, \
                     Client(cluster) as client:
                 yield client
             return
@@ -122,10 +132,12 @@ def worker_memory_limit(client: Client) -> int | None:
 
 
 def stream(client: Client, futures: Sequence[Future[Any]],
-           on_done: Callable[[Future[Any]], None]) -> None:
-    """Call `on_done` on each future as it finishes.  ResourceError if the scheduler has
-    had no worker for `WORKER_WAIT` seconds; on any exception (Ctrl-C included) every
-    unfinished future is cancelled before it propagates."""
+           on_done: Callable[[Future[Any], Any], None]) -> None:
+    """Call ``on_done(future, value)`` on each future as it finishes, `value` its result or,
+    if it failed, its exception.  The results of the futures that finished together are
+    fetched in one request (not one round trip per future).  ResourceError if the
+    scheduler has had no worker for `WORKER_WAIT` seconds; on any exception (Ctrl-C
+    included) every unfinished future is cancelled before it propagates."""
     pending = set(futures)
     alone_since: float | None = None
     try:
@@ -141,12 +153,25 @@ def stream(client: Client, futures: Sequence[Future[Any]],
                     raise _no_workers(client) from None
                 continue
             pending = set(still)
+            ok = [f for f in done if f.status == "finished"]
+            for future, value in zip(ok, client.gather(ok) if ok else [], strict=True):
+                on_done(future, value)
             for future in done:
-                on_done(future)
+                if future.status != "finished":
+                    on_done(future, _failure(future))
     except BaseException:
         if pending:
             client.cancel(list(pending), force=True)
         raise
+
+
+def _failure(future: Future[Any]) -> BaseException:
+    """The exception of a future that did not finish (a cancelled one: CancelledError)."""
+    try:
+        exc = future.exception()
+    except BaseException as cancelled:
+        return cancelled
+    return exc if isinstance(exc, BaseException) else RuntimeError(f"{future.key} failed")
 
 
 # --- decompositions: one task per distinct subsystem ---------------------------------------
@@ -191,60 +216,174 @@ def run_decompositions(client: Client, tasks: Sequence[DecompositionTask], *,
 
 def solve(client: Client, jobs: Sequence[tuple[Problem, str]], *,
           progress: Progress = no_progress, force: bool = False, keep_tables: bool = False,
-          on_outcome: Callable[[SubsystemOutcome], None] | None = None
-          ) -> list[DecompositionResult]:
+          on_outcome: Callable[[str, SubsystemOutcome], None] | None = None,
+          warm: str | None = None) -> list[DecompositionResult]:
     """The decompositions `jobs` (compiled problem, name) of `run_decompositions`;
-    `on_outcome` sees each task's outcome (its worker and seconds: benchmarks)."""
+    `on_outcome` sees each task's key and outcome (its worker, seconds and peak memory).
+    With `warm`, every worker first runs that decomposition of the first job's problem
+    once, untimed (it loads the kernels, as `symctl.app.decompose_run.run_all` does)."""
     plans = [plan_groups(problem, name) for problem, name in jobs]
     limit = worker_memory_limit(client)
     for (problem, _), groups in zip(jobs, plans, strict=True):
         guard_tasks(problem, group_tasks(problem, groups), limit, force=force)
     scattered: dict[int, tuple[Future[Any], Future[Any]]] = {}   # text and plan, once
-    futures: dict[str, Future[Any]] = {}
-    owners: dict[str, list[tuple[int, Group]]] = {}
-    for j, ((problem, name), groups) in enumerate(zip(jobs, plans, strict=True)):
+    for problem, _ in jobs:
         if id(problem) not in scattered:
             scattered[id(problem)] = (
                 client.scatter(ProblemText.of(problem), broadcast=True),
                 client.scatter(problem.plan, broadcast=True))
-        text, plan = scattered[id(problem)]
+    if warm is not None and jobs:
+        _warm_workers(client, jobs[0][0], warm, *scattered[id(jobs[0][0])])
+    owners: dict[str, list[tuple[int, Group]]] = {}
+    for j, groups in enumerate(plans):
         for g in groups:
             owners.setdefault(g.key, []).append((j, g))
-            if g.key not in futures:
-                task = SubsystemTask(None, name, g.members[0], keep_tables)
-                futures[g.key] = client.submit(solve_subsystem, task, plan, text, key=g.key,
-                                               retries=RETRIES, pure=False)
+    members: dict[str, list[str]] = {}     # a chunk's key -> its groups' keys
+    futures: list[Future[Any]] = []
+    for chunk in _chunks([(key, jobs[js[0][0]][0], js[0][1]) for key, js in owners.items()],
+                         len(client.scheduler_info()["workers"])):
+        problem = chunk[0][1]
+        text, plan = scattered[id(problem)]
+        tasks = [_task(problem, g, keep_tables) for _, _, g in chunk]
+        keys = [key for key, _, _ in chunk]
+        ckey = keys[0] if len(keys) == 1 else "symctl-chunk-" + hashlib.sha256(
+            " ".join(keys).encode()).hexdigest()[:32]
+        futures.append(client.submit(solve_subsystems, tasks, plan, text, key=ckey,
+                                     retries=RETRIES, pure=False))
+        members[ckey] = keys
     outcomes: dict[str, SubsystemOutcome] = {}
     done = [0] * len(jobs)
     totals = [len(problem.decompositions[name]) for problem, name in jobs]
-    by_future = {str(f.key): k for k, f in futures.items()}
 
-    def finished(future: Future[Any]) -> None:
-        key = by_future[str(future.key)]
-        outcome = _outcome(future, owners[key][0][1], jobs[owners[key][0][0]][0])
-        outcomes[key] = outcome
-        if on_outcome is not None:
-            on_outcome(outcome)
-        for j, g in owners[key]:
-            done[j] += len(g.members)
+    def finished(future: Future[Any], value: Any) -> None:
+        keys = members[str(future.key)]
+        values = value if isinstance(value, list) else [value] * len(keys)
+        for key, one in zip(keys, values, strict=True):
+            outcome = _outcome(one, owners[key][0][1], jobs[owners[key][0][0]][0])
+            outcomes[key] = outcome
+            if on_outcome is not None:
+                on_outcome(key, outcome)
+            for j, g in owners[key]:
+                done[j] += len(g.members)
+        for j in sorted({j for key in keys for j, _ in owners[key]}):
             progress(jobs[j][1], done[j], totals[j])
 
-    stream(client, list(futures.values()), finished)
+    stream(client, futures, finished)
     return [assemble(problem, name, groups, outcomes)
             for (problem, name), groups in zip(jobs, plans, strict=True)]
 
 
-def _outcome(future: Future[Any], group: Group, problem: Problem) -> SubsystemOutcome:
+CHUNK_PAIRS = 10**6
+"""(cell, input) pairs of small subsystems run as one task (about a second of work): the
+scheduler's and the client's cost per task is then paid per chunk, not per subsystem."""
+CHUNKS_PER_WORKER = 4
+"""Chunks are also kept to at most 1/(this x workers) of the subsystems, so that every
+worker has several to take (a worker that is slower, or lost, holds less back)."""
+
+
+def _chunks(groups: list[tuple[str, Problem, Group]],
+            workers: int) -> list[list[tuple[str, Problem, Group]]]:
+    """The distinct subsystems (key, problem, group) cut into tasks, in order: consecutive
+    small subsystems of one problem share a task up to `CHUNK_PAIRS` pairs; a larger one
+    is a task alone."""
+    most = max(1, len(groups) // (CHUNKS_PER_WORKER * max(1, workers)))
+    out: list[list[tuple[str, Problem, Group]]] = []
+    pairs = 0
+    for item in groups:
+        _, problem, g = item
+        sub = problem.decompositions[g.decomposition][g.members[0]]
+        n = count_of(sub.shape(problem.cells)) * count_of(sub.input_shape(problem.values))
+        last = out[-1] if out else None
+        if (last is None or last[0][1] is not problem or len(last) >= most
+                or pairs + n > CHUNK_PAIRS):
+            out.append([item])
+            pairs = n
+        else:
+            last.append(item)
+            pairs += n
+    return out
+
+
+def _task(problem: Problem, group: Group, keep_tables: bool) -> SubsystemTask:
+    """The task of `group`; its subsystem travels as index sets (a worker builds the
+    problem from the file's text, which need not hold this decomposition)."""
+    subs = problem.decompositions[group.decomposition]
+    return SubsystemTask(None, group.decomposition, group.members[0], keep_tables,
+                         subsystem=subs[group.members[0]], count=len(subs))
+
+
+def _warm_workers(client: Client, problem: Problem, name: str, text: Future[Any],
+                  plan: Future[Any]) -> None:
+    """Run decomposition `name` once on every worker (pinned there), untimed; its errors
+    are left to the real run to report."""
+    futures = [client.submit(solve_subsystem, _task(problem, g, False), plan, text,
+                             key=f"{g.key}-warm-{k}", workers=[address],
+                             allow_other_workers=False, pure=False)
+               for k, address in enumerate(client.scheduler_info()["workers"])
+               for g in plan_groups(problem, name)]
+    stream(client, futures, lambda future, value: None)
+
+
+def _outcome(value: Any, group: Group, problem: Problem) -> SubsystemOutcome:
+    """The outcome a task returned; its user error, or an error naming the subsystem if the
+    task was lost, is raised."""
     label = problem.decompositions[group.decomposition][group.members[0]].label
-    try:
-        outcome: SubsystemOutcome = future.result()
-    except KilledWorker as exc:
+    if isinstance(value, KilledWorker):
         raise ResourceError(f"{problem.flat.file}: subsystem {label} of decomposition "
                             f"{group.decomposition!r} was lost with every worker that ran it "
-                            f"(killed, e.g. out of memory): {exc}") from None
+                            f"(killed, e.g. out of memory): {value}") from None
+    if isinstance(value, BaseException):
+        raise value
+    outcome: SubsystemOutcome = value
     if outcome.error is not None:
         raise outcome.error
     return outcome
+
+
+# --- the candidates of `symctl decompose --run` -----------------------------------------------
+
+def candidates_on(choice: ClusterChoice, problem: Problem,
+                  tasks: Sequence[tuple[str, tuple[Subsystem, ...]]], *,
+                  progress: Progress = no_progress, force: bool = False
+                  ) -> list[tuple[DecompositionResult, Measured] | None]:
+    """`symctl.app.decompose_run.run_all` on the cluster: the distinct subsystems of every
+    candidate are tasks, all candidates at once (a subsystem two candidates share runs
+    once); each worker first runs the first (cheapest) candidate untimed.  None for a
+    candidate with a subsystem larger than the smallest worker's memory limit (not sent).
+
+    A candidate's seconds are its distinct subsystems' abstract and synthesize seconds on
+    the workers plus the count here (what the candidate costs alone, not the cluster's
+    wall time); its peak is the largest growth of a worker's peak RSS over its tasks."""
+    from symctl.pipeline.resources import subsystem_need
+
+    with connect(choice) as client:
+        warm_up(client)
+        limit = worker_memory_limit(client)
+        fits = [force or not limit or all(subsystem_need(problem, s).total() <= limit
+                                          for s in subs) for _, subs in tasks]
+        chosen = [t for t, ok in zip(tasks, fits, strict=True) if ok]
+        if not chosen:
+            return [None] * len(tasks)
+        with_all = dataclasses.replace(problem, decompositions=dict(chosen))
+        names = [name for name, _ in chosen]
+        peaks: dict[str, int | None] = {}
+        finished: set[str] = set()
+
+        def seen(name: str, done: int, total: int) -> None:
+            if done == total:
+                finished.add(name)
+                progress("decompose --run", len(finished), len(names))
+
+        results = solve(client, [(with_all, n) for n in names], progress=seen, force=force,
+                        keep_tables=len(names) > 1, warm=names[0],
+                        on_outcome=lambda key, out: peaks.__setitem__(key, out.peak_growth))
+    by_name = {}
+    for name, result in zip(names, results, strict=True):
+        growths = [peaks[g.key] for g in plan_groups(with_all, name)]
+        known = [g for g in growths if g is not None]
+        by_name[name] = (result, measured(with_all, result, sum(result.seconds.values()),
+                                          max(known) if known else None))
+    return [by_name[name] if ok else None for (name, _), ok in zip(tasks, fits, strict=True)]
 
 
 # --- batches and sweeps: one task per problem file x sweep point ---------------------------
@@ -274,13 +413,15 @@ def run_batch_on(client: Client, paths: list[str], sweep: list[str] | None = Non
     if done:
         progress("batch", done, len(points))
 
-    def finished(future: Future[Any]) -> None:
+    def finished(future: Future[Any], value: Any) -> None:
         nonlocal done
         for k in owners[str(future.key)]:
-            try:
-                results[k] = future.result()
-            except Exception as exc:   # a lost task: that file's error, the batch goes on
-                results[k] = load_error(points[k], exc, "(run)")
+            if isinstance(value, Exception):   # a lost task: that file's error, the batch goes on
+                results[k] = load_error(points[k], value, "(run)")
+            elif isinstance(value, BaseException):
+                raise value
+            else:
+                results[k] = value
             done += 1
         progress("batch", done, len(points))
 
@@ -328,8 +469,10 @@ def _source_problem(client: Client, source: Problem | str | Path, cells: int | N
 
 def compare_on(choice: ClusterChoice, source: Problem | str | Path, names: list[str] | None, *,
                cells: int | None = None, values: int | None = None,
-               progress: Progress = no_progress, force: bool = False) -> CompareReport:
-    """`symctl.app.jobs.compare_job` with the subsystems spread over the cluster."""
+               progress: Progress = no_progress, force: bool = False,
+               checks: bool = True) -> CompareReport:
+    """`symctl.app.jobs.compare_job` with the subsystems spread over the cluster (the
+    checks, unless `checks` is False, run here)."""
     from symctl.pipeline.compare import compare_all
     from symctl.pipeline.remote import needs_tables
     from symctl.pipeline.resources import guard_results
@@ -339,8 +482,12 @@ def compare_on(choice: ClusterChoice, source: Problem | str | Path, names: list[
         chosen = select(problem, names)
         guard_results(problem, chosen, force=force)
         results = solve(client, [(problem, n) for n in chosen], progress=progress, force=force,
-                        keep_tables=needs_tables(problem, chosen))
-    return CompareReport(problem, results, compare_all(problem, results))
+                        keep_tables=checks and needs_tables(problem, chosen))
+    if not checks:
+        return CompareReport(problem, results, [], checked=False)
+    t0 = time.perf_counter()
+    found = compare_all(problem, results, progress)
+    return CompareReport(problem, results, found, {"checks": time.perf_counter() - t0})
 
 
 def synthesize_on(choice: ClusterChoice, source: Problem | str | Path, names: list[str] | None,

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from symctl.collect import paused_collection
 from symctl.errors import BadInput, FormatError, ProblemError, ResourceError
 from symctl.kernels.abstraction import RowTables
 from symctl.model.plan import ReachPlan
@@ -39,7 +40,8 @@ from symctl.model.problem import Problem, build_problem
 from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem, sharing_key
 from symctl.pipeline.attract import subsystem_masks, synthesize_for
-from symctl.pipeline.compare import ENUMERATION_LIMIT
+from symctl.pipeline.compare import assumption2_map
+from symctl.pipeline.resources import peak_rss, reset_peak
 from symctl.pipeline.run import DecompositionResult, SubsystemResult, composed_domain_size
 from symctl.pipeline.steps import worst_case_steps
 from symctl.pipeline.synthesize import SubsystemController
@@ -96,7 +98,8 @@ def compiled(problem: ProblemText, plan: ReachPlan | None = None) -> Problem:
     if plan is None:
         result = compile_problem(flat)
     else:
-        built = build_problem(flat)
+        with paused_collection():  # `symctl.collect`, as compile_problem does
+            built = build_problem(flat)
         if len(plan.reads) != len(built.dynamics):
             raise BadInput(f"{problem.file}: the reach plan sent along does not fit this "
                            "problem (a client and a worker of different symctl versions?)")
@@ -110,13 +113,19 @@ def compiled(problem: ProblemText, plan: ReachPlan | None = None) -> Problem:
 @dataclass(frozen=True)
 class SubsystemTask:
     """Abstract and synthesize subsystem `index` of `decomposition` (file order) of
-    `problem` (None: the text is sent apart, once per worker, see `solve_subsystem`)."""
+    `problem` (None: the text is sent apart, once per worker, see `solve_subsystem`).
+
+    A decomposition the file does not hold (a candidate of `symctl decompose`) travels as
+    its index sets: `subsystem`, one of `count` subsystems (a reach specification's
+    controllers depend on how many there are)."""
 
     problem: ProblemText | None
     decomposition: str
     index: int
     keep_tables: bool = False
     version: str = __version__
+    subsystem: Subsystem | None = None
+    count: int = 0
 
 
 @dataclass
@@ -134,6 +143,7 @@ class SubsystemOutcome:
     error: UserError | None = None
     value: np.ndarray | None = None          # reach specifications: steps to go per cell
     after: np.ndarray | None = None          # ... and after each allowed pair
+    peak_growth: int | None = None           # growth of the worker's peak RSS (None: unknown)
 
     def controller(self, abstraction: Abstraction | None) -> SubsystemController:
         """C*_sigma unpacked: ``allowed[c, v]`` and ``domain[c]`` as booleans."""
@@ -162,22 +172,37 @@ def solve_subsystem(task: SubsystemTask, plan: ReachPlan | None = None,
         source = text if text is not None else task.problem
         if source is None:
             raise BadInput("a subsystem task without its problem text")
-        t0, cpu0 = time.perf_counter(), time.thread_time()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         problem = compiled(source, plan)
-        sub = problem.decompositions[task.decomposition][task.index]
+        if task.subsystem is not None:
+            sub, count = task.subsystem, task.count
+        else:
+            sub = problem.decompositions[task.decomposition][task.index]
+            count = len(problem.decompositions[task.decomposition])
+        before = reset_peak()
         t1 = time.perf_counter()
         abstraction = abstract_subsystem(problem, sub)
         t2 = time.perf_counter()
-        ctl = synthesize_for(problem, sub, abstraction,
-                             len(problem.decompositions[task.decomposition]))
+        ctl = synthesize_for(problem, sub, abstraction, count)
         t3 = time.perf_counter()
+        peak = peak_rss()
     except (ProblemError, BadInput, FormatError, ResourceError) as exc:
         return SubsystemOutcome(worker=where, error=exc)
     return SubsystemOutcome(
         abstraction.shape, abstraction.input_shape, np.packbits(ctl.allowed, axis=1),
         np.packbits(ctl.domain), ctl.sweeps, abstraction.tables if task.keep_tables else None,
         {"compile": t1 - t0, "abstract": t2 - t1, "synthesize": t3 - t2,
-         "cpu": time.thread_time() - cpu0}, where, value=ctl.value, after=ctl.after)
+         "cpu": time.process_time() - cpu0}, where, value=ctl.value, after=ctl.after,
+        peak_growth=None if before is None or peak is None else max(0, peak - before))
+
+
+def solve_subsystems(tasks: list[SubsystemTask], plan: ReachPlan | None = None,
+                     text: ProblemText | None = None) -> list[SubsystemOutcome]:
+    """`solve_subsystem` on each of `tasks` in turn: small subsystems travel as one task.
+    The cyclic collector is paused meanwhile, as `run_decomposition` pauses it in-process
+    (`symctl.collect`: a worker holds the built problem, many small objects)."""
+    with paused_collection():
+        return [solve_subsystem(task, plan, text) for task in tasks]
 
 
 def preload() -> None:
@@ -224,10 +249,12 @@ def group_tasks(problem: Problem, groups: list[Group]) -> list[tuple[str, Subsys
 
 
 def needs_tables(problem: Problem, names: list[str]) -> bool:
-    """Whether `symctl.pipeline.compare.compare_all` will enumerate pairs, and so needs the
-    row tables back (more than one decomposition, |P| x |V| small enough)."""
-    size = problem.total_cells() * problem.total_inputs()
-    return len(names) > 1 and size <= ENUMERATION_LIMIT
+    """Whether `symctl.pipeline.compare.compare_all` will check a pair of the decompositions
+    `names` (two related by Assumption 2), and so needs the row tables back: its checks
+    count from them (factored, whatever the size of P, or by enumerating P x V)."""
+    subs = [list(problem.decompositions[n]) for n in names]
+    return any(a != b and assumption2_map(subs[b], subs[a]) is not None
+               for a in range(len(subs)) for b in range(len(subs)))
 
 
 def assemble(problem: Problem, name: str, groups: list[Group],
