@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import ast
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from fractions import Fraction
 
 from symctl.model.expr import rename_variables
@@ -52,15 +52,35 @@ class UnknownVariableError(KeyError, ValueError):
         return str(self.args[0]) if self.args else ""
 
 
-def intervals(box: Box) -> dict[str, Interval]:
-    """The box as intervals (ValueError naming a variable whose bounds are not an interval)."""
-    out = {}
-    for name, (lo, hi) in box.items():
-        try:
-            out[name] = Interval(lo, hi)
-        except ValueError as exc:
-            raise ValueError(f"bad bounds for {name!r}: {exc}") from exc
-    return out
+class _Intervals(Mapping[str, Interval]):
+    """A box as intervals, each made on first lookup: a row reads a few variables of a box
+    that may hold millions (a 1,000,000-room ring), so the box is never converted whole."""
+
+    def __init__(self, box: Box) -> None:
+        self.box = box
+        self.made: dict[str, Interval] = {}
+
+    def __getitem__(self, name: str) -> Interval:
+        found = self.made.get(name)
+        if found is None:
+            lo, hi = self.box[name]
+            try:
+                found = self.made[name] = Interval(lo, hi)
+            except ValueError as exc:
+                raise ValueError(f"bad bounds for {name!r}: {exc}") from exc
+        return found
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.box)
+
+    def __len__(self) -> int:
+        return len(self.box)
+
+
+def intervals(box: Box) -> Mapping[str, Interval]:
+    """The box as intervals, made on lookup (ValueError naming a variable whose bounds are
+    not an interval, when it is looked up)."""
+    return _Intervals(box)
 
 
 def lookup(env: Mapping[str, Interval], name: str) -> Interval:

@@ -310,7 +310,7 @@ def _prepare(expr: ast.expr, box: Mapping[str, tuple[float, float]], max_subboxe
              ) -> tuple[dict[str, Interval], list[str], sympy.Expr]:
     """Intervals of the box, the variables used (each checked to be in the box), f as sympy;
     raises if f itself cannot be enclosed on the box."""
-    env = intervals(box)
+    env = dict(intervals(box))
     used = _variables(expr)
     for name in used:
         lookup(env, name)

@@ -89,6 +89,13 @@ def _index_fn(node: ast.expr) -> IndexFn:
 
         def arithmetic(binding: Mapping[str, int]) -> int:
             a, b = left(binding), right(binding)
+            if type(a) is int and type(b) is int:  # one member: no numpy round trip
+                if divides and b == 0:
+                    raise NameError_(f"the index `{text}` divides by zero")
+                value = op(a, b)
+                if abs(value) > MAX_INDEX:
+                    raise NameError_(f"the index `{text}` is too large (over 2**62)")
+                return value
             if divides and np.any(np.asarray(b) == 0):
                 raise NameError_(f"the index `{text}` divides by zero")
             value = op(a, b)
