@@ -127,13 +127,18 @@ class Problem:
         return self.x_lo.tolist(), self.x_hi.tolist(), self.uw_lo.tolist(), self.uw_hi.tolist()
 
     def box(self) -> dict[str, tuple[float, float]]:
-        """Safe box times input box times disturbance box, keyed by canonical names."""
-        out = {state_var(k): (float(lo), float(hi))
-               for k, (lo, hi) in enumerate(zip(self.x_lo, self.x_hi, strict=True))}
-        out.update({input_var(k): (float(lo), float(hi))
-                    for k, (lo, hi) in enumerate(zip(self.u_lo, self.u_hi, strict=True))})
-        out.update({disturbance_var(k): (float(lo), float(hi))
-                    for k, (lo, hi) in enumerate(zip(self.w_lo, self.w_hi, strict=True))})
+        """Safe box times input box times disturbance box, keyed by canonical names (made
+        once per problem and shared by every caller: read it, never change it)."""
+        return self._box
+
+    @cached_property
+    def _box(self) -> dict[str, tuple[float, float]]:
+        out = {state_var(k): bounds for k, bounds in
+               enumerate(zip(self.x_lo.tolist(), self.x_hi.tolist(), strict=True))}
+        out.update({input_var(k): bounds for k, bounds in
+                    enumerate(zip(self.u_lo.tolist(), self.u_hi.tolist(), strict=True))})
+        out.update({disturbance_var(k): bounds for k, bounds in
+                    enumerate(zip(self.w_lo.tolist(), self.w_hi.tolist(), strict=True))})
         return out
 
     def row_variables(self, i: int) -> frozenset[str]:
@@ -145,7 +150,12 @@ class Problem:
         return self.plan.reads[i]
 
     def user_names(self) -> dict[str, str]:
-        """Canonical variable -> the name written in the problem file."""
+        """Canonical variable -> the name written in the problem file (made once per problem
+        and shared: read it, never change it)."""
+        return self._user_names
+
+    @cached_property
+    def _user_names(self) -> dict[str, str]:
         names = {state_var(k): n for k, n in enumerate(self.state_names)}
         names.update({input_var(k): n for k, n in enumerate(self.input_names)})
         names.update({disturbance_var(k): n for k, n in enumerate(self.disturbance_names)})

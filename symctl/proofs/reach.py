@@ -133,9 +133,10 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
     signs: list[dict[str, int]] = []
     issues: list[Issue] = []
     done: dict[RowSignature, dict[str, int] | NotMonotoneError] = {}
+    by_slot: dict[RowSignature, list[tuple[int, int]]] = {}
     for i, (row, (sig, order)) in enumerate(zip(problem.flat.rows, sigs, strict=True)):
-        to_template = {v: f"v{k}" for k, v in enumerate(order)}
         if sig not in done:
+            to_template = {v: f"v{k}" for k, v in enumerate(order)}
             try:
                 found = derivative_signs(problem.dynamics[i], {v: box[v] for v in order})
                 done[sig] = {to_template[v]: sgn for v, sgn in found.items() if v in to_template}
@@ -164,7 +165,10 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
                                 "`reach: {method: auto}`"))
             signs.append({})
         else:
-            signs.append({order[int(t[1:])]: sgn for t, sgn in result.items()})
+            slots = by_slot.get(sig)
+            if slots is None:  # v<k> -> k once per signature, not once per row
+                slots = by_slot[sig] = [(int(t[1:]), sgn) for t, sgn in result.items()]
+            signs.append({order[k]: sgn for k, sgn in slots})
     if issues:
         raise ProblemError(problem.flat.file, issues)
     return tuple(signs)

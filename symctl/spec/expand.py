@@ -11,9 +11,10 @@ names are taken by functions) is the model's business: `symctl.model.problem`.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
-from itertools import pairwise
+from itertools import chain, pairwise
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from symctl.spec.models import (
     MAX_COUNT,
     MAX_GRID_VALUES,
     MAX_MEMBERS,
+    MAX_SUBSYSTEMS,
     MIN_CELL_ULPS,
     ExpectSpec,
     ProblemSpec,
@@ -219,9 +221,9 @@ class _Expander:
         for dname, subs in spec.decompositions.items():
             n = sum(self.spec.index[s.for_].size if s.for_ in self.spec.index else 1
                     for s in subs)
-            if n > MAX_MEMBERS:
+            if n > MAX_SUBSYSTEMS:
                 self.fail(f"decompositions.{dname}", f"expands to {n:,} subsystems, more than "
-                          f"{MAX_MEMBERS:,}", "use smaller index sizes")
+                          f"{MAX_SUBSYSTEMS:,}", "use smaller index sizes")
         grid = sum(self._members(k) * ((cells or v.cells) + 1) for k, v in spec.states.items())
         grid += sum(self._members(k) * (len(v.points) if v.points is not None else
                                         values or v.values or 1) for k, v in spec.inputs.items())
@@ -391,6 +393,7 @@ class _Expander:
         flat: list[FlatSubsystem] = []
         for k, sub in enumerate(subs):
             path = f"decompositions.{dname}[{k}]"
+            fast: Callable[[int], Member | None] | None = None
             if sub.for_ is None:
                 bindings: list[dict[str, int]] = [{}]
             elif sub.for_ not in self.spec.index:
@@ -400,9 +403,14 @@ class _Expander:
             else:
                 ispec = self.spec.index[sub.for_]
                 assert not isinstance(ispec, int)
+                fast = self._member_columns(sub, ispec.size, state_set, input_set)
+                members = [] if fast is None else list(map(fast, range(ispec.size)))
+                if fast is not None and None not in members:  # no member needs a message
+                    head = f"{path} ({sub.for_}="
+                    flat += [FlatSubsystem(*member, f"{head}{m})")  # type: ignore[misc]
+                             for m, member in enumerate(members, 1)]
+                    continue
                 bindings = [{sub.for_: i} for i in range(1, ispec.size + 1)]
-            fast = self._member_columns(sub, len(bindings), state_set, input_set) \
-                if sub.for_ is not None else None
             for m, binding in enumerate(bindings):
                 where = f"{path}" + (f" ({sub.for_}={binding[sub.for_]})" if sub.for_ else "")
                 member = None if fast is None else fast(m)
@@ -480,10 +488,10 @@ class _Expander:
 
     def _check_partition(self, path: str, key: str, universe: list[str],
                          parts: list[tuple[str, ...]], section: str) -> None:
-        count: dict[str, int] = {}
-        for part in parts:
-            for name in part:
-                count[name] = count.get(name, 0) + 1
+        count = Counter(chain.from_iterable(parts))  # counted in C: a family has millions
+        if sum(count.values()) == len(count) == len(universe) and all(map(count.__contains__,
+                                                                         universe)):
+            return  # each name of the universe exactly once (its names are distinct)
         missing = [n for n in universe if n not in count]
         twice = [n for n in universe if count.get(n, 0) > 1]
         if missing:

@@ -25,9 +25,13 @@ MAX_COUNT = 2**31 - 1
 MAX_POINTS = 1_000_000
 """Longest explicit `points:` list of an input."""
 
-MAX_MEMBERS = 1_000_000
-"""Most states + inputs + disturbances after index families are expanded (and most
-subsystems of one decomposition); checked before anything is expanded."""
+MAX_MEMBERS = 3_000_000
+"""Most states + inputs + disturbances after index families are expanded (a ring of
+1,000,000 rooms with a state, an input and a disturbance each); checked before anything is
+expanded."""
+
+MAX_SUBSYSTEMS = 1_000_000
+"""Most subsystems of one decomposition after `for:` families are expanded."""
 
 MAX_GRID_VALUES = 100_000_000
 """Most cell boundaries + input values of a problem (800 MB of floats); checked before any
