@@ -8,7 +8,6 @@ exactly from the subsystems' domain indicators.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -109,7 +108,8 @@ def _shared_controller(problem: Problem, sub: Subsystem, abstraction: Abstractio
     shared = memo.get(key)
     if shared is None:
         shared = memo[key] = synthesize_for(problem, sub, abstraction, n_subsystems, masks)
-    return dataclasses.replace(shared, abstraction=abstraction)
+    return SubsystemController(abstraction, shared.allowed, shared.domain, shared.sweeps,
+                               shared.method, shared.value, shared.after)
 
 
 def composed_domain_size(problem: Problem, result: DecompositionResult) -> int:
