@@ -183,6 +183,8 @@ def function_name_issues(flat: FlatProblem) -> list[Issue]:
               "families": list(flat.families)}
     issues = []
     for group, names in groups.items():
+        if CALLABLE.isdisjoint(n.partition("[")[0] for n in names):
+            continue  # no base is a function's name (a family member's base precedes its "[")
         for name in sorted(set(names)):
             parts = split_family(name)
             base = parts[0] if parts else name

@@ -118,7 +118,7 @@ class _Codes(NamedTuple):
     values: a row's signature; a state's (grid, range) when it is modeled and its range when
     it is only read; the same for a slot, (values, range) and range."""
 
-    reads: list[tuple[int, ...]]   # per row: the variables its bound reads, sorted
+    reads: list[tuple[int, ...]]   # per row: the variables its bound reads
     order: list[tuple[int, ...]]   # per row: its signature's variables, in order
     sig: list[int]                 # per row
     x_full: list[int]              # per state
@@ -151,7 +151,7 @@ def _codes(problem: Problem) -> _Codes:
         grid_of, values_of = problem.grid_classes
         x_lo, x_hi, u_lo, u_hi = problem.slot_ranges
         found = _CODES[problem] = _Codes(
-            [tuple(map(code, sorted(r))) for r in plan.reads],
+            [tuple(map(code, r)) for r in plan.reads],
             [tuple(map(code, order)) for _, order in plan.signatures],
             _ids(sig for sig, _ in plan.signatures),
             _ids(zip(grid_of, x_lo, x_hi, strict=True)), _ids(zip(x_lo, x_hi, strict=True)),

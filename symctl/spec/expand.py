@@ -279,6 +279,8 @@ class _Expander:
                         for k in range(1, ispec.size + 1)]
             else:
                 out.append(FlatComponent(key, lo, hi, count))
+        if len({comp.name for comp in out}) == len(out):
+            return out  # no name declared twice
         seen: set[str] = set()
         for comp in out:
             if comp.name in seen:
@@ -319,8 +321,11 @@ class _Expander:
             else:
                 assert spec.values is not None
                 entries[key] = (spec.range, spec.values if override is None else override)
+        comps = self._components("inputs", entries, None)
+        if not points:
+            return comps
         out = []
-        for comp in self._components("inputs", entries, None):
+        for comp in comps:
             base = split_family(comp.name)
             key = comp.name if comp.name in points else (
                 f"{base[0]}[{self.families[base[0]].index}]" if base and base[0] in self.families
@@ -349,6 +354,9 @@ class _Expander:
                   "constants": set(self.spec.constants), "index": set(self.spec.index)}
         for fam in self.families:
             groups.setdefault("families", set()).add(fam)
+        named = list(groups.values())
+        if all(a.isdisjoint(b) for k, a in enumerate(named) for b in named[k + 1:]):
+            return  # set operations in C: the groups of a family hold millions of names
         seen: dict[str, str] = {}
         for group, names in groups.items():
             for name in sorted(names):
