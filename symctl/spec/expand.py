@@ -413,10 +413,11 @@ class _Expander:
                 assert not isinstance(ispec, int)
                 fast = self._member_columns(sub, ispec.size, state_set, input_set)
                 members = [] if fast is None else list(map(fast, range(ispec.size)))
-                if fast is not None and None not in members:  # no member needs a message
+                complete = [member for member in members if member is not None]
+                if fast is not None and len(complete) == ispec.size:  # none needs a message
                     head = f"{path} ({sub.for_}="
-                    flat += [FlatSubsystem(*member, f"{head}{m})")  # type: ignore[misc]
-                             for m, member in enumerate(members, 1)]
+                    flat += [FlatSubsystem(c, o, u, f"{head}{m})")
+                             for m, (c, o, u) in enumerate(complete, 1)]
                     continue
                 bindings = [{sub.for_: i} for i in range(1, ispec.size + 1)]
             for m, binding in enumerate(bindings):
