@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape
@@ -201,6 +201,15 @@ def _alive_range(c0, c1, shape, cstr, tables, owner, inside, sat, strides, alive
         volume[c] = total
 
 
+def _scatter(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables: RowTables,
+             alive: Mask, count: npt.NDArray[np.int64], cells: Mask,
+             rows: npt.NDArray[np.int64], pre: np.ndarray, fill: bool) -> None:
+    """`_scatter_range` over every chunk (one per row of `rows`), one Python thread each
+    (a serial kernel compiles once; the `prange` loop took seconds of a first run)."""
+    run_split(_scatter_range, [(j, j + 1) for j in range(rows.shape[0])], shape, cstr, tables,
+              alive, count, cells, rows, pre, fill)
+
+
 def input_offsets(in_off: npt.NDArray[np.int64]
                   ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
     """(off_vals, off_n, which): per row table k the distinct input offsets
@@ -217,16 +226,17 @@ def input_offsets(in_off: npt.NDArray[np.int64]
     return off_vals, np.array([u.size for u, _ in uniques], dtype=np.int64), which
 
 
-@njit(cache=True, parallel=True)
-def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
-    """For every alive pair p and cell r of its box in `cells` (every cell if empty):
-    rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
-    the chunk of cells, one per thread.  count[c] = alive pairs of c: cells with none are
-    skipped at once (a seeded work list has few cells left)."""
+@njit(cache=True, nogil=True)
+def _scatter_range(j0, j1, shape, cstr, tables, alive, count, cells, rows, pre, fill):
+    """For every alive pair p of the chunks j0 <= j < j1 of cells and cell r of its box in
+    `cells` (every cell if empty): rows[j, r] += 1 (count pass, fill False) or also
+    pre[rows[j, r]] = p (fill pass).  count[c] = alive pairs of c: cells with none are
+    skipped at once (a seeded work list has few cells left).  Serial and without the GIL:
+    `_scatter` runs one chunk per thread."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs), n_chunks = shape.size, alive.shape, rows.shape[0]
-    for j in prange(n_chunks):
+    for j in range(j0, j1):
         row = rows[j]
         coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
         pos = np.empty(d, np.int64)
