@@ -258,9 +258,10 @@ def build_problem(flat: FlatProblem) -> Problem:
     w_lo = np.array([w.lo for w in flat.disturbances], dtype=np.float64)
     w_hi = np.array([w.hi for w in flat.disturbances], dtype=np.float64)
     decompositions = {
-        name: tuple(make_subsystem([s_index[n] for n in sub.controlled],
-                                   [s_index[n] for n in sub.observed],
-                                   [u_index[n] for n in sub.inputs], sub.field) for sub in subs)
+        name: tuple([make_subsystem(list(map(s_index.__getitem__, sub.controlled)),
+                                    list(map(s_index.__getitem__, sub.observed)),
+                                    list(map(u_index.__getitem__, sub.inputs)), sub.field)
+                     for sub in subs])
         for name, subs in flat.decompositions.items()
     }
     return Problem(

@@ -44,6 +44,7 @@ class Template:
     source: str
     items: tuple[str, ...]
     fixed: frozenset[str]
+    picks: tuple[int, ...] = ()  # per item: its placeholder's number, or -1 for a fixed one
 
 
 class _TemplateCanon(_Canon):
@@ -111,7 +112,9 @@ def family_template(text: str, symbols: Symbols, binding: Mapping[str, int]) -> 
     source = to_source(tree, order)
     fixed = frozenset(v for v in variables(tree) if not v.startswith(_MARK))
     resolvers = tuple(subscript_resolver(node, symbols.families) for node in canon.slots)
-    return Template(tree, tuple(canon.slots), resolvers, source, tuple(order.order), fixed)
+    picks = tuple(int(v[1:]) if v.startswith(_MARK) else -1 for v in order.order)
+    return Template(tree, tuple(canon.slots), resolvers, source, tuple(order.order), fixed,
+                    picks)
 
 
 def member_leaves(template: Template, symbols: Symbols,
@@ -120,7 +123,8 @@ def member_leaves(template: Template, symbols: Symbols,
     does not resolve to a state, input or disturbance (the caller then canonicalises the
     member in full, which reports it)."""
     try:
-        found = tuple(symbols.canonical.get(r(binding), "") for r in template.resolvers)
+        canonical = symbols.canonical
+        found = tuple([canonical.get(r(binding), "") for r in template.resolvers])
     except NameError_:
         return None
     return None if "" in found else found
@@ -195,7 +199,8 @@ class Rows(Sequence[ast.expr]):
         if not isinstance(e, tuple):
             return None
         template, leaves = e
-        order = tuple(leaves[int(v[1:])] if v.startswith(_MARK) else v for v in template.items)
+        order = tuple([leaves[k] if k >= 0 else v for k, v in zip(template.picks, template.items,
+                                                                   strict=True)])
         if len(set(order)) != len(order):
             return None
         return template.source, order

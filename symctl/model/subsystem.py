@@ -43,7 +43,7 @@ class Subsystem:
 def make_subsystem(controlled: list[int], observed: list[int], inputs: list[int],
                    label: str) -> Subsystem:
     """Build the index sets from global indices of I^c, I^o and J."""
-    modeled = sorted(set(controlled) | set(observed))
     cset = set(controlled)
-    return Subsystem(tuple(modeled), tuple(i in cset for i in modeled), tuple(sorted(inputs)),
+    modeled = sorted(cset.union(observed))
+    return Subsystem(tuple(modeled), tuple([i in cset for i in modeled]), tuple(sorted(inputs)),
                      label)
