@@ -135,6 +135,20 @@ def _ids(values: Iterable[object]) -> list[int]:
     return [seen.setdefault(v, len(seen)) for v in values]
 
 
+def _object_ids(values: Iterable[object]) -> list[int]:
+    """`_ids` of objects most of which are one of a few (the interned signatures): each
+    distinct object is hashed once, not each occurrence."""
+    seen: dict[object, int] = {}
+    by_id: dict[int, int] = {}
+    out = []
+    for v in values:
+        k = by_id.get(id(v))
+        if k is None:
+            k = by_id[id(v)] = seen.setdefault(v, len(seen))
+        out.append(k)
+    return out
+
+
 def _codes(problem: Problem) -> _Codes:
     found = _CODES.get(problem)
     if found is None:
@@ -153,7 +167,7 @@ def _codes(problem: Problem) -> _Codes:
         found = _CODES[problem] = _Codes(
             [tuple(map(code, r)) for r in plan.reads],
             [tuple(map(code, order)) for _, order in plan.signatures],
-            _ids(sig for sig, _ in plan.signatures),
+            _object_ids([sig for sig, _ in plan.signatures]),
             _ids(zip(grid_of, x_lo, x_hi, strict=True)), _ids(zip(x_lo, x_hi, strict=True)),
             _ids(zip(values_of, u_lo, u_hi, strict=False)), _ids(zip(u_lo, u_hi, strict=True)))
     return found
