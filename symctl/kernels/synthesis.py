@@ -29,7 +29,7 @@ from numba import njit, prange
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import c_strides, cell_offsets
-from symctl.kernels.threads import run_split, split, threads_for
+from symctl.kernels.threads import threads_for
 
 
 class FixedPoint(NamedTuple):
@@ -153,6 +153,20 @@ def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo,
 
 
 @njit(cache=True, inline="always")
+def _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
+                 strides):
+    """Does safe cell c keep some good input?  (stops at the first)"""
+    d = shape.size
+    coff = np.empty(d, dtype=np.int64)
+    lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+    cell_offsets(c, shape, x_stride, tab_off, coff)
+    for v in range(in_off.shape[0]):
+        if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi, pos):
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
 def _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
                   strides, allowed):
     """Row c of the allowed table w.r.t. the final safe set."""
@@ -169,36 +183,14 @@ def _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, 
                                  d, lo, hi, pos)
 
 
-@njit(cache=True, nogil=True)
-def _sweep_range(c0, c1, shape, cstr, tables, safe, sat, strides, keep):
-    """keep[c] for the cells c0 <= c < c1: c is safe and keeps a good input (the scan stops
-    at the first).  Serial and without the GIL, its scratch arrays allocated once per range:
-    `sweep_pass` runs one range per thread."""
+@njit(cache=True, parallel=True)
+def sweep_pass(shape, cstr, tables, safe, sat, strides, keep):
+    """keep[c]: cell c is safe and keeps a good input (one application of the operator)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    d = shape.size
-    coff = np.empty(d, dtype=np.int64)
-    lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-    for c in range(c0, c1):
-        ok = False
-        if safe[c]:
-            cell_offsets(c, shape, x_stride, tab_off, coff)
-            for v in range(in_off.shape[0]):
-                if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo,
-                            hi, pos):
-                    ok = True
-                    break
-        keep[c] = ok
-
-
-def sweep_pass(shape: np.ndarray, cstr: np.ndarray, tables: RowTables, safe: np.ndarray,
-               sat: np.ndarray, strides: np.ndarray, keep: np.ndarray) -> None:
-    """keep[c]: cell c is safe and keeps a good input (one application of the operator), on
-    one range of cells per thread that the caller's `threads_for` allows (a serial kernel
-    run from Python threads compiles once; a `prange` loop took several seconds of a first
-    run)."""
-    run_split(_sweep_range, split(safe.size, True), shape, cstr, tables, safe, sat, strides,
-              keep)
+    for c in prange(safe.size):
+        keep[c] = safe[c] and _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo,
+                                           t_hi, t_out, safe, sat, strides)
 
 
 @njit(cache=True, parallel=True)

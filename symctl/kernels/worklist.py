@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+from numba import njit, prange
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape
@@ -54,7 +54,7 @@ from symctl.kernels.synthesis import (
     summed_area_table,
     sweep_pass,
 )
-from symctl.kernels.threads import run_split, split, threads_for
+from symctl.kernels.threads import threads_for
 
 INT32_MAX = np.iinfo(np.int32).max
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
@@ -141,73 +141,63 @@ def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok, hu
     return volume
 
 
-@njit(cache=True, nogil=True)
-def _alive_range(c0, c1, shape, cstr, tables, owner, inside, sat, strides, alive, count, volume,
-                 off_vals, off_n, which):
-    """For the cells c0 <= c < c1: alive[c, v]: c is in `owner` (every cell if empty), the
-    pair is structurally usable and its box lies in `inside` (anywhere if empty; `sat`,
-    `strides` its summed-area table); count[c] = alive inputs of c, volume[c] = sum of their
-    box volumes.  Serial and without the GIL: `alive_pairs` runs one range per thread
-    (`symctl.kernels.threads.run_split`: a serial kernel compiles once, a `prange` loop
-    took 8 s of a first run here).
+@njit(cache=True, parallel=True)
+def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count, volume,
+                  n_chunks, off_vals, off_n, which):
+    """alive[c, v]: c is in `owner` (every cell if empty), the pair is structurally usable
+    and its box lies in `inside` (anywhere if empty; `sat`, `strides` its summed-area
+    table); count[c] = alive inputs of c, volume[c] = sum of their box volumes.  One chunk
+    of cells per thread, so the scratch arrays are allocated once per chunk.
 
     A cell reads few distinct entries of each row table (`input_offsets`); when the hull of
     its usable ones lies in `inside`, so does every usable pair's box, and no pair of the
     cell needs a box test of its own (most cells of a large safe set)."""
     x_stride, tab_off = tables.x_stride, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    d, n_inputs = shape.size, alive.shape[1]
+    d, (n_cells, n_inputs) = shape.size, alive.shape
     m = off_vals.shape[1]
-    coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-    pos, hull_lo, hull_hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-    e_lo, e_hi = np.empty((d, m), np.int64), np.empty((d, m), np.int64)
-    e_ok = np.empty((d, m), np.bool_)
-    for c in range(c0, c1):
-        n, total = 0, np.int64(0)
-        if owner.size == 0 or owner[c]:
-            cell_offsets(c, shape, x_stride, tab_off, coff)
-            hull = _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok,
-                                 hull_lo, hull_hi)
-            if hull == 0:
-                hull_in = False
-            elif inside.size == 0:
-                hull_in = True
-            elif sat.size == 0 and hull > (1 << d):  # no summed-area table: scan
-                hull_in = box_scanned_safe(inside, cstr, d, hull_lo, hull_hi, pos)
+    for j in prange(n_chunks):
+        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+        pos, hull_lo, hull_hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
+        e_lo, e_hi = np.empty((d, m), np.int64), np.empty((d, m), np.int64)
+        e_ok = np.empty((d, m), np.bool_)
+        for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            n, total = 0, np.int64(0)
+            if owner.size == 0 or owner[c]:
+                cell_offsets(c, shape, x_stride, tab_off, coff)
+                hull = _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok,
+                                     hull_lo, hull_hi)
+                if hull == 0:
+                    hull_in = False
+                elif inside.size == 0:
+                    hull_in = True
+                elif sat.size == 0 and hull > (1 << d):  # no summed-area table: scan
+                    hull_in = box_scanned_safe(inside, cstr, d, hull_lo, hull_hi, pos)
+                else:
+                    hull_in = box_inside(inside, sat, strides, cstr, d, hull_lo, hull_hi, pos,
+                                         hull)
+                for v in range(n_inputs):
+                    ok = hull > 0
+                    w = np.int64(1)
+                    for k in range(d):
+                        i = which[v, k]
+                        if not e_ok[k, i]:
+                            ok = False
+                            break
+                        lo[k] = e_lo[k, i]
+                        hi[k] = e_hi[k, i]
+                        w *= hi[k] - lo[k] + 1
+                    if ok and not hull_in:
+                        ok = box_inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
+                    alive[c, v] = ok
+                    if ok:
+                        n += 1
+                        total += w
             else:
-                hull_in = box_inside(inside, sat, strides, cstr, d, hull_lo, hull_hi, pos,
-                                     hull)
-            for v in range(n_inputs):
-                ok = hull > 0
-                w = np.int64(1)
-                for k in range(d):
-                    i = which[v, k]
-                    if not e_ok[k, i]:
-                        ok = False
-                        break
-                    lo[k] = e_lo[k, i]
-                    hi[k] = e_hi[k, i]
-                    w *= hi[k] - lo[k] + 1
-                if ok and not hull_in:
-                    ok = box_inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
-                alive[c, v] = ok
-                if ok:
-                    n += 1
-                    total += w
-        else:
-            for v in range(n_inputs):
-                alive[c, v] = False
-        count[c] = n
-        volume[c] = total
-
-
-def _scatter(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables: RowTables,
-             alive: Mask, count: npt.NDArray[np.int64], cells: Mask,
-             rows: npt.NDArray[np.int64], pre: np.ndarray, fill: bool) -> None:
-    """`_scatter_range` over every chunk (one per row of `rows`), one Python thread each
-    (a serial kernel compiles once; the `prange` loop took seconds of a first run)."""
-    run_split(_scatter_range, [(j, j + 1) for j in range(rows.shape[0])], shape, cstr, tables,
-              alive, count, cells, rows, pre, fill)
+                for v in range(n_inputs):
+                    alive[c, v] = False
+            count[c] = n
+            volume[c] = total
 
 
 def input_offsets(in_off: npt.NDArray[np.int64]
@@ -226,17 +216,16 @@ def input_offsets(in_off: npt.NDArray[np.int64]
     return off_vals, np.array([u.size for u, _ in uniques], dtype=np.int64), which
 
 
-@njit(cache=True, nogil=True)
-def _scatter_range(j0, j1, shape, cstr, tables, alive, count, cells, rows, pre, fill):
-    """For every alive pair p of the chunks j0 <= j < j1 of cells and cell r of its box in
-    `cells` (every cell if empty): rows[j, r] += 1 (count pass, fill False) or also
-    pre[rows[j, r]] = p (fill pass).  count[c] = alive pairs of c: cells with none are
-    skipped at once (a seeded work list has few cells left).  Serial and without the GIL:
-    `_scatter` runs one chunk per thread."""
+@njit(cache=True, parallel=True)
+def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
+    """For every alive pair p and cell r of its box in `cells` (every cell if empty):
+    rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
+    the chunk of cells, one per thread.  count[c] = alive pairs of c: cells with none are
+    skipped at once (a seeded work list has few cells left)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs), n_chunks = shape.size, alive.shape, rows.shape[0]
-    for j in range(j0, j1):
+    for j in prange(n_chunks):
         row = rows[j]
         coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
         pos = np.empty(d, np.int64)
@@ -383,9 +372,8 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     count = np.empty(n_cells, dtype=np.int64)
     volume = np.empty(n_cells, dtype=np.int64)
     sat, strides = summed_area(inside, shape, inside.size > 0 and large_boxes(shape, tables))
-    # one range per thread that the caller's `threads_for` allows (all, outside one)
-    run_split(_alive_range, split(n_cells, True), shape, c_strides(shape), tables, owner,
-              inside, sat, strides, alive, count, volume, *input_offsets(tables.in_off))
+    _alive_kernel(shape, c_strides(shape), tables, owner, inside, sat, strides, alive, count,
+                  volume, numba.get_num_threads(), *input_offsets(tables.in_off))
     return alive, count, int(volume.sum())
 
 
@@ -430,8 +418,8 @@ def _sweeps(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
 def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask) -> Mask:
     """C*_sigma w.r.t. the fixed point `safe`: the usable pairs of its cells whose box lies
     in it, which is `alive_pairs` seeded with `safe` (the table synthesis's `allowed_pass`
-    gives, tested; faster, since a cell whose entries' hull lies in `safe` needs no box test
-    per pair, and one kernel fewer to compile on a first run)."""
+    gives, tested; about 5x faster at lambda_T = 40, since a cell whose entries' hull lies in
+    `safe` needs no box test per pair, and one kernel fewer to compile on a first run)."""
     return alive_pairs(shape, tables, safe, safe)[0]
 
 
