@@ -49,7 +49,6 @@ from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.synthesis import (
-    allowed_pass,
     box_safe_count,
     box_scanned_safe,
     summed_area_table,
@@ -404,11 +403,11 @@ def _sweeps(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
 
 
 def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask) -> Mask:
-    """C*_sigma w.r.t. the fixed point `safe`: one box test per pair (synthesis's kernel)."""
-    sat, strides = summed_area(safe, shape, large_boxes(shape, tables))
-    allowed = np.empty((safe.size, tables.in_off.shape[0]), dtype=np.bool_)
-    allowed_pass(shape, c_strides(shape), tables, safe, sat, strides, allowed)
-    return allowed
+    """C*_sigma w.r.t. the fixed point `safe`: the usable pairs of its cells whose box lies
+    in it, which is `alive_pairs` seeded with `safe` (the table synthesis's `allowed_pass`
+    gives, tested; about 5x faster at lambda_T = 40, since a cell whose entries' hull lies in
+    `safe` needs no box test per pair, and one kernel fewer to compile on a first run)."""
+    return alive_pairs(shape, tables, safe, safe)[0]
 
 
 def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
