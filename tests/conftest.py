@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from functools import cache
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
 
 from symctl.model.problem import Problem
+from symctl.pipeline.run import DecompositionResult, run_decomposition
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem, load_problem_text
 
@@ -140,3 +143,27 @@ def reseal(path: Path) -> None:
 
     with h5py.File(path, "r+") as fh:
         fh.attrs[A_CONTENT_HASH] = content_hash(read_tree(fh, str(path), None))
+
+
+# Tiny problems by name, their compiled forms and results, and every ordered pair of their
+# decompositions: the cases on which the comparison kernels meet their naive twin.
+TINY = {"ring3": RING3, "decreasing2": DECREASING2}
+
+
+@cache
+def tiny_problem(name: str) -> Problem:
+    return compile_text(TINY[name])
+
+
+@cache
+def tiny_result(name: str, decomposition: str) -> DecompositionResult:
+    return run_decomposition(tiny_problem(name), decomposition)
+
+
+def ordered_decomposition_pairs() -> Iterator[object]:
+    for name in TINY:
+        names = list(tiny_problem(name).decompositions)
+        for a in names:
+            for b in names:
+                if a != b:
+                    yield pytest.param(name, a, b, id=f"{name}-{a}-{b}")

@@ -8,7 +8,6 @@ whose tables were tampered with so that each kind of violation is nonzero.
 from __future__ import annotations
 
 import dataclasses
-from functools import cache
 
 import numpy as np
 import pytest
@@ -16,41 +15,20 @@ import pytest
 from symctl.kernels.compare import count_violations
 from symctl.model.problem import Problem
 from symctl.pipeline.compare import pack
-from symctl.pipeline.run import DecompositionResult, run_decomposition
+from symctl.pipeline.run import DecompositionResult
 
-from conftest import DECREASING2, RING3, compile_text
+from conftest import ordered_decomposition_pairs, tiny_problem, tiny_result
 from naive import naive_violations
-
-TEXTS = {"ring3": RING3, "decreasing2": DECREASING2}
-
-
-@cache
-def _problem(name: str) -> Problem:
-    return compile_text(TEXTS[name])
-
-
-@cache
-def _result(name: str, decomposition: str) -> DecompositionResult:
-    return run_decomposition(_problem(name), decomposition)
-
-
-def _ordered_pairs():
-    for name in TEXTS:
-        names = list(_problem(name).decompositions)
-        for a in names:
-            for b in names:
-                if a != b:
-                    yield pytest.param(name, a, b, id=f"{name}-{a}-{b}")
 
 
 def _kernel(problem: Problem, a: DecompositionResult, b: DecompositionResult) -> tuple[int, ...]:
     return tuple(count_violations(problem.cells, problem.values, pack(a), pack(b)))
 
 
-@pytest.mark.parametrize(("name", "a", "b"), list(_ordered_pairs()))
+@pytest.mark.parametrize(("name", "a", "b"), list(ordered_decomposition_pairs()))
 def test_compare_kernel_matches_naive_twin(name, a, b):
-    problem = _problem(name)
-    ra, rb = _result(name, a), _result(name, b)
+    problem = tiny_problem(name)
+    ra, rb = tiny_result(name, a), tiny_result(name, b)
     assert _kernel(problem, ra, rb) == naive_violations(problem, ra, rb)
 
 
@@ -85,8 +63,8 @@ def _tampered(result: DecompositionResult, kind: str) -> DecompositionResult:
                                               ("decreasing2", "centralized", "overlapping")])
 def test_compare_kernel_matches_naive_twin_on_violations(kind, name, a, b):
     """Tampering makes the kind's count nonzero: the twins agree on more than zeros."""
-    problem = _problem(name)
-    ra, rb = _result(name, a), _result(name, b)
+    problem = tiny_problem(name)
+    ra, rb = tiny_result(name, a), tiny_result(name, b)
     if kind == "controller":
         rb = _tampered(rb, kind)  # the fine one allows more than C*
     elif kind == "out":

@@ -5,40 +5,17 @@ tables tampered so that each kind of violation is nonzero, and on random tables.
 from __future__ import annotations
 
 import dataclasses
-from functools import cache
 
 import numpy as np
 import pytest
 
 from symctl.kernels.compare import count_violations
-from symctl.model.problem import Problem
 from symctl.pipeline.compare import compare_all, pack
 from symctl.pipeline.factored import violations_by_factors
 from symctl.pipeline.run import DecompositionResult, run_decomposition
 
-from conftest import DECREASING2, RING3, bundled, compile_text
+from conftest import bundled, ordered_decomposition_pairs, tiny_problem, tiny_result
 from naive import naive_violations
-
-TEXTS = {"ring3": RING3, "decreasing2": DECREASING2}
-
-
-@cache
-def _problem(name: str) -> Problem:
-    return compile_text(TEXTS[name])
-
-
-@cache
-def _result(name: str, decomposition: str) -> DecompositionResult:
-    return run_decomposition(_problem(name), decomposition)
-
-
-def _ordered_pairs():
-    for name in TEXTS:
-        names = list(_problem(name).decompositions)
-        for a in names:
-            for b in names:
-                if a != b:
-                    yield pytest.param(name, a, b, id=f"{name}-{a}-{b}")
 
 
 def _factored(problem, a, b):
@@ -47,10 +24,10 @@ def _factored(problem, a, b):
     return tuple(found)
 
 
-@pytest.mark.parametrize(("name", "a", "b"), list(_ordered_pairs()))
+@pytest.mark.parametrize(("name", "a", "b"), list(ordered_decomposition_pairs()))
 def test_factored_counts_match_naive_twin(name, a, b):
-    problem = _problem(name)
-    ra, rb = _result(name, a), _result(name, b)
+    problem = tiny_problem(name)
+    ra, rb = tiny_result(name, a), tiny_result(name, b)
     assert _factored(problem, ra, rb) == naive_violations(problem, ra, rb)
 
 
@@ -84,8 +61,8 @@ def _randomized(result: DecompositionResult, rng: np.random.Generator) -> Decomp
                                               ("decreasing2", "centralized", "overlapping")])
 def test_factored_counts_match_naive_twin_on_random_tables(seed, name, a, b):
     rng = np.random.default_rng(seed)
-    problem = _problem(name)
-    ra, rb = _randomized(_result(name, a), rng), _randomized(_result(name, b), rng)
+    problem = tiny_problem(name)
+    ra, rb = _randomized(tiny_result(name, a), rng), _randomized(tiny_result(name, b), rng)
     want = naive_violations(problem, ra, rb)
     assert all(count > 0 for count in want)  # every kind is exercised
     assert _factored(problem, ra, rb) == want
