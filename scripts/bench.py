@@ -185,6 +185,19 @@ def symctl_json(args: list[str], env: dict[str, str] | None = None) -> tuple[Run
     return r, json.loads(r.out.strip().splitlines()[-1])
 
 
+def symctl_row(args: list[str], row: Row) -> dict:
+    """One measured `symctl compare --json` run into `row` (time, memory, |dom C_c|, phase
+    seconds); returns the first decomposition's record."""
+    r, data = symctl_json(args)
+    row.symctl.append(r.seconds)
+    row.rss_mb = max(row.rss_mb, r.rss_mb)
+    dec = data["decompositions"][0]
+    row.cells = dec["domain"]
+    sec = dec["seconds"]
+    row.detail = f"abstract {sec['abstract']:.3f} s + synthesize {sec['synthesize']:.3f} s"
+    return dec
+
+
 def case_dcdc(factor: float, reps: int, row: Row) -> None:
     path = dcdc_file(factor)
     scots = scots_binary("dcdc" if factor == 1.0 else "dcdc_eta")
@@ -193,14 +206,7 @@ def case_dcdc(factor: float, reps: int, row: Row) -> None:
     symctl_json(args)  # warm: plan, generated code, kernels
     try:
         for _ in range(reps):
-            r, data = symctl_json(args)
-            row.symctl.append(r.seconds)
-            row.rss_mb = max(row.rss_mb, r.rss_mb)
-            dec = data["decompositions"][0]
-            row.cells = dec["domain"]
-            sec = dec["seconds"]
-            row.detail = (f"abstract {sec['abstract']:.3f} s + synthesize "
-                          f"{sec['synthesize']:.3f} s")
+            symctl_row(args, row)
             if scots is not None:
                 s, cells = scots_run(factor, scratch)
                 row.scots.append(s.seconds)
@@ -219,15 +225,8 @@ def case_vehicle(reps: int, row: Row) -> None:
     symctl_json(args)  # warm
     try:
         for _ in range(reps):
-            r, data = symctl_json(args)
-            row.symctl.append(r.seconds)
-            row.rss_mb = max(row.rss_mb, r.rss_mb)
-            dec = data["decompositions"][0]
-            row.cells = dec["domain"]
-            sec = dec["seconds"]
-            row.detail = (f"abstract {sec['abstract']:.3f} s + synthesize "
-                          f"{sec['synthesize']:.3f} s; worst case {dec['steps']} steps "
-                          "(SCOTS: 473)")
+            dec = symctl_row(args, row)
+            row.detail += f"; worst case {dec['steps']} steps (SCOTS: 473)"
             if scots is not None:
                 s = measured([str(scots)], cwd=scratch, ok=(0, 1))
                 found = re.search(r"Winning domain size:\s*(\d+)", s.out.replace("\r", "\n"))
