@@ -42,6 +42,16 @@ def contains(r: Interval | tuple[float, float], value) -> bool:
     return mpf(lo) <= value <= mpf(hi)  # float -> mpf is exact
 
 
+def contains_reference(r: Interval | tuple[float, float], value) -> bool:
+    """`contains` for a value computed in 200-bit mpmath through sqrt, exp, ...: the
+    reference itself is off by up to a few units of 2**-200 relative, so an endpoint that is
+    the true value exactly (sympy's exact rationals give sqrt(3/2)**2 = 3/2) may sit just
+    beside it.  The slack, 2**-150 relative, is far below any float rounding (2**-53)."""
+    lo, hi = r.as_tuple() if isinstance(r, Interval) else r
+    slack = abs(value) * mpf(2) ** -150
+    return mpf(lo) - slack <= value <= mpf(hi) + slack
+
+
 # --- strategies ------------------------------------------------------------------------
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, 0.5, 2.0, math.pi, -math.pi, math.pi / 2, 5e-324, 1e-300]
@@ -308,7 +318,7 @@ def test_compound_expressions_sound(src, data):
         exact = eval(_mp_src(src), {"mpf": mpf, **MP_ENV}, {k: mpf(v) for k, v in point.items()})
     except (ZeroDivisionError, OverflowError, ValueError):
         assume(False)
-    assert contains(ast_r, exact) and contains(sym_r, exact)
+    assert contains_reference(ast_r, exact) and contains_reference(sym_r, exact)
     assert contains(ast_r, fl)  # float evaluation of the same tree stays inside too
 
 
