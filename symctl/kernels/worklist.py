@@ -334,19 +334,31 @@ def summed_area(mask: Mask, shape: npt.NDArray[np.int64],
     return sat, strides
 
 
+@njit(cache=True)
+def _longest_usable(t_lo, t_hi, t_out, first, last):
+    """longest[k]: the most cells of a usable range (no Out, nonempty) among entries
+    first[k]..last[k] of the tables, 0 if none; one pass, no temporary arrays."""
+    longest = np.zeros(first.size, np.int64)
+    for k in range(first.size):
+        best = np.int64(0)
+        for t in range(first[k], last[k] + 1):
+            a, b = np.int64(t_lo[t]), np.int64(t_hi[t])
+            if not t_out[t] and a <= b and b - a + 1 > best:
+                best = b - a + 1
+        longest[k] = best
+    return longest
+
+
 def large_boxes(shape: npt.NDArray[np.int64], tables: RowTables) -> bool:
     """Some usable pair may have a box of more than 2^d cells, the size from which the box
     tests read a summed-area table: the product over k of the longest usable range of
-    table k bounds every box's volume."""
-    d = shape.size
+    table k bounds every box's volume.  (A kernel: numpy's temporaries of the whole tables
+    were the peak of memory on SCOTS's DC-DC grids.)"""
     top = tables.tab_off + tables.x_stride @ (shape - 1) + tables.in_off.max(axis=0)
     bound = 1
-    for k in range(d):
-        lo = tables.t_lo[tables.tab_off[k]:top[k] + 1].astype(np.int64)
-        hi = tables.t_hi[tables.tab_off[k]:top[k] + 1].astype(np.int64)
-        usable = ~tables.t_out[tables.tab_off[k]:top[k] + 1] & (lo <= hi)
-        bound *= int((hi - lo + 1)[usable].max(initial=0))
-    return bound > 1 << d
+    for k in _longest_usable(tables.t_lo, tables.t_hi, tables.t_out, tables.tab_off, top):
+        bound *= int(k)
+    return bound > 1 << shape.size
 
 
 def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,

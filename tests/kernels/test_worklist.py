@@ -29,7 +29,7 @@ from symctl.kernels.worklist import (
 )
 
 from conftest import examples
-from naive import naive_safety_tables, naive_table_pairs, random_row_tables
+from naive import naive_longest_usable, naive_safety_tables, naive_table_pairs, random_row_tables
 
 Result = tuple[np.ndarray, np.ndarray, Any]
 
@@ -296,3 +296,15 @@ def test_large_boxes_bounds_every_box(args: Tables) -> None:
                for box, out in naive_table_pairs(*args).values() if box is not None and not out]
     if not large_boxes(shape, tables):
         assert max(volumes, default=0) <= 1 << shape.size
+
+
+@settings(max_examples=examples(60), deadline=None)
+@given(factored_tables())
+def test_longest_usable_range_is_the_naive_twin_s(args: Tables) -> None:
+    """The kernel behind `large_boxes` reads the same entries as its pure-Python twin."""
+    from symctl.kernels.worklist import _longest_usable, prepared
+
+    shape, t = prepared(*args)
+    top = t.tab_off + t.x_stride @ (shape - 1) + t.in_off.max(axis=0)
+    got = _longest_usable(t.t_lo, t.t_hi, t.t_out, t.tab_off, top)
+    assert got.tolist() == naive_longest_usable(t.t_lo, t.t_hi, t.t_out, t.tab_off, top)
