@@ -59,6 +59,8 @@ REFERENCE = {
     "ring 1,000,000 rooms λT=10": {"scots": None, "before": None,
                                    "target": "≤ 60 s, ≤ 8 GB (100,000 rooms: 27 s)"},
     "empty cache: compare case1": {"scots": None, "before": (13.5, None), "target": "≤ 10 s"},
+    "floor: numba + 1 cached kernel": {"scots": None, "before": None,
+                                       "target": "what any Numba process pays (no target)"},
     # SCOTS v0.2's examples/vehicle (c2e5cce, g++ -O3, unloaded 2-core Xeon): cells that reach
     # the target (48,018 winning + 140 target cells); symctl had no reach specification before
     "vehicle reach-avoid": {"scots": (2.06, 260, 48158), "before": None,
@@ -275,6 +277,35 @@ def case_ring(n: int, reps: int, row: Row) -> None:
             row.detail = f"load {found.group(2)} s, run {found.group(3)} s"
 
 
+FLOOR_DRIVER = """
+import numpy as np
+from numba import njit
+@njit(cache=True)
+def one(x):
+    return x + 1
+one(np.int64(1))
+"""
+
+
+def case_floor(reps: int, row: Row) -> None:
+    """The start-up every symctl run pays before its own work: Python, numpy, `import
+    numba`, and Numba's first load of a cached kernel (which sets up its compiler's target
+    context). The rows' whole-process times stand on it."""
+    scratch = Path(tempfile.mkdtemp(prefix="symctl-bench-floor-"))
+    (scratch / "floor.py").write_text(FLOOR_DRIVER)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(scratch / "cache")}
+    cmd = [sys.executable, "-c", "import floor"]
+    try:
+        run(cmd, cwd=scratch, env=env)  # compiles into the cache
+        for _ in range(reps):
+            r = measured(cmd, cwd=scratch, env=env)
+            row.symctl.append(r.seconds)
+            row.rss_mb = max(row.rss_mb, r.rss_mb)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    row.detail = "python -c 'import numba' + one cached @njit call"
+
+
 def case_cold(reps: int, row: Row) -> None:
     for _ in range(reps):
         tmp = tempfile.mkdtemp(prefix="symctl-cold-")
@@ -307,6 +338,7 @@ def cases(quick: bool) -> list[tuple[str, object]]:
         ("centralized λT=40", lambda reps, row: case_symctl(centralized(40), reps, row)),
         ("ring 1,000,000 rooms λT=10", lambda reps, row: case_ring(1_000_000, reps, row)),
         ("empty cache: compare case1", case_cold),
+        ("floor: numba + 1 cached kernel", case_floor),
         ("vehicle reach-avoid", case_vehicle),
     ]
     heavy = ("eta/4", "λT=30", "λT=40", "1,000,000")

@@ -254,11 +254,13 @@ def attractor_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | No
     """Peak extra memory of the work list of `reach_game` beyond its result: the CSR (int32
     entries while n_cells * n_inputs fits, else int64), its starts, the per-thread cursors,
     counts, volumes and queue, a counter (int32 while n_cells fits) and an alive flag per
-    pair."""
+    pair; the starts and cursors are int32 while the entries fit (`predecessor_lists`)."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     counter = 4 if n_cells <= INT32_MAX else 8
-    return entries * item + n_cells * n_inputs * (counter + 1) + 8 * n_cells * (threads + 4)
+    position = 4 if entries <= INT32_MAX else 8
+    return (entries * item + n_cells * n_inputs * (counter + 1)
+            + position * n_cells * (threads + 1) + 8 * n_cells * 3)
 
 
 def _offsets(tables: RowTables) -> tuple[Index, Index, Index]:

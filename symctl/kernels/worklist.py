@@ -378,16 +378,18 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
 
 def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
                   count: npt.NDArray[np.int64], entries: int,
-                  cells: Mask = ALL_CELLS) -> tuple[npt.NDArray[np.int64], np.ndarray]:
+                  cells: Mask = ALL_CELLS) -> tuple[np.ndarray, np.ndarray]:
     """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
     cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
     count pass, prefix sum, fill pass.  `pre` is int32 while the pair numbers fit, else
-    int64 (as `worklist_bytes` counts)."""
+    int64 (as `worklist_bytes` counts), and so are `start` and the cursors while the
+    entries fit (on SCOTS's DC-DC grid at eta/4 the int64 ones held 123 MB more)."""
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
-    rows = np.zeros((numba.get_num_threads(), n_cells), dtype=np.int64)
+    position = np.int64 if entries > INT32_MAX else np.int32
+    rows = np.zeros((numba.get_num_threads(), n_cells), dtype=position)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
-    start = np.empty(n_cells + 1, dtype=np.int64)
+    start = np.empty(n_cells + 1, dtype=position)
     _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False)
     _prefix(rows, start)
     _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True)
@@ -438,11 +440,12 @@ def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
 
 def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
     """Peak extra memory of `safety_worklist` beyond its result: the CSR (int32 entries while
-    n_cells * n_inputs fits, else int64), its starts, the per-thread cursors, counts, volumes,
-    stack."""
+    n_cells * n_inputs fits, else int64), its starts and the per-thread cursors (int32 while
+    the entries fit, else int64), counts, volumes, stack."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
-    return entries * item + 8 * n_cells * (threads + 4)
+    position = 4 if entries <= INT32_MAX else 8
+    return entries * item + position * n_cells * (threads + 1) + 8 * n_cells * 3
 
 
 def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
