@@ -5,6 +5,15 @@ objects (names, tuples, trees, subsystems) that all stay alive; the collector's 
 them, triggered by the allocations themselves, took half the time and found nothing (these
 structures hold no reference cycles).  So those steps run with it paused; it is resumed
 (if it was running) as soon as they end, and collects then whatever cycles they left.
+
+After a build of more than `FREEZE_AFTER` objects, the objects then alive are first moved
+to the collector's permanent generation (`gc.freeze`), so it never traverses them again:
+re-enabled, it would otherwise pass over all of them at once (a young collection holding
+every one of them) and again in the next full collection, which the following allocations
+soon trigger: about 0.4 s of CPU per 100,000 rooms, measured on a ring (wall time 4 s of a
+1,000,000-room ring's 62 s).  Reference counting still frees them when they are dropped;
+only reference cycles among them would never be collected, which is why this waits for a
+large build (index families of tens of thousands of members and up).
 """
 
 from __future__ import annotations
@@ -12,6 +21,9 @@ from __future__ import annotations
 import gc
 from collections.abc import Iterator
 from contextlib import contextmanager
+
+FREEZE_AFTER = 1_000_000
+"""Objects created (and still alive) during a pause above which they are frozen."""
 
 
 @contextmanager
@@ -24,4 +36,6 @@ def paused_collection() -> Iterator[None]:
         yield
     finally:
         if running:
+            if gc.get_count()[0] > FREEZE_AFTER:
+                gc.freeze()
             gc.enable()
