@@ -10,8 +10,8 @@ After a build of more than `FREEZE_AFTER` objects, the objects then alive are fi
 to the collector's permanent generation (`gc.freeze`), so it never traverses them again:
 re-enabled, it would otherwise pass over all of them at once (a young collection holding
 every one of them) and again in the next full collection, which the following allocations
-soon trigger: about 0.4 s of CPU per 100,000 rooms, measured on a ring (wall time 4 s of a
-1,000,000-room ring's 62 s).  Reference counting still frees them when they are dropped;
+soon trigger (on a 100,000-room ring, the first 300,000 allocations after the run took
+0.8 s of CPU, 0.5 s with the freeze).  Reference counting still frees them when they are dropped;
 only reference cycles among them would never be collected, which is why this waits for a
 large build (index families of tens of thousands of members and up).
 """
