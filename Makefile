@@ -17,13 +17,18 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/symctl compare problems/paper_case1.yaml
 
+# pytest caches each test module with its asserts rewritten as a .pyc; where the environment
+# sets PYTHONDONTWRITEBYTECODE it rewrites all of them again in every worker on every run
+# (measured: collection 23 s instead of 4 s at load 5), so the test targets unset it
+PYTEST := env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest
+
 # the default suite on every core (pytest-xdist; `pytest -q` alone runs it in one process)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist worksteal
+	$(PYTEST) -q -n auto --dist worksteal
 
 # everything, the large cases behind the `slow` marker included
 test-all: $(STAMP)
-	SYMCTL_THOROUGH=1 $(BIN)/python -m pytest -q -n auto --dist worksteal -m ''
+	SYMCTL_THOROUGH=1 $(PYTEST) -q -n auto --dist worksteal -m ''
 
 # the fast bundled problems against their `expect:` blocks (also run by `make test`)
 FAST_PROBLEMS := problems/paper_case1.yaml problems/paper_case1_matrix_order.yaml problems/paper_case2.yaml \

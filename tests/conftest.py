@@ -8,8 +8,11 @@ from functools import cache
 from pathlib import Path
 
 import pytest
+import typer.main
+import typer.testing
 from hypothesis import HealthCheck, settings
 
+from symctl.cli.app import app as _APP
 from symctl.model.problem import Problem
 from symctl.pipeline.run import DecompositionResult, run_decomposition
 from symctl.proofs.compile import compile_problem
@@ -31,6 +34,19 @@ def examples(n: int) -> int:
 settings.register_profile("symctl", deadline=None, max_examples=examples(100),
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("symctl")
+
+# typer's CliRunner builds the click command tree of the app anew on every invoke (about
+# 0.05 s of type-hint evaluation, hundreds of invokes in the suite); the `symctl` process
+# builds it once, and so do the tests: one tree, invoked as often as a test likes.
+_CLI = typer.main.get_command(_APP)
+
+
+def _command_of(app: typer.Typer) -> object:
+    return _CLI if app is _APP else typer.main.get_command(app)
+
+
+if hasattr(typer.testing, "_get_command"):
+    typer.testing._get_command = _command_of
 
 # A 3-room ring with the paper's model, small enough to brute force everything.
 RING3 = """
