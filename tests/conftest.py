@@ -183,3 +183,16 @@ def ordered_decomposition_pairs() -> Iterator[object]:
             for b in names:
                 if a != b:
                     yield pytest.param(name, a, b, id=f"{name}-{a}-{b}")
+
+
+# Under `-n auto --dist worksteal` a long test collected last can end the run alone on one
+# core; these start first (each worker then takes the others as they come, in order).
+LONG_FIRST = ("tests/test_readme.py::test_readme_runs_in_order", "tests/app/test_distributed.py")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    def rank(item: pytest.Item) -> int:
+        return next((k for k, p in enumerate(LONG_FIRST) if item.nodeid.startswith(p)),
+                    len(LONG_FIRST))
+
+    items.sort(key=rank)   # stable: the order within each rank is kept

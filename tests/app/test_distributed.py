@@ -214,7 +214,11 @@ def test_decompose_run_of_case1_on_local_workers(cluster):
     assert cand == {"depth1": 8710, "centralized": 8900}
 
 
-def test_decompose_on_a_scheduler_that_is_not_there_is_exit_2_within_seconds():
+def test_decompose_on_a_scheduler_that_is_not_there_is_exit_2_within_seconds(monkeypatch):
+    """(The compare test above waits the real CONNECT_TIMEOUT; this one a shorter one.)"""
+    from symctl.app import distributed as dist
+
+    monkeypatch.setattr(dist, "CONNECT_TIMEOUT", 0.5)
     t0 = time.monotonic()
     r = run("decompose", CASE1, "--run", "--scheduler", "tcp://127.0.0.1:1")
     assert r.exit_code == 2
@@ -316,6 +320,9 @@ def test_ctrl_c_cancels_the_futures_and_writes_nothing(cluster, tmp_path):
                                      ["batch", CASE1, "--json", "out.json"]])
 def test_every_command_on_a_scheduler_that_is_not_there_is_exit_2(command, tmp_path,
                                                                   monkeypatch):
+    from symctl.app import distributed as dist
+
+    monkeypatch.setattr(dist, "CONNECT_TIMEOUT", 0.5)
     monkeypatch.chdir(tmp_path)
     t0 = time.monotonic()
     r = run(*command, "--scheduler", "tcp://127.0.0.1:1")

@@ -107,6 +107,9 @@ def test_the_default_scheduler_variable(monkeypatch):
     assert run(CHAIN3).exit_code == 0
     assert _cluster(None, None, True, 2) is None
     pytest.importorskip("distributed")
+    from symctl.app import distributed as dist
+
+    monkeypatch.setattr(dist, "CONNECT_TIMEOUT", 0.5)   # (it fails after this, not 3 s)
     r = run(CHAIN3, "--run")
     assert r.exit_code == 2, r.output
     assert "SYMCTL_SCHEDULER tcp://127.0.0.1:1: no dask scheduler answered" in \

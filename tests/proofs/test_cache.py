@@ -80,37 +80,46 @@ def test_a_broken_entry_is_ignored(cache_dir):
 
 
 WARM = """
-import sys
+import os, sys
 from symctl.app.jobs import load
 from symctl.pipeline.run import run_decomposition
+sources = os.path.join(os.environ["SYMCTL_CACHE_DIR"], "sources")
 for name in sys.argv[1:]:
+    before = set(os.listdir(sources)) if os.path.isdir(sources) else set()
     p = load(name)
     run_decomposition(p, next(iter(p.decompositions)))
+    after = set(os.listdir(sources)) if os.path.isdir(sources) else set()
+    print("sources", os.path.basename(name), len([f for f in after - before if f.endswith(".py")]))
 print(" ".join(sorted(m for m in ("sympy", "h5py", "matplotlib", "mpmath") if m in sys.modules)))
 """
+WARM_FILES = ("paper_case1.yaml", "dcdc_boost.yaml", "traffic3.yaml", "pendulum_pair.yaml")
 
 
-def test_warm_run_imports_no_sympy(tmp_path):
+@pytest.fixture(scope="module")
+def cold_and_warm(tmp_path_factory) -> tuple[list[str], list[str]]:
+    """The output of two runs of the same problems in one fresh cache (each run one child
+    process): the first proves and generates, the second finds everything stored."""
+    env = {**os.environ, "SYMCTL_CACHE_DIR": str(tmp_path_factory.mktemp("cache"))}
+    cmd = [sys.executable, "-c", WARM, *(str(PROBLEMS / n) for n in WARM_FILES)]
+    return tuple(subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True,
+                                check=True).stdout.strip().splitlines() for _ in range(2))
+
+
+def test_warm_run_imports_no_sympy(cold_and_warm):
     """The second run of the same problems (plan and generated code cached) imports neither
-    sympy nor the file-format and plotting libraries."""
-    env = {**os.environ, "SYMCTL_CACHE_DIR": str(tmp_path)}
-    files = [str(PROBLEMS / n) for n in ("paper_case1.yaml", "dcdc_boost.yaml", "traffic3.yaml")]
-    cmd = [sys.executable, "-c", WARM, *files]
-    first = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, check=True)
-    assert "sympy" in first.stdout  # the cold run proves
-    second = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, check=True)
-    assert second.stdout.strip() == "", second.stdout
+    sympy nor the file-format and plotting libraries, and generates no source."""
+    first, second = cold_and_warm
+    assert "sympy" in first[-1].split()  # the cold run proves
+    assert second == [f"sources {n} 0" for n in WARM_FILES], second
 
 
-def test_warm_run_of_a_mixed_monotone_row_imports_no_sympy(tmp_path):
+def test_warm_run_of_a_mixed_monotone_row_imports_no_sympy(cold_and_warm):
     """pendulum_pair's rows have partials of both signs: their code has the per-box
     refinement, generated with sympy on the first run and read back on the second."""
-    env = {**os.environ, "SYMCTL_CACHE_DIR": str(tmp_path)}
-    cmd = [sys.executable, "-c", WARM, str(PROBLEMS / "pendulum_pair.yaml")]
-    subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, check=True)
-    assert list((tmp_path / "sources").glob("*.py"))
-    second = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True, check=True)
-    assert second.stdout.strip() == "", second.stdout
+    first, second = cold_and_warm
+    (cold,) = [line for line in first if line.startswith("sources pendulum_pair.yaml ")]
+    assert int(cold.split()[-1]) > 0, first
+    assert second[-1] == "sources pendulum_pair.yaml 0", second   # and no module line
 
 
 def test_source_key_follows_problem_layout_and_generator(monkeypatch):

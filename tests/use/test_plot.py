@@ -37,7 +37,8 @@ def assert_picture(path):
     assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
     rgb = img[..., :3].reshape(-1, 3)
     assert float(rgb.std()) > 0.05
-    colours = np.unique((rgb * 255).astype(np.uint8), axis=0)
+    r, g, b = (rgb * 255).astype(np.uint8).astype(np.uint32).T
+    colours = np.unique(r << 16 | g << 8 | b)   # one integer per colour (axis=0 sorts slowly)
     assert len(colours) > 20
     non_white = (rgb < 0.95).any(axis=1).mean()
     assert non_white > 0.03
