@@ -136,7 +136,8 @@ def _build(tmp_path, ctl_file, decomposition, name="symctl", *extra):
 
 @pytest.mark.skipif(CC is None, reason="no C compiler")
 @pytest.mark.parametrize("which, decomposition", [("case1", "overlapping"),
-                                                  ("case1", "centralized"),
+                                                  pytest.param("case1", "centralized",
+                                                               marks=pytest.mark.slow),
                                                   ("case1", "local"),
                                                   ("ring3", "pairs"),
                                                   ("ring3", "centralized"),

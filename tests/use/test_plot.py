@@ -68,7 +68,8 @@ def files(tmp_path_factory):
     (["-d", "overlapping", "--subsystem", "3", "--style", "scatter"], "3-D scatter"),
     (["-d", "overlapping", "--subsystem", "3", "--slice", "T1=20.1"], "2-D heat map"),
     (["-d", "overlapping", "-k", "0", "--slice", "T4=21,T2=20.5"], "1-D intervals"),
-    (["-d", "centralized", "--slice", "T2=20.5"], "3-D voxels"),          # 4-D sliced to 3-D
+    pytest.param(["-d", "centralized", "--slice", "T2=20.5"], "3-D voxels",   # 4-D to 3-D
+                 marks=pytest.mark.slow),
     (["-d", "local", "--subsystem", "1"], "1-D intervals"),             # an empty domain
 ])
 def test_domain_pictures(files, tmp_path, args, kind):
@@ -135,13 +136,12 @@ def test_no_command_writes_over_its_input(files, tmp_path, monkeypatch):
 
 
 def _figures(monkeypatch):
-    """Capture every figure `symctl.use.plot` saves (to read its texts)."""
+    """Capture every figure `symctl.use.plot` would save, instead of rendering it (to read
+    its texts; test_domain_pictures renders and decodes the pictures)."""
     saved = []
     import symctl.use.plot as plot_module
 
-    real = plot_module._save
-    monkeypatch.setattr(plot_module, "_save", lambda fig, out: (saved.append(fig),
-                                                                 real(fig, out)))
+    monkeypatch.setattr(plot_module, "_save", lambda fig, out: saved.append(fig))
     return saved
 
 

@@ -68,11 +68,12 @@ def test_thousand_random_runs_stay_in_x(case1_file, tmp_path, decomposition):
     assert f"decomposition {decomposition}" in r.stdout
     lines = out.read_text().splitlines()
     assert lines[0].startswith("# meta: ")
-    rows = list(csv.DictReader(lines[1:]))
+    header, *rows = csv.reader(lines[1:])    # (csv.reader: DictReader took seconds here)
     assert len(rows) == 1000 * 51
-    assert {row["status"] for row in rows} == {"ok"}
+    assert {row[header.index("status")] for row in rows} == {"ok"}
     ctl = load_controller(case1_file, decomposition)
-    xs = np.array([[float(row[n]) for n in ctl.state_names] for row in rows])
+    cols = [header.index(n) for n in ctl.state_names]
+    xs = np.array([[row[k] for k in cols] for row in rows], dtype=float)
     assert ctl.contains_many(xs).all()            # every visited state is in dom C_c
     assert not list(tmp_path.glob("*.violations.*"))
 
