@@ -59,9 +59,9 @@ def _flat(sub, problem: Problem, cells) -> list[int]:
 
 BRUTE = [("toy", TOY, {}), ("toy", TOY, {"cells": 4, "values": 3}),
          pytest.param("ring", RING, {"cells": 8, "values": 2}, marks=pytest.mark.slow),
-         ("ring-wide", _with_spec(RING, "specification:\n  kind: reach_and_stay\n"
-                                  "  target: {T1: [19.5, 22], T2: [19, 21.5]}\n"),
-          {"cells": 4, "values": 2}),
+         pytest.param("ring-wide", _with_spec(RING, "specification:\n  kind: reach_and_stay\n"
+                                              "  target: {T1: [19.5, 22], T2: [19, 21.5]}\n"),
+                      {"cells": 4, "values": 2}, marks=pytest.mark.slow),   # (see toy-stay)
          ("case1-obstacle", _with_spec(CASE1, "specification:\n  avoid:\n"
                                        "    - {T1: [17, 17.6]}\n    - {T3: [22.7, 23]}\n"),
           {"cells": 3, "values": 2}),
