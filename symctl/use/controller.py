@@ -61,6 +61,8 @@ __all__ = [
 
 _REJECTION_MIN_ACCEPTANCE = 1e-3
 """`Controller.sample` uses rejection from the box of supports down to this acceptance."""
+_EXACT_MEMO = 100_000
+"""The exact sampler keeps the conditional counts of at most this many chosen prefixes."""
 
 
 class Controller:
@@ -477,14 +479,21 @@ class Controller:
         base = [(t.modeled, t.domain.reshape(t.shape)) for t in self.subsystems]
         py = _random.Random(int(rng.integers(2**63)))
         out = np.empty((n, self.n_states), dtype=np.int64)
+        # the conditional counts depend only on the components already chosen (a prefix)
+        memo: dict[tuple[int, ...], list[int]] = {}
         for r in range(n):
             fixed: list[tuple[tuple[int, ...], np.ndarray]] = []
+            prefix: tuple[int, ...] = ()
             for i, cand in enumerate(sup):
-                weights = []
-                for a in cand:
-                    onehot = np.zeros(sizes[i], dtype=bool)
-                    onehot[a] = True
-                    weights.append(count_domain(sizes, base + fixed + [((i,), onehot)]))
+                weights = memo.get(prefix)
+                if weights is None:
+                    weights = []
+                    for a in cand:
+                        onehot = np.zeros(sizes[i], dtype=bool)
+                        onehot[a] = True
+                        weights.append(count_domain(sizes, base + fixed + [((i,), onehot)]))
+                    if len(memo) < _EXACT_MEMO:
+                        memo[prefix] = weights
                 pick = py.randrange(sum(weights))
                 chosen = int(cand[-1])
                 for a, w in zip(cand, weights, strict=True):
@@ -493,6 +502,7 @@ class Controller:
                         break
                     pick -= w
                 out[r, i] = chosen
+                prefix += (chosen,)
                 onehot = np.zeros(sizes[i], dtype=bool)
                 onehot[chosen] = True
                 fixed.append(((i,), onehot))
