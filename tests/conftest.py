@@ -187,7 +187,8 @@ def ordered_decomposition_pairs() -> Iterator[object]:
 
 # Under `-n auto --dist worksteal` a long test collected last can end the run alone on one
 # core; these start first (each worker then takes the others as they come, in order).
-LONG_FIRST = ("tests/test_readme.py::test_readme_runs_in_order", "tests/app/test_distributed.py")
+LONG_FIRST = ("tests/test_readme.py::test_readme_runs_in_order", "tests/app/test_distributed.py",
+              "tests/proofs/test_cache.py::test_warm_run")   # (these two share a fixture)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
