@@ -8,8 +8,11 @@ from functools import cache
 from pathlib import Path
 
 import pytest
+import typer.main
+import typer.testing
 from hypothesis import HealthCheck, settings
 
+from symctl.cli.app import app as _APP
 from symctl.model.problem import Problem
 from symctl.pipeline.run import DecompositionResult, run_decomposition
 from symctl.proofs.compile import compile_problem
@@ -31,6 +34,19 @@ def examples(n: int) -> int:
 settings.register_profile("symctl", deadline=None, max_examples=examples(100),
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("symctl")
+
+# typer's CliRunner builds the click command tree of the app anew on every invoke (about
+# 0.05 s of type-hint evaluation, hundreds of invokes in the suite); the `symctl` process
+# builds it once, and so do the tests: one tree, invoked as often as a test likes.
+_CLI = typer.main.get_command(_APP)
+
+
+def _command_of(app: typer.Typer) -> object:
+    return _CLI if app is _APP else typer.main.get_command(app)
+
+
+if hasattr(typer.testing, "_get_command"):
+    typer.testing._get_command = _command_of
 
 # A 3-room ring with the paper's model, small enough to brute force everything.
 RING3 = """
@@ -167,3 +183,17 @@ def ordered_decomposition_pairs() -> Iterator[object]:
             for b in names:
                 if a != b:
                     yield pytest.param(name, a, b, id=f"{name}-{a}-{b}")
+
+
+# Under `-n auto --dist worksteal` a long test collected last can end the run alone on one
+# core; these start first (each worker then takes the others as they come, in order).
+LONG_FIRST = ("tests/test_readme.py::test_readme_runs_in_order", "tests/app/test_distributed.py",
+              "tests/proofs/test_cache.py::test_warm_run")   # (these two share a fixture)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    def rank(item: pytest.Item) -> int:
+        return next((k for k, p in enumerate(LONG_FIRST) if item.nodeid.startswith(p)),
+                    len(LONG_FIRST))
+
+    items.sort(key=rank)   # stable: the order within each rank is kept

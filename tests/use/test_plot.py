@@ -37,7 +37,8 @@ def assert_picture(path):
     assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
     rgb = img[..., :3].reshape(-1, 3)
     assert float(rgb.std()) > 0.05
-    colours = np.unique((rgb * 255).astype(np.uint8), axis=0)
+    r, g, b = (rgb * 255).astype(np.uint8).astype(np.uint32).T
+    colours = np.unique(r << 16 | g << 8 | b)   # one integer per colour (axis=0 sorts slowly)
     assert len(colours) > 20
     non_white = (rgb < 0.95).any(axis=1).mean()
     assert non_white > 0.03
@@ -67,7 +68,8 @@ def files(tmp_path_factory):
     (["-d", "overlapping", "--subsystem", "3", "--style", "scatter"], "3-D scatter"),
     (["-d", "overlapping", "--subsystem", "3", "--slice", "T1=20.1"], "2-D heat map"),
     (["-d", "overlapping", "-k", "0", "--slice", "T4=21,T2=20.5"], "1-D intervals"),
-    (["-d", "centralized", "--slice", "T2=20.5"], "3-D voxels"),          # 4-D sliced to 3-D
+    pytest.param(["-d", "centralized", "--slice", "T2=20.5"], "3-D voxels",   # 4-D to 3-D
+                 marks=pytest.mark.slow),
     (["-d", "local", "--subsystem", "1"], "1-D intervals"),             # an empty domain
 ])
 def test_domain_pictures(files, tmp_path, args, kind):
@@ -134,13 +136,12 @@ def test_no_command_writes_over_its_input(files, tmp_path, monkeypatch):
 
 
 def _figures(monkeypatch):
-    """Capture every figure `symctl.use.plot` saves (to read its texts)."""
+    """Capture every figure `symctl.use.plot` would save, instead of rendering it (to read
+    its texts; test_domain_pictures renders and decodes the pictures)."""
     saved = []
     import symctl.use.plot as plot_module
 
-    real = plot_module._save
-    monkeypatch.setattr(plot_module, "_save", lambda fig, out: (saved.append(fig),
-                                                                 real(fig, out)))
+    monkeypatch.setattr(plot_module, "_save", lambda fig, out: saved.append(fig))
     return saved
 
 
