@@ -73,6 +73,14 @@ WORKER_WAIT = 60.0
 RETRIES = 2
 """Re-runs of a task that raised (a worker lost mid-task is re-run by the scheduler)."""
 POLL = 1.0
+UNTRIMMED = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+"""Unset for the workers of ``--workers N``.  dask starts workers with glibc's
+MALLOC_TRIM_THRESHOLD_=65536, so that freed memory goes back to the system; setting it
+also fixes glibc's mmap threshold, so each of a subsystem's larger arrays is mapped
+afresh and its pages faulted in again.  A one-worker run of a 150-room ring took 176,000
+minor page faults with it and 37,000 without, and about 5 ms more CPU per subsystem
+(70 ms).  A worker's memory then stays at its largest task's, which the resource guard
+already allows for."""
 
 
 @contextmanager
@@ -88,7 +96,8 @@ def connect(choice: ClusterChoice) -> Iterator[Client]:
             threads = max(1, (os.cpu_count() or 1) // choice.workers)
             # dask's statistical profiler samples each task's stack every 10 ms (holding
             # the GIL): about a tenth of a small subsystem's time on a busy worker
-            with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            with dask.config.set({"distributed.worker.profile.enabled": False,
+                                  UNTRIMMED: None}), \
                     LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
                                  host="127.0.0.1", scheduler_port=0, dashboard_address=None,
                                  silence_logs=logging.CRITICAL,

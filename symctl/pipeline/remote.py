@@ -29,6 +29,7 @@ import socket
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -68,9 +69,11 @@ class ProblemText:
         flat = problem.flat
         return cls(flat.text, flat.file, flat.overrides.get("cells"), flat.overrides.get("values"))
 
-    @property
+    @cached_property
     def token(self) -> str:
-        """A digest naming this exact problem (text, file name and overrides)."""
+        """A digest naming this exact problem (text, file name and overrides), computed once
+        per object: a worker looks its compiled problem up by it for every subsystem, and
+        hashing a 2,000-room ring's text took 0.6 ms."""
         h = hashlib.sha256(self.text.encode())
         h.update(repr((self.file, self.cells, self.values)).encode())
         return h.hexdigest()[:32]

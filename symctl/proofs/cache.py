@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import weakref
 from functools import cache
 from pathlib import Path
 
@@ -43,13 +44,21 @@ def code_hash() -> str:
     return digest.hexdigest()
 
 
+_KEYS: weakref.WeakKeyDictionary[Problem, str] = weakref.WeakKeyDictionary()
+
+
 def plan_key(problem: Problem) -> str:
-    """The hash a plan is stored under (see the module docstring)."""
-    flat = problem.flat
-    what = repr((PLAN_FORMAT, code_hash(), flat.text, sorted(flat.overrides.items()),
-                 flat.reach_method, flat.reach_rounding, flat.sampling, flat.substeps,
-                 len(flat.rows), problem.state_names, problem.input_names))
-    return hashlib.sha256(what.encode()).hexdigest()[:32]
+    """The hash a plan is stored under (see the module docstring), computed once per
+    problem object: every subsystem's reach source is keyed by it (`symctl.codegen.reach.
+    source_key`), and hashing the text and names of a 2,000-room ring took 6 ms."""
+    key = _KEYS.get(problem)
+    if key is None:
+        flat = problem.flat
+        what = repr((PLAN_FORMAT, code_hash(), flat.text, sorted(flat.overrides.items()),
+                     flat.reach_method, flat.reach_rounding, flat.sampling, flat.substeps,
+                     len(flat.rows), problem.state_names, problem.input_names))
+        key = _KEYS[problem] = hashlib.sha256(what.encode()).hexdigest()[:32]
+    return key
 
 
 def _path(key: str) -> Path:
