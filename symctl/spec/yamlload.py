@@ -65,12 +65,26 @@ _UniqueKeyLoader.add_constructor(
     yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
 )
 
+_FastLoader: type[Any] | None = None
+"""The same loader on libyaml's C scanner and parser, where PyYAML has it: the pure-Python
+ones took 4.3 s of a 2,000-room ring's 5 s build, and a cluster builds the problem on the
+client and again on every worker (0.7 s with this one).  Only a file that loads cleanly
+with it is taken from it; any error is found again by `_UniqueKeyLoader`, so the messages
+and their lines are the pure-Python parser's."""
+if getattr(yaml, "__with_libyaml__", False):
+    class _CUniqueKeyLoader(yaml.CSafeLoader):
+        """`_UniqueKeyLoader` on libyaml (the constructor is the same Python code)."""
+
+    _CUniqueKeyLoader.add_constructor(
+        yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+    _FastLoader = _CUniqueKeyLoader
+
 
 def _where(mark: Any) -> str:
     return f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
 
 
-def _scan(text: str, file: str) -> None:
+def _scan(text: str, file: str, loader: type[Any] = _UniqueKeyLoader) -> None:
     """Refuse nesting deeper than `MAX_DEPTH` and alias expansion past `MAX_NODES`, from
     the event stream alone (nothing is constructed)."""
     sizes: dict[str, int] = {}       # anchor -> nodes of the anchored node
@@ -91,7 +105,7 @@ def _scan(text: str, file: str) -> None:
                    "(aliases are counted at every use)", "write the values out, or use an "
                    "index family")
 
-    for event in yaml.parse(text, Loader=_UniqueKeyLoader):
+    for event in yaml.parse(text, Loader=loader):
         if isinstance(event, yaml.CollectionStartEvent):
             stack.append((event.anchor, 1))
             if len(stack) > MAX_DEPTH:
@@ -111,9 +125,11 @@ def load_yaml_text(text: str, file: str) -> dict[str, Any]:
     if len(text) > MAX_PROBLEM_BYTES:
         _raise(file, "", f"the problem text is {len(text):,} characters, more than the "
                f"{MAX_PROBLEM_BYTES:,} allowed", "use index families for large problems")
+    data = _fast_load(text, file)
     try:
-        _scan(text, file)
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
+        if data is None:
+            _scan(text, file)
+            data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None) or str(exc)
@@ -126,6 +142,18 @@ def load_yaml_text(text: str, file: str) -> dict[str, Any]:
         return _raise(file, "", "the top level must be a mapping (name:, states:, ...)",
                       "see problems/paper_case1.yaml for an example")
     return data
+
+
+def _fast_load(text: str, file: str) -> Any:
+    """The text loaded by `_FastLoader` if it loads cleanly (scan included), else None
+    (no libyaml, or an error, which `load_yaml_text` then finds with the Python parser)."""
+    if _FastLoader is None:
+        return None
+    try:
+        _scan(text, file, _FastLoader)
+        return yaml.load(text, Loader=_FastLoader)
+    except Exception:   # any failure is reported again by the Python parser
+        return None
 
 
 def load_yaml_file(path: str | Path) -> tuple[dict[str, Any], str]:
