@@ -81,6 +81,11 @@ afresh and its pages faulted in again.  A one-worker run of a 150-room ring took
 minor page faults with it and 37,000 without, and about 5 ms more CPU per subsystem
 (70 ms).  A worker's memory then stays at its largest task's, which the resource guard
 already allows for."""
+TICK = "1s"
+"""How often the event loops of `--workers N` (workers, nannies, scheduler, client) check
+that they are not blocked; dask's 20 ms, which only feeds its "unresponsive" warnings,
+cost an idle cluster of 2 workers 5.3% of a core in the client's process and 2.4% in each
+worker (2.4% and 0.9% with 1 s)."""
 
 
 @contextmanager
@@ -97,7 +102,7 @@ def connect(choice: ClusterChoice) -> Iterator[Client]:
             # dask's statistical profiler samples each task's stack every 10 ms (holding
             # the GIL): about a tenth of a small subsystem's time on a busy worker
             with dask.config.set({"distributed.worker.profile.enabled": False,
-                                  UNTRIMMED: None}), \
+                                  UNTRIMMED: None, "distributed.admin.tick.interval": TICK}), \
                     LocalCluster(n_workers=choice.workers, threads_per_worker=1, processes=True,
                                  host="127.0.0.1", scheduler_port=0, dashboard_address=None,
                                  silence_logs=logging.CRITICAL,

@@ -44,20 +44,25 @@ def code_hash() -> str:
     return digest.hexdigest()
 
 
-_KEYS: weakref.WeakKeyDictionary[Problem, str] = weakref.WeakKeyDictionary()
+_KEYS: weakref.WeakKeyDictionary[Problem, tuple[str, str]] = weakref.WeakKeyDictionary()
+"""A problem's key, under the `code_hash` it was made with."""
 
 
 def plan_key(problem: Problem) -> str:
     """The hash a plan is stored under (see the module docstring), computed once per
-    problem object: every subsystem's reach source is keyed by it (`symctl.codegen.reach.
-    source_key`), and hashing the text and names of a 2,000-room ring took 6 ms."""
-    key = _KEYS.get(problem)
-    if key is None:
-        flat = problem.flat
-        what = repr((PLAN_FORMAT, code_hash(), flat.text, sorted(flat.overrides.items()),
-                     flat.reach_method, flat.reach_rounding, flat.sampling, flat.substeps,
-                     len(flat.rows), problem.state_names, problem.input_names))
-        key = _KEYS[problem] = hashlib.sha256(what.encode()).hexdigest()[:32]
+    problem object and code hash: every subsystem's reach source is keyed by it
+    (`symctl.codegen.reach.source_key`), and hashing the text and names of a 2,000-room
+    ring took 6 ms."""
+    code = code_hash()
+    known = _KEYS.get(problem)
+    if known is not None and known[0] == code:
+        return known[1]
+    flat = problem.flat
+    what = repr((PLAN_FORMAT, code, flat.text, sorted(flat.overrides.items()),
+                 flat.reach_method, flat.reach_rounding, flat.sampling, flat.substeps,
+                 len(flat.rows), problem.state_names, problem.input_names))
+    key = hashlib.sha256(what.encode()).hexdigest()[:32]
+    _KEYS[problem] = (code, key)
     return key
 
 
