@@ -58,6 +58,28 @@ def float_eval(expr: ast.expr, env: Mapping[str, float]) -> float:
     return float(_walk(expr, env, _F, float))
 
 
+def _closure(node: ast.expr) -> Callable[[Mapping[str, float]], Any]:
+    """`float_eval` of `node` as nested closures, built by one walk of the tree: the same
+    operations in the same order, without walking it again at every call."""
+    if isinstance(node, ast.Constant):
+        value = float(node.value)
+        return lambda env: value
+    if isinstance(node, ast.Name):
+        name = node.id
+        return lambda env: env[name]
+    if isinstance(node, ast.UnaryOp):
+        inner = _closure(node.operand)
+        return (lambda env: -inner(env)) if isinstance(node.op, ast.USub) else inner
+    if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+        op, left, right = _OPS[type(node.op)], _closure(node.left), _closure(node.right)
+        return lambda env: op(left(env), right(env))
+    if isinstance(node, ast.Call):
+        assert isinstance(node.func, ast.Name)
+        fn, args = _F[node.func.id], [_closure(a) for a in node.args]
+        return lambda env: fn(*(a(env) for a in args))
+    raise AssertionError(ast.dump(node))
+
+
 def exact_eval(expr: ast.expr, env: Mapping[str, float]) -> mpmath.mpf:
     """f at a point, at 80 digits (floats and constants enter exactly)."""
     return _walk(expr, {k: mpmath.mpf(v) for k, v in env.items()}, _M, mpmath.mpf)
@@ -108,10 +130,11 @@ def reference_flow(problem, x, params, steps=400):
     tau = problem.sampling
     h = tau / steps
     names = [f"x{k}" for k in range(problem.n_states)]
+    rows = [_closure(e) for e in problem.dynamics]
 
     def f(state):
         env = dict(zip(names, state, strict=True)) | params
-        return np.array([float_eval(e, env) for e in problem.dynamics])
+        return np.array([float(row(env)) for row in rows])
 
     y = np.array(x, dtype=float)
     for _ in range(steps):
