@@ -2,8 +2,9 @@
 
 PyYAML silently keeps the last of two equal keys; in a problem file that would
 drop a state or a dynamics row without a word, so duplicates are an error.
-Only `yaml.SafeLoader` is used: no tags, no objects, nothing executed.  Merge keys
-(``<<: *base``, YAML 1.1) work as YAML says: the explicit keys of the mapping win.
+Only `yaml.SafeLoader` (or `yaml.CSafeLoader`, the same on libyaml) is used: no tags, no
+objects, nothing executed.  Merge keys (``<<: *base``, YAML 1.1) work as YAML says: the
+explicit keys of the mapping win.
 
 Before anything is built, the event stream is scanned once (PyYAML's parser is not
 recursive): a file nested deeper than `MAX_DEPTH` levels, or whose aliases expand to more
