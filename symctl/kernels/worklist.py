@@ -45,6 +45,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit, prange
 
+from symctl.kernels import corners
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
@@ -217,8 +218,9 @@ def input_offsets(in_off: npt.NDArray[np.int64]
 
 
 @njit(cache=True, parallel=True)
-def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
-    """For every alive pair p and cell r of its box in `cells` (every cell if empty):
+def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill, corners):
+    """For every alive pair p and cell r of its box in `cells` (every cell if empty), or
+    only its lowest corner r if `corners` (`symctl.kernels.corners`):
     rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
     the chunk of cells, one per thread.  count[c] = alive pairs of c: cells with none are
     skipped at once (a seeded work list has few cells left)."""
@@ -239,6 +241,11 @@ def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill):
                 pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
                 p = c * n_inputs + v
                 flat = box_first(cstr, d, lo, pos)
+                if corners:
+                    if fill:
+                        pre[row[flat]] = p
+                    row[flat] += 1
+                    continue
                 while flat >= 0:  # the box's cells, in C order
                     if cells.size == 0 or cells[flat]:
                         if fill:
@@ -349,20 +356,28 @@ def _longest_usable(t_lo, t_hi, t_out, first, last):
     return longest
 
 
-def large_boxes(shape: npt.NDArray[np.int64], tables: RowTables) -> bool:
+def large_boxes(shape: npt.NDArray[np.int64], tables: RowTables,
+                width: npt.NDArray[np.int64] | None = None) -> bool:
     """Some usable pair may have a box of more than 2^d cells, the size from which the box
     tests read a summed-area table: the product over k of the longest usable range of
     table k bounds every box's volume.  (A kernel: numpy's temporaries of the whole tables
     were the peak of memory on SCOTS's DC-DC grids.)"""
+    width = longest_ranges(shape, tables) if width is None else width
+    return int(np.prod(width)) > 1 << shape.size
+
+
+def longest_ranges(shape: npt.NDArray[np.int64], tables: RowTables) -> npt.NDArray[np.int64]:
+    """Per axis k, the most cells of a usable range of row table k (the entries the grid's
+    cells read): it bounds the extent along k of every usable pair's box."""
     top = tables.tab_off + tables.x_stride @ (shape - 1) + tables.in_off.max(axis=0)
-    bound = 1
-    for k in _longest_usable(tables.t_lo, tables.t_hi, tables.t_out, tables.tab_off, top):
-        bound *= int(k)
-    return bound > 1 << shape.size
+    longest: npt.NDArray[np.int64] = _longest_usable(tables.t_lo, tables.t_hi, tables.t_out,
+                                                     tables.tab_off, top)
+    return longest
 
 
 def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
-                 inside: Mask) -> tuple[Mask, npt.NDArray[np.int64], int]:
+                 inside: Mask, width: npt.NDArray[np.int64] | None = None
+                 ) -> tuple[Mask, npt.NDArray[np.int64], int]:
     """(alive[c, v], count[c], CSR entries): the structurally usable pairs of the cells of
     `owner` whose box lies in `inside` (empty masks: every cell), their number per cell, and
     the sum of their box volumes."""
@@ -370,7 +385,8 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     alive = np.empty((n_cells, tables.in_off.shape[0]), dtype=np.bool_)
     count = np.empty(n_cells, dtype=np.int64)
     volume = np.empty(n_cells, dtype=np.int64)
-    sat, strides = summed_area(inside, shape, inside.size > 0 and large_boxes(shape, tables))
+    sat, strides = summed_area(inside, shape,
+                               inside.size > 0 and large_boxes(shape, tables, width))
     _alive_kernel(shape, c_strides(shape), tables, owner, inside, sat, strides, alive, count,
                   volume, numba.get_num_threads(), *input_offsets(tables.in_off))
     return alive, count, int(volume.sum())
@@ -378,31 +394,34 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
 
 def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
                   count: npt.NDArray[np.int64], entries: int,
-                  cells: Mask = ALL_CELLS) -> tuple[np.ndarray, np.ndarray]:
+                  cells: Mask = ALL_CELLS, corners: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
     cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
     count pass, prefix sum, fill pass.  `pre` is int32 while the pair numbers fit, else
     int64 (as `worklist_bytes` counts), and so are `start` and the cursors while the
-    entries fit (on SCOTS's DC-DC grid at eta/4 the int64 ones held 123 MB more)."""
+    entries fit (on SCOTS's DC-DC grid at eta/4 the int64 ones held 123 MB more).  With
+    `corners`, each pair is listed once, at its box's lowest corner (`entries` is then the
+    number of alive pairs, `cells` every cell): `symctl.kernels.corners`."""
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
     position = np.int64 if entries > INT32_MAX else np.int32
     rows = np.zeros((numba.get_num_threads(), n_cells), dtype=position)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=position)
-    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False, corners)
     _prefix(rows, start)
-    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True, corners)
     return start, pre
 
 
 def _sweeps(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
-            limit: int | None) -> tuple[Mask, int, bool]:
+            limit: int | None, width: npt.NDArray[np.int64] | None = None
+            ) -> tuple[Mask, int, bool]:
     """(safe set, sweeps, converged) after applying the safety operator to `safe` (not
     modified) by full sweeps until nothing changes or `limit` sweeps; the sweep kernel is
     `symctl.kernels.synthesis`'s, so this is `safety_fixed_point`'s loop from any start
     (with a faster summed-area table, built only if some box needs it)."""
-    cstr, large = c_strides(shape), large_boxes(shape, tables)
+    cstr, large = c_strides(shape), large_boxes(shape, tables, width)
     safe, keep = safe.copy(), np.empty_like(safe)
     sweeps = 0
     while limit is None or sweeps < limit:
@@ -416,12 +435,32 @@ def _sweeps(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
     return safe, sweeps, False
 
 
-def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask) -> Mask:
+def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
+             width: npt.NDArray[np.int64] | None = None) -> Mask:
     """C*_sigma w.r.t. the fixed point `safe`: the usable pairs of its cells whose box lies
     in it, which is `alive_pairs` seeded with `safe` (the table synthesis's `allowed_pass`
     gives, tested; about 5x faster at lambda_T = 40, since a cell whose entries' hull lies in
     `safe` needs no box test per pair, and one kernel fewer to compile on a first run)."""
-    return alive_pairs(shape, tables, safe, safe)[0]
+    return alive_pairs(shape, tables, safe, safe, width)[0]
+
+
+def _work_list(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
+               count: npt.NDArray[np.int64], entries: int, seed: Mask,
+               width: npt.NDArray[np.int64]) -> tuple[Mask, int]:
+    """(domain, pops) of the work list from the alive pairs (killed in place): over
+    predecessor lists by corner while every box is small (`symctl.kernels.corners`; one
+    entry per pair, instead of `entries`, one per transition), else by cell; `width` is
+    `longest_ranges`."""
+    if int(np.prod(width)) <= corners.CORNER_WINDOW_MAX:
+        start, pre = predecessor_lists(shape, tables, alive, count, int(count.sum()),
+                                       corners=True)
+        domain, pops = corners.solve_by_corners(start, pre, alive.reshape(-1), count, seed,
+                                                shape, c_strides(shape), tables,
+                                                np.maximum(width, 1))  # 0: no usable pair
+    else:
+        start, pre = predecessor_lists(shape, tables, alive, count, entries)
+        domain, pops = _solve(start, pre, alive.reshape(-1), count, seed)
+    return domain, int(pops)
 
 
 def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
@@ -472,14 +511,14 @@ def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
     n_cells = int(np.prod(shape))
     seed = ALL_CELLS if start is None else cell_mask("start", start, n_cells)
     with threads_for(n_cells * tables.in_off.shape[0], parallel):
-        alive, count, entries = alive_pairs(shape, tables, seed, seed)
+        width = longest_ranges(shape, tables)
+        alive, count, entries = alive_pairs(shape, tables, seed, seed, width)
         if max_entries is not None and entries > max_entries:
             del alive, count
             first = np.ones(n_cells, dtype=np.bool_) if start is None else seed
-            safe, sweeps, _ = _sweeps(shape, tables, first, None)
-            return _allowed(shape, tables, safe), safe, sweeps
-        csr_start, pre = predecessor_lists(shape, tables, alive, count, entries)
-    domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
+            safe, sweeps, _ = _sweeps(shape, tables, first, None, width)
+            return _allowed(shape, tables, safe, width), safe, sweeps
+        domain, pops = _work_list(shape, tables, alive, count, entries, seed, width)
     return alive, domain, int(pops)
 
 
@@ -511,23 +550,23 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
     entries = 0
     with threads_for(n_cells * n_inputs, parallel):
+        width = longest_ranges(shape, tables)
         safe, sweeps, converged = _sweeps(shape, tables, np.ones(n_cells, dtype=np.bool_),
-                                          first_sweeps)
+                                          first_sweeps, width)
         if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):
             seed = safe if sweeps else ALL_CELLS  # unseeded: every box lies in the grid, no test
-            alive, count, entries = alive_pairs(shape, tables, seed, seed)
+            alive, count, entries = alive_pairs(shape, tables, seed, seed, width)
             sweeps += 1
             kept = count > 0
             if (kept == safe).all():
                 return alive, safe, GameInfo("sweeps", sweeps, 0, entries)
             if max_bytes is None or worklist_bytes(n_cells, n_inputs, entries) <= max_bytes:
-                csr_start, pre = predecessor_lists(shape, tables, alive, count, entries)
-                domain, pops = _solve(csr_start, pre, alive.reshape(-1), count, seed)
+                domain, pops = _work_list(shape, tables, alive, count, entries, seed, width)
                 method = "sweeps+worklist" if first_sweeps else "worklist"
                 return alive, domain, GameInfo(method, sweeps, int(pops), entries)
             del alive, count
             safe, converged = kept, False
         if not converged:
-            safe, more, _ = _sweeps(shape, tables, safe, None)
+            safe, more, _ = _sweeps(shape, tables, safe, None, width)
             sweeps += more
-        return _allowed(shape, tables, safe), safe, GameInfo("sweeps", sweeps, 0, entries)
+        return _allowed(shape, tables, safe, width), safe, GameInfo("sweeps", sweeps, 0, entries)

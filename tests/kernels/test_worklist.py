@@ -308,3 +308,29 @@ def test_longest_usable_range_is_the_naive_twin_s(args: Tables) -> None:
     top = t.tab_off + t.x_stride @ (shape - 1) + t.in_off.max(axis=0)
     got = _longest_usable(t.t_lo, t.t_hi, t.t_out, t.tab_off, top)
     assert got.tolist() == naive_longest_usable(t.t_lo, t.t_hi, t.t_out, t.tab_off, top)
+
+
+@pytest.mark.parametrize("window", [0, 10**9], ids=["lists-by-cell", "lists-by-corner"])
+@settings(max_examples=examples(100), deadline=None)
+@given(case=seeded_tables())
+def test_both_predecessor_lists_give_the_naive_fixed_point(
+        window: int, case: tuple[Tables, np.ndarray]) -> None:
+    """The work list over lists by cell (one entry per transition) and by box corner (one
+    per pair, `symctl.kernels.corners`), chosen by the window bound: the same controller,
+    the same pops, from any seed, as the naive twin."""
+    from symctl.kernels import corners
+
+    args, start = case
+    old = corners.CORNER_WINDOW_MAX
+    corners.CORNER_WINDOW_MAX = window
+    try:
+        for seed in (None, start):
+            want = naive_safety_tables(*args, start=seed)
+            got = safety_worklist(*args, start=seed)
+            _assert_same(got, want)
+            removed = (got[1].size if seed is None else int(seed.sum())) - int(got[1].sum())
+            assert got[2] == removed
+        for first in (0, 1):  # the work list unseeded, and seeded with one sweep's set
+            _assert_same(safety_game(*args, first_sweeps=first), naive_safety_tables(*args))
+    finally:
+        corners.CORNER_WINDOW_MAX = old
