@@ -29,6 +29,22 @@ visits at most this many corner lists (SCOTS's DC-DC grids: 2 x 3 to 3 x 3)."""
 
 
 @njit(cache=True)
+def work_list_start(count, seed):
+    """(safe, stack, top) where both work lists start: safe[c] = cell c has an alive pair
+    (count[c] > 0), and stack[:top] holds the cells of `seed` (every cell if empty)
+    without one, removed from the start."""
+    n_cells = count.size
+    safe = count > 0
+    stack = np.empty(n_cells, np.int64)
+    top = 0
+    for c in range(n_cells):
+        if not safe[c] and (seed.size == 0 or seed[c]):
+            stack[top] = c
+            top += 1
+    return safe, stack, top
+
+
+@njit(cache=True)
 def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width):
     """The work list of `symctl.kernels.worklist._solve` over corner lists: returns
     (safe[c], pops) and kills the pairs of `alive` (flat) in place.  ``pre[start[q]:
@@ -37,13 +53,7 @@ def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width)
     x_stride, in_off, tab_off, t_hi = tables.x_stride, tables.in_off, tables.tab_off, tables.t_hi
     n_cells, d = count.size, shape.size
     n_inputs = alive.size // n_cells
-    safe = count > 0
-    stack = np.empty(n_cells, np.int64)
-    top = 0
-    for c in range(n_cells):
-        if not safe[c] and (seed.size == 0 or seed[c]):
-            stack[top] = c
-            top += 1
+    safe, stack, top = work_list_start(count, seed)
     pops = top
     digit, wlo, pos, coff = (np.empty(d, np.int64), np.empty(d, np.int64),
                              np.empty(d, np.int64), np.empty(d, np.int64))

@@ -273,15 +273,8 @@ def _solve(start, pre, alive, count, seed):
     The cells of `seed` (every cell if empty) without alive pair start it; cells outside
     the seed are unsafe from the start and are never popped (no alive pair's box holds
     them, so their predecessor lists are empty)."""
-    n_cells = count.size
-    n_inputs = alive.size // n_cells
-    safe = count > 0
-    stack = np.empty(n_cells, np.int64)
-    top = 0
-    for c in range(n_cells):
-        if not safe[c] and (seed.size == 0 or seed[c]):
-            stack[top] = c
-            top += 1
+    n_inputs = alive.size // count.size
+    safe, stack, top = corners.work_list_start(count, seed)
     pops = top
     while top > 0:  # each cell is pushed and popped at most once
         top -= 1
