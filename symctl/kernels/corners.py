@@ -44,6 +44,19 @@ def work_list_start(count, seed):
     return safe, stack, top
 
 
+@njit(cache=True, inline="always")
+def kill_pair(p, c, alive, count, safe, stack, top):
+    """Kill the alive pair p of cell c; a cell left without one is removed and pushed.
+    Returns the new top of the stack."""
+    alive[p] = False
+    count[c] -= 1
+    if count[c] == 0 and safe[c]:
+        safe[c] = False
+        stack[top] = c
+        return top + 1
+    return top
+
+
 @njit(cache=True)
 def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width):
     """The work list of `symctl.kernels.worklist._solve` over corner lists: returns
@@ -77,12 +90,8 @@ def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width)
                             reaches = False
                             break
                     if reaches:
-                        alive[p] = False
-                        count[c] -= 1
-                        if count[c] == 0 and safe[c]:
-                            safe[c] = False
-                            stack[top] = c
-                            top += 1
-                            pops += 1
+                        pushed = kill_pair(p, c, alive, count, safe, stack, top)
+                        pops += pushed - top
+                        top = pushed
             q = box_next(cstr, d, wlo, digit, pos, q)
     return safe, pops

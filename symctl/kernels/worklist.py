@@ -282,14 +282,9 @@ def _solve(start, pre, alive, count, seed):
         for e in range(start[r], start[r + 1]):
             p = pre[e]
             if alive[p]:
-                alive[p] = False
-                c = p // n_inputs
-                count[c] -= 1
-                if count[c] == 0 and safe[c]:
-                    safe[c] = False
-                    stack[top] = c
-                    top += 1
-                    pops += 1
+                pushed = corners.kill_pair(p, p // n_inputs, alive, count, safe, stack, top)
+                pops += pushed - top
+                top = pushed
     return safe, pops
 
 
