@@ -32,6 +32,11 @@ needs the pairs of seed cells whose whole box is in the seed, a smaller CSR (on 
 only ~1% smaller: its sweeps remove thin layers).  When even that CSR does not fit
 `max_bytes`, the sweeps go on (no extra memory).
 
+While every usable box is small, the lists hold each pair once, at its box's lowest
+corner, instead of at every cell of its box (`symctl.kernels.corners`): a third of the
+entries on SCOTS's DC-DC grids.  `worklist_bytes` counts the per-cell lists, which bounds
+both.
+
 The CSR builder (`alive_pairs`, `predecessor_lists`) also serves the reach attractor
 (`symctl.kernels.attractor`).
 """
@@ -218,9 +223,9 @@ def input_offsets(in_off: npt.NDArray[np.int64]
 
 
 @njit(cache=True, parallel=True)
-def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill, corners):
+def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill, by_corner):
     """For every alive pair p and cell r of its box in `cells` (every cell if empty), or
-    only its lowest corner r if `corners` (`symctl.kernels.corners`):
+    only its lowest corner r if `by_corner` (`symctl.kernels.corners`):
     rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
     the chunk of cells, one per thread.  count[c] = alive pairs of c: cells with none are
     skipped at once (a seeded work list has few cells left)."""
@@ -241,7 +246,7 @@ def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill, corners)
                 pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
                 p = c * n_inputs + v
                 flat = box_first(cstr, d, lo, pos)
-                if corners:
+                if by_corner:
                     if fill:
                         pre[row[flat]] = p
                     row[flat] += 1
@@ -382,13 +387,13 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
 
 def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
                   count: npt.NDArray[np.int64], entries: int,
-                  cells: Mask = ALL_CELLS, corners: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                  cells: Mask = ALL_CELLS, by_corner: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
     cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
     count pass, prefix sum, fill pass.  `pre` is int32 while the pair numbers fit, else
     int64 (as `worklist_bytes` counts), and so are `start` and the cursors while the
     entries fit (on SCOTS's DC-DC grid at eta/4 the int64 ones held 123 MB more).  With
-    `corners`, each pair is listed once, at its box's lowest corner (`entries` is then the
+    `by_corner`, each pair is listed once, at its box's lowest corner (`entries` is then the
     number of alive pairs, `cells` every cell): `symctl.kernels.corners`."""
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
@@ -396,9 +401,9 @@ def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Ma
     rows = np.zeros((numba.get_num_threads(), n_cells), dtype=position)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=position)
-    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False, corners)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False, by_corner)
     _prefix(rows, start)
-    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True, corners)
+    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True, by_corner)
     return start, pre
 
 
@@ -441,7 +446,7 @@ def _work_list(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
     `longest_ranges`."""
     if int(np.prod(width)) <= corners.CORNER_WINDOW_MAX:
         start, pre = predecessor_lists(shape, tables, alive, count, int(count.sum()),
-                                       corners=True)
+                                       by_corner=True)
         domain, pops = corners.solve_by_corners(start, pre, alive.reshape(-1), count, seed,
                                                 shape, c_strides(shape), tables,
                                                 np.maximum(width, 1))  # 0: no usable pair
