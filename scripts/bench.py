@@ -280,6 +280,7 @@ def case_ring(n: int, reps: int, row: Row) -> None:
 FLOOR_DRIVER = """
 import numpy as np
 from numba import njit
+import symctl.kernels  # symctl's load of cached kernels (symctl.kernels.loading)
 @njit(cache=True)
 def one(x):
     return x + 1
@@ -289,8 +290,9 @@ one(np.int64(1))
 
 def case_floor(reps: int, row: Row) -> None:
     """The start-up every symctl run pays before its own work: Python, numpy, `import
-    numba`, and Numba's first load of a cached kernel (which sets up its compiler's target
-    context). The rows' whole-process times stand on it."""
+    numba`, and the first load of a cached kernel the way symctl reads it (without Numba's
+    full target refresh, `symctl.kernels.loading`). The rows' whole-process times stand
+    on it."""
     scratch = Path(tempfile.mkdtemp(prefix="symctl-bench-floor-"))
     (scratch / "floor.py").write_text(FLOOR_DRIVER)
     env = {**os.environ, "NUMBA_CACHE_DIR": str(scratch / "cache")}
@@ -303,7 +305,7 @@ def case_floor(reps: int, row: Row) -> None:
             row.rss_mb = max(row.rss_mb, r.rss_mb)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    row.detail = "python -c 'import numba' + one cached @njit call"
+    row.detail = "python, numpy, numba, symctl.kernels' cached load, one cached @njit call"
 
 
 def case_cold(reps: int, row: Row) -> None:

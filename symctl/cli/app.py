@@ -484,5 +484,36 @@ def init_cmd(
 
 
 def main() -> None:
-    """Console entry point."""
-    app()
+    """Console entry point.
+
+    A finished command leaves without the interpreter's teardown (0.15-0.2 s after a run
+    that loaded Numba): once the command has returned, its outputs are written, closed and
+    renamed, so `_leave` flushes the standard streams, runs the exit handlers and ends the
+    process.  It falls back to the normal exit wherever that might lose something."""
+    try:
+        app()
+    except SystemExit as done:
+        _leave(done.code)
+        raise
+
+
+def _leave(code: object) -> None:
+    """End the process with `code` now, if nothing but the exit handlers is left to run:
+    one thread, an integer code, and standard streams that flush.  Otherwise return, and
+    the caller exits normally."""
+    import atexit
+    import os
+    import sys
+    import threading
+
+    if code is None:
+        code = 0
+    if not isinstance(code, int) or threading.active_count() != 1:
+        return
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        return
+    atexit._run_exitfuncs()
+    os._exit(code)

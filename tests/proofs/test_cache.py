@@ -90,7 +90,8 @@ for name in sys.argv[1:]:
     run_decomposition(p, next(iter(p.decompositions)))
     after = set(os.listdir(sources)) if os.path.isdir(sources) else set()
     print("sources", os.path.basename(name), len([f for f in after - before if f.endswith(".py")]))
-print(" ".join(sorted(m for m in ("sympy", "h5py", "matplotlib", "mpmath") if m in sys.modules)))
+HEAVY = ("sympy", "h5py", "matplotlib", "mpmath", "numba.np.arraymath")  # the last: a refresh
+print(" ".join(sorted(m for m in HEAVY if m in sys.modules)))
 """
 WARM_FILES = ("paper_case1.yaml", "dcdc_boost.yaml", "traffic3.yaml", "pendulum_pair.yaml")
 
@@ -107,9 +108,11 @@ def cold_and_warm(tmp_path_factory) -> tuple[list[str], list[str]]:
 
 def test_warm_run_imports_no_sympy(cold_and_warm):
     """The second run of the same problems (plan and generated code cached) imports neither
-    sympy nor the file-format and plotting libraries, and generates no source."""
+    sympy nor the file-format and plotting libraries, and generates no source. It reads
+    every compiled kernel from Numba's cache without Numba's full refresh, which the cold
+    run makes to compile (`symctl.kernels.loading`)."""
     first, second = cold_and_warm
-    assert "sympy" in first[-1].split()  # the cold run proves
+    assert {"sympy", "numba.np.arraymath"} <= set(first[-1].split())  # the cold run proves
     assert second == [f"sources {n} 0" for n in WARM_FILES], second
 
 

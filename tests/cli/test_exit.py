@@ -1,0 +1,74 @@
+"""The console entry point's exit (`symctl.cli.app.main`): a finished command ends the
+process without the interpreter's teardown, and loses nothing by it. It keeps the exit
+code, the whole standard output, the files written, and the exit handlers. With another
+thread still running, it exits the normal way, which waits for that thread.
+
+Each case is one child process, because the fast exit ends the process it runs in."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import h5py
+
+from conftest import RING3
+
+CHILD = """
+import atexit, sys, threading, time
+from pathlib import Path
+marks = Path(sys.argv[1])
+atexit.register(lambda: marks.write_text(marks.read_text() + "handler\\n"))
+if sys.argv[2] == "thread":
+    def late():
+        time.sleep(0.3)
+        marks.write_text(marks.read_text() + "thread\\n")
+    threading.Thread(target=late).start()
+sys.argv = ["symctl", *sys.argv[3:]]
+from symctl.cli.app import main
+main()
+"""
+
+
+def _child(tmp_path, thread, *args):
+    marks = tmp_path / "marks.txt"
+    marks.write_text("")
+    done = subprocess.run([sys.executable, "-c", CHILD, str(marks), thread, *args],
+                          capture_output=True, text=True, timeout=300, check=False)
+    return done, marks.read_text().split()
+
+
+def test_a_finished_command_keeps_its_output_its_files_and_the_exit_handlers(tmp_path):
+    problem = tmp_path / "ring3.yaml"
+    problem.write_text(RING3)
+    out = tmp_path / "ring3.h5"
+    done, marks = _child(tmp_path, "none", "synthesize", str(problem), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert marks == ["handler"]
+    with h5py.File(out, "r") as f:
+        assert len(f.keys()) > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["marks.txt", "ring3.h5", "ring3.yaml"]
+
+
+def test_the_whole_json_reaches_a_pipe(tmp_path):
+    problem = tmp_path / "ring3.yaml"
+    problem.write_text(RING3)
+    done, marks = _child(tmp_path, "none", "compare", str(problem), "--no-checks", "--json")
+    assert done.returncode == 0, done.stderr
+    names = [d["name"] for d in json.loads(done.stdout)["decompositions"]]
+    assert names == ["centralized", "overlapping", "pairs", "local"]
+    assert marks == ["handler"]
+
+
+def test_bad_input_keeps_exit_code_2_and_its_message(tmp_path):
+    done, marks = _child(tmp_path, "none", "check", str(tmp_path / "missing.yaml"))
+    assert done.returncode == 2
+    assert "missing.yaml" in done.stderr and "Traceback" not in done.stderr
+    assert marks == ["handler"]
+
+
+def test_with_another_thread_running_the_exit_waits_for_it(tmp_path):
+    done, marks = _child(tmp_path, "thread", "--version")
+    assert done.returncode == 0, done.stderr
+    assert marks == ["thread", "handler"]
