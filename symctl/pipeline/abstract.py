@@ -11,10 +11,7 @@ only when asked for (`succ_lo`, `succ_hi`, `out`), e.g. to write an abstraction 
 
 from __future__ import annotations
 
-import weakref
-from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
@@ -25,6 +22,7 @@ from symctl.model.expr import input_var, state_var
 from symctl.model.grid import cell_index_dtype
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
+from symctl.pipeline.sharing import memo_key
 
 
 @dataclass
@@ -111,111 +109,18 @@ def sharing_key(problem: Problem, sub: Subsystem) -> tuple[object, ...]:
     return subsystem_key(problem, sub, source, layout)
 
 
-class _Codes(NamedTuple):
-    """What `memo_key` reads of a problem, per row, state and reach parameter slot, as small
-    ints.  Variables: state k -> k; reach parameter slot j (an input, or a disturbance, as
-    `Problem.uw_lo` orders them) -> -1 - j.  Everything else an id, equal ids for equal
-    values: a row's signature; a state's (grid, range) when it is modeled and its range when
-    it is only read; the same for a slot, (values, range) and range."""
-
-    reads: list[tuple[int, ...]]   # per row: the variables its bound reads
-    order: list[tuple[int, ...]]   # per row: its signature's variables, in order
-    sig: list[int]                 # per row
-    x_full: list[int]              # per state
-    x_box: list[int]
-    u_full: list[int]              # per input
-    u_box: list[int]               # per slot
-
-
-_CODES: weakref.WeakKeyDictionary[Problem, _Codes] = weakref.WeakKeyDictionary()
-
-
-def _ids(values: Iterable[object]) -> list[int]:
-    seen: dict[object, int] = {}
-    return [seen.setdefault(v, len(seen)) for v in values]
-
-
-def _object_ids(values: Iterable[object]) -> list[int]:
-    """`_ids` of objects most of which are one of a few (the interned signatures): each
-    distinct object is hashed once, not each occurrence."""
-    seen: dict[object, int] = {}
-    by_id: dict[int, int] = {}
-    out = []
-    for v in values:
-        k = by_id.get(id(v))
-        if k is None:
-            k = by_id[id(v)] = seen.setdefault(v, len(seen))
-        out.append(k)
-    return out
-
-
-def _codes(problem: Problem) -> _Codes:
-    found = _CODES.get(problem)
-    if found is None:
-        n_in, plan = len(problem.input_names), problem.plan
-        cache: dict[str, int] = {}
-
-        def code(v: str) -> int:
-            c = cache.get(v)
-            if c is None:
-                k = int(v[1:])
-                c = cache[v] = k if v[0] == "x" else -1 - k if v[0] == "u" else -1 - n_in - k
-            return c
-
-        grid_of, values_of = problem.grid_classes
-        x_lo, x_hi, u_lo, u_hi = problem.slot_ranges
-        found = _CODES[problem] = _Codes(
-            [tuple(map(code, r)) for r in plan.reads],
-            [tuple(map(code, order)) for _, order in plan.signatures],
-            _object_ids([sig for sig, _ in plan.signatures]),
-            _ids(zip(grid_of, x_lo, x_hi, strict=True)), _ids(zip(x_lo, x_hi, strict=True)),
-            _ids(zip(values_of, u_lo, u_hi, strict=False)), _ids(zip(u_lo, u_hi, strict=True)))
-    return found
-
-
-def memo_key(problem: Problem, sub: Subsystem) -> tuple[object, ...] | None:
-    """A key of `sub` that two subsystems of `problem` share exactly when their
-    `subsystem_key`s with the structural source (`_structural_source`) are equal, made of
-    small ints in one pass over the rows' variables (a 1,000,000-room ring lays out a million
-    subsystems); None for sampled systems."""
-    if problem.sampling is not None:
-        return None
-    codes = _codes(problem)
-    modeled, inputs = sub.modeled, sub.inputs
-    x_slot = {k: p for p, k in enumerate(modeled)}
-    u_slot = {j: p for p, j in enumerate(inputs)}
-    extra_x: set[int] = set()
-    extra_u: set[int] = set()
-    for i in modeled:
-        for c in codes.reads[i]:
-            if c >= 0:
-                if c not in x_slot:
-                    extra_x.add(c)
-            elif -1 - c not in u_slot:
-                extra_u.add(-1 - c)
-    more_x, more_u = sorted(extra_x), sorted(extra_u)  # inputs before disturbances, as j is
-    for p, k in enumerate(more_x, len(modeled)):
-        x_slot[k] = p
-    for p, j in enumerate(more_u, len(inputs)):
-        u_slot[j] = p
-    order, sig = codes.order, codes.sig
-    rows = tuple((sig[i], *(x_slot[c] if c >= 0 else -1 - u_slot[-1 - c] for c in order[i]))
-                 for i in modeled)
-    return (rows, tuple(map(codes.x_full.__getitem__, modeled)),
-            tuple(map(codes.x_box.__getitem__, more_x)),
-            tuple(map(codes.u_full.__getitem__, inputs)),
-            tuple(map(codes.u_box.__getitem__, more_u)), sub.controlled)
-
-
 def abstract_subsystem(problem: Problem, sub: Subsystem,
-                       memo: dict[tuple[object, ...], Abstraction] | None = None,
-                       parallel: bool | None = None) -> Abstraction:
+                       memo: dict[object, Abstraction] | None = None,
+                       parallel: bool | None = None, key: object = None) -> Abstraction:
     """S_sigma of eqs. (4)-(6) for one subsystem, in factored form.
 
     With a `memo`, a subsystem identical up to renaming to one already abstracted
     (see `subsystem_key`) shares its tables instead of recomputing them: a
-    homogeneous ring costs a handful of subsystems, whatever its length."""
-    key = memo_key(problem, sub) if memo is not None else None
+    homogeneous ring costs a handful of subsystems, whatever its length.  The memo is
+    keyed by `key` (`symctl.pipeline.sharing.memo_keys` of the whole decomposition, the
+    same kind for every subsystem of one memo) or, if None, by `memo_key`."""
+    if memo is not None and key is None:
+        key = memo_key(problem, sub)
     if memo is not None and key is not None:
         hit = memo.get(key)
         if hit is not None:

@@ -18,6 +18,7 @@ from symctl.model.subsystem import Subsystem
 from symctl.pipeline.abstract import Abstraction, abstract_subsystem
 from symctl.pipeline.attract import subsystem_masks, synthesize_for
 from symctl.pipeline.count import count_domain
+from symctl.pipeline.sharing import memo_keys
 from symctl.pipeline.steps import worst_case_steps
 from symctl.pipeline.synthesize import SubsystemController
 
@@ -71,12 +72,16 @@ def _run(problem: Problem, name: str, synthesize: bool, count: bool,
          progress: Progress) -> DecompositionResult:
     subs = problem.decompositions[name]
     result = DecompositionResult(name, [])
-    t_abs = t_syn = 0.0
-    memo: dict[tuple[object, ...], Abstraction] = {}
+    t_syn = 0.0
+    memo: dict[object, Abstraction] = {}
     controllers: dict[tuple[object, ...], SubsystemController] = {}  # by shared row tables
+    t0 = time.perf_counter()
+    keys = memo_keys(problem, subs)  # every subsystem's at once: a ring has a million
+    t_abs = time.perf_counter() - t0
     for k, sub in enumerate(subs):
         t0 = time.perf_counter()
-        abstraction = abstract_subsystem(problem, sub, memo)
+        abstraction = abstract_subsystem(problem, sub, memo,
+                                         key=None if keys is None else keys[k])
         t1 = time.perf_counter()
         controller = None
         if synthesize:

@@ -10,7 +10,7 @@ import os
 import subprocess
 import sys
 
-import numba.core.caching as caching
+from numba.core import caching
 
 from symctl.kernels import loading
 

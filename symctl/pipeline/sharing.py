@@ -1,0 +1,259 @@
+"""Which subsystems of a decomposition share one abstraction: their memo keys.
+
+Subsystems identical up to renaming get identical abstractions
+(`symctl.pipeline.abstract.subsystem_key`): the same row signatures read over the same
+local slots, the same grids and fixed ranges, the same controlled flags. `memo_key`
+says this of one subsystem in small ints. `memo_keys` says it of every subsystem of a
+decomposition at once, in numpy. A 1,000,000-room ring has a million subsystems, and one
+Python pass over each cost more than all the rest of the run did with them (15 us each
+against 21 us). The two put subsystems into the same classes; this is tested on every
+bundled problem, and `memo_key` is the reference.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Iterable, Sequence
+from itertools import chain
+from operator import attrgetter, itemgetter
+from typing import NamedTuple, cast
+
+import numpy as np
+import numpy.typing as npt
+
+from symctl.model.problem import Problem
+from symctl.model.subsystem import Subsystem
+
+IntArray = npt.NDArray[np.int64]
+
+BATCH = 1 << 16
+"""Subsystems keyed per numpy pass (bounds the temporaries: ~100 bytes per subsystem)."""
+
+_BIG = 1 << 40      # after every state index and slot index: the padding of a sorted list
+_PAD = -(1 << 50)   # below every variable code: the padding of a row's codes
+
+
+class _Codes(NamedTuple):
+    """What `memo_key` reads of a problem, per row, state and reach parameter slot, as small
+    ints.  Variables: state k -> k; reach parameter slot j (an input, or a disturbance, as
+    `Problem.uw_lo` orders them) -> -1 - j.  Everything else an id, equal ids for equal
+    values: a row's signature; a state's (grid, range) when it is modeled and its range when
+    it is only read; the same for a slot, (values, range) and range."""
+
+    reads: list[tuple[int, ...]]   # per row: the variables its bound reads
+    order: list[tuple[int, ...]]   # per row: its signature's variables, in order
+    sig: list[int]                 # per row
+    x_full: list[int]              # per state
+    x_box: list[int]
+    u_full: list[int]              # per input
+    u_box: list[int]               # per slot
+
+
+class _Arrays(NamedTuple):
+    """`_Codes` as arrays, for `memo_keys`: a row's codes padded with `_PAD`."""
+
+    reads: IntArray       # (rows, most read)
+    order: IntArray       # (rows, longest order)
+    order_len: IntArray   # (rows,)
+    sig: IntArray
+    x_full: IntArray
+    x_box: IntArray
+    u_full: IntArray
+    u_box: IntArray
+
+
+_CODES: weakref.WeakKeyDictionary[Problem, _Codes] = weakref.WeakKeyDictionary()
+_ARRAYS: weakref.WeakKeyDictionary[Problem, _Arrays] = weakref.WeakKeyDictionary()
+
+
+def _ids(values: Iterable[object]) -> list[int]:
+    seen: dict[object, int] = {}
+    return [seen.setdefault(v, len(seen)) for v in values]
+
+
+def _object_ids(values: Iterable[object]) -> list[int]:
+    """`_ids` of objects most of which are one of a few (the interned signatures): each
+    distinct object is hashed once, not each occurrence."""
+    seen: dict[object, int] = {}
+    by_id: dict[int, int] = {}
+    out = []
+    for v in values:
+        k = by_id.get(id(v))
+        if k is None:
+            k = by_id[id(v)] = seen.setdefault(v, len(seen))
+        out.append(k)
+    return out
+
+
+def _book(problem: Problem) -> dict[str, int]:
+    """Canonical variable name -> code (state k -> k, slot j -> -1 - j)."""
+    x_names, slot_names = problem.slot_names
+    book = {v: k for k, v in enumerate(x_names)}
+    book.update((v, -1 - j) for j, v in enumerate(slot_names))
+    return book
+
+
+def _ranges_ids(problem: Problem) -> tuple[list[int], list[int], list[int], list[int]]:
+    grid_of, values_of = problem.grid_classes
+    x_lo, x_hi, u_lo, u_hi = problem.slot_ranges
+    return (_ids(zip(grid_of, x_lo, x_hi, strict=True)), _ids(zip(x_lo, x_hi, strict=True)),
+            _ids(zip(values_of, u_lo, u_hi, strict=False)), _ids(zip(u_lo, u_hi, strict=True)))
+
+
+def _codes(problem: Problem) -> _Codes:
+    found = _CODES.get(problem)
+    if found is None:
+        plan, code = problem.plan, _book(problem).__getitem__
+        found = _CODES[problem] = _Codes(
+            [tuple(map(code, r)) for r in plan.reads],
+            [tuple(map(code, order)) for _, order in plan.signatures],
+            _object_ids(map(itemgetter(0), plan.signatures)), *_ranges_ids(problem))
+    return found
+
+
+def _padded(rows: Sequence[Iterable[str]], code: dict[str, int]) -> tuple[IntArray, IntArray]:
+    """(codes, lengths): row r's codes in ``codes[r, :lengths[r]]``, then `_PAD`; built
+    without a Python step per name."""
+    lengths = np.fromiter(map(len, rows), np.int64, len(rows))  # type: ignore[arg-type]
+    flat = np.fromiter(map(code.__getitem__, chain.from_iterable(rows)), np.int64,
+                       int(lengths.sum()))
+    out = np.full((len(rows), max(1, int(lengths.max(initial=0)))), _PAD, dtype=np.int64)
+    starts = np.cumsum(lengths) - lengths
+    out[np.repeat(np.arange(len(rows)), lengths),
+        np.arange(flat.size) - np.repeat(starts, lengths)] = flat
+    return out, lengths
+
+
+def _arrays(problem: Problem) -> _Arrays:
+    found = _ARRAYS.get(problem)
+    if found is None:
+        plan, book = problem.plan, _book(problem)
+        reads, _ = _padded(plan.reads, book)
+        order, order_len = _padded(list(map(itemgetter(1), plan.signatures)), book)
+        sig = np.array(_object_ids(map(itemgetter(0), plan.signatures)), dtype=np.int64)
+        ids = (np.array(i, dtype=np.int64).reshape(-1) for i in _ranges_ids(problem))
+        found = _ARRAYS[problem] = _Arrays(reads, order, order_len, sig, *ids)
+    return found
+
+
+def memo_key(problem: Problem, sub: Subsystem) -> tuple[object, ...] | None:
+    """A key of `sub` that two subsystems of `problem` share exactly when their
+    `subsystem_key`s with the structural source (`abstract._structural_source`) are equal,
+    made of small ints in one pass over the rows' variables; None for sampled systems."""
+    if problem.sampling is not None:
+        return None
+    codes = _codes(problem)
+    modeled, inputs = sub.modeled, sub.inputs
+    x_slot = {k: p for p, k in enumerate(modeled)}
+    u_slot = {j: p for p, j in enumerate(inputs)}
+    extra_x: set[int] = set()
+    extra_u: set[int] = set()
+    for i in modeled:
+        for c in codes.reads[i]:
+            if c >= 0:
+                if c not in x_slot:
+                    extra_x.add(c)
+            elif -1 - c not in u_slot:
+                extra_u.add(-1 - c)
+    more_x, more_u = sorted(extra_x), sorted(extra_u)  # inputs before disturbances, as j is
+    for p, k in enumerate(more_x, len(modeled)):
+        x_slot[k] = p
+    for p, j in enumerate(more_u, len(inputs)):
+        u_slot[j] = p
+    order, sig = codes.order, codes.sig
+    rows = tuple((sig[i], *(x_slot[c] if c >= 0 else -1 - u_slot[-1 - c] for c in order[i]))
+                 for i in modeled)
+    return (rows, tuple(map(codes.x_full.__getitem__, modeled)),
+            tuple(map(codes.x_box.__getitem__, more_x)),
+            tuple(map(codes.u_full.__getitem__, inputs)),
+            tuple(map(codes.u_box.__getitem__, more_u)), sub.controlled)
+
+
+def memo_keys(problem: Problem, subs: Sequence[Subsystem]) -> list[bytes] | None:
+    """Keys of `subs` (one decomposition's) that two of them share exactly when their
+    `memo_key`s are equal; None for sampled systems. A key is the bytes of one row of int64
+    that holds everything `memo_key` holds, with the lengths that make it unambiguous."""
+    if problem.sampling is not None:
+        return None
+    arrays = _arrays(problem)
+    modeled = list(map(attrgetter("modeled"), subs))
+    inputs = list(map(attrgetter("inputs"), subs))
+    controlled = list(map(attrgetter("controlled"), subs))
+    sizes = np.fromiter(map(len, modeled), np.int64, len(subs)) * (1 << 20) + np.fromiter(
+        map(len, inputs), np.int64, len(subs))
+    out: list[bytes] = [b""] * len(subs)
+    for size in np.unique(sizes).tolist():
+        where = np.flatnonzero(sizes == size)
+        for lo in range(0, where.size, BATCH):
+            part = where[lo:lo + BATCH].tolist()
+            keys = _key_rows(arrays, _stack(modeled, part), _stack(inputs, part),
+                             _stack(controlled, part))
+            for k, key in zip(part, keys, strict=True):
+                out[k] = key
+    return out
+
+
+def _stack(rows: list[tuple[int, ...]] | list[tuple[bool, ...]], part: list[int]) -> IntArray:
+    """rows[k] for k in part, as an int64 matrix (rows of equal length)."""
+    picked = rows if len(part) == len(rows) else list(map(rows.__getitem__, part))
+    width = len(picked[0]) if picked else 0
+    return np.array(picked, dtype=np.int64).reshape(len(picked), width)
+
+
+def _sorted_sets(values: IntArray) -> IntArray:
+    """Each row's distinct values below `_BIG`, increasing, padded with `_BIG`."""
+    out = np.sort(values, axis=1)
+    if out.shape[1] > 1:
+        repeat = np.zeros(out.shape, dtype=np.bool_)
+        repeat[:, 1:] = out[:, 1:] == out[:, :-1]
+        out[repeat] = _BIG
+        out.sort(axis=1)
+    width = int((out < _BIG).sum(axis=1).max(initial=0))
+    return out[:, :width]
+
+
+def _position(codes: IntArray, among: IntArray) -> tuple[npt.NDArray[np.bool_], IntArray]:
+    """(found, p): where codes[s, ...] is among[s, p] (for each subsystem s)."""
+    if among.shape[1] == 0:
+        return np.zeros(codes.shape, dtype=np.bool_), np.zeros(codes.shape, dtype=np.int64)
+    shape = (among.shape[0],) + (1,) * (codes.ndim - 1) + (among.shape[1],)
+    equal = codes[..., None] == among.reshape(shape)
+    return equal.any(axis=-1), equal.argmax(axis=-1)
+
+
+def _key_rows(arrays: _Arrays, modeled: IntArray, inputs: IntArray,
+              controlled: IntArray) -> list[bytes]:
+    """`memo_keys` of subsystems with `modeled.shape[1]` states and `inputs.shape[1]`
+    inputs each: the slots as `memo_key` numbers them, then everything as one int row."""
+    n, d = modeled.shape
+    q = inputs.shape[1]
+    u_codes = -1 - inputs
+    read = arrays.reads[modeled].reshape(n, -1)
+    in_x, _ = _position(read, modeled)
+    in_u, _ = _position(read, u_codes)
+    more_x = _sorted_sets(np.where((read >= 0) & ~in_x, read, _BIG))
+    more_u = _sorted_sets(np.where((read < 0) & (read != _PAD) & ~in_u, -1 - read, _BIG))
+    order = arrays.order[modeled]                       # (n, d, longest order)
+    slot = np.full(order.shape, _PAD, dtype=np.int64)
+    for among, first, step in ((modeled, 0, 1), (more_x, d, 1), (u_codes, -1, -1),
+                               (-1 - more_u, -1 - q, -1)):
+        found, p = _position(order, among)
+        slot = np.where(found, first + step * p, slot)
+
+    def ids(table: IntArray, index: IntArray) -> IntArray:
+        """table[index] where index is not padding, padded to every read's width: so the
+        key does not depend on which other subsystems were keyed in the same pass."""
+        out = np.full((n, read.shape[1]), _PAD, dtype=np.int64)
+        out[:, :index.shape[1]] = np.where(index < _BIG, table[np.minimum(index,
+                                                                          table.size - 1)], _PAD)
+        return out
+
+    head = np.array([d, q, order.shape[2]], dtype=np.int64)
+    counts = np.stack([(more_x < _BIG).sum(axis=1), (more_u < _BIG).sum(axis=1)], axis=1)
+    rows = np.hstack([np.broadcast_to(head, (n, head.size)), counts, arrays.order_len[modeled],
+                      arrays.sig[modeled], slot.reshape(n, -1), arrays.x_full[modeled],
+                      ids(arrays.x_box, more_x), arrays.u_full[inputs] if q else inputs,
+                      ids(arrays.u_box, more_u), controlled])
+    rows = np.ascontiguousarray(rows, dtype=np.int64)
+    keys = rows.view(np.dtype((np.void, rows.shape[1] * 8))).ravel().tolist()
+    return cast(list[bytes], keys)
