@@ -10,7 +10,7 @@ it and returns a copy of the problem that carries it (`Problem.reach`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -31,7 +31,7 @@ from symctl.model.plan import ReachPlan
 from symctl.model.rows import Entry, Rows, Template, family_template, member_leaves
 from symctl.model.specification import Specification, build_specification
 from symctl.model.subsystem import Subsystem, make_subsystem
-from symctl.spec.expand import FlatProblem
+from symctl.spec.expand import FlatProblem, FlatSubsystem
 from symctl.spec.names import split_family
 
 
@@ -55,7 +55,7 @@ class Problem:
     boundaries: tuple[np.ndarray, ...]
     input_grid: tuple[np.ndarray, ...]
     dynamics: Rows                   # canonical tree of f_i, in state order
-    decompositions: dict[str, tuple[Subsystem, ...]] = field(default_factory=dict)
+    decompositions: Mapping[str, tuple[Subsystem, ...]] = field(default_factory=dict)
     disturbance_names: tuple[str, ...] = ()
     w_lo: np.ndarray = field(default_factory=lambda: np.zeros(0))
     w_hi: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -233,6 +233,35 @@ def _shared(make: Callable[[float, float, int], np.ndarray],
     return tuple(out)
 
 
+class Decompositions(Mapping[str, tuple[Subsystem, ...]]):
+    """Decomposition name -> its subsystems, each decomposition built on first use.
+
+    The spec layer has checked every decomposition already (`symctl.spec.expand`), so
+    building one cannot fail; it is only work, a million subsystems for a
+    million-room ring, and a run often uses one decomposition of several."""
+
+    def __init__(self, flat: Mapping[str, list[FlatSubsystem]], states: dict[str, int],
+                 inputs: dict[str, int]) -> None:
+        self._flat, self._states, self._inputs = flat, states, inputs
+        self._built: dict[str, tuple[Subsystem, ...]] = {}
+
+    def __getitem__(self, name: str) -> tuple[Subsystem, ...]:
+        found = self._built.get(name)
+        if found is None:
+            state, inputs = self._states.__getitem__, self._inputs.__getitem__
+            found = self._built[name] = tuple([
+                make_subsystem(list(map(state, sub.controlled)), list(map(state, sub.observed)),
+                               list(map(inputs, sub.inputs)), sub.field)
+                for sub in self._flat[name]])
+        return found
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._flat)
+
+    def __len__(self) -> int:
+        return len(self._flat)
+
+
 def build_problem(flat: FlatProblem) -> Problem:
     """Grids, parsed dynamics and index sets of a flat problem (no reach plan yet);
     ProblemError on a name taken by a function or an expression outside the whitelist."""
@@ -257,13 +286,7 @@ def build_problem(flat: FlatProblem) -> Problem:
     u_hi = np.array([u.hi for u in inputs], dtype=np.float64)
     w_lo = np.array([w.lo for w in flat.disturbances], dtype=np.float64)
     w_hi = np.array([w.hi for w in flat.disturbances], dtype=np.float64)
-    decompositions = {
-        name: tuple([make_subsystem(list(map(s_index.__getitem__, sub.controlled)),
-                                    list(map(s_index.__getitem__, sub.observed)),
-                                    list(map(u_index.__getitem__, sub.inputs)), sub.field)
-                     for sub in subs])
-        for name, subs in flat.decompositions.items()
-    }
+    decompositions = Decompositions(flat.decompositions, s_index, u_index)
     return Problem(
         flat=flat,
         state_names=tuple(s.name for s in states),

@@ -44,6 +44,6 @@ def make_subsystem(controlled: list[int], observed: list[int], inputs: list[int]
                    label: str) -> Subsystem:
     """Build the index sets from global indices of I^c, I^o and J."""
     cset = set(controlled)
-    modeled = sorted(cset.union(observed))
-    return Subsystem(tuple(modeled), tuple([i in cset for i in modeled]), tuple(sorted(inputs)),
+    modeled = tuple(sorted(cset.union(observed)))
+    return Subsystem(modeled, tuple(map(cset.__contains__, modeled)), tuple(sorted(inputs)),
                      label)
