@@ -124,6 +124,19 @@ def _padded(rows: Sequence[Iterable[str]], code: dict[str, int]) -> tuple[IntArr
     return out, lengths
 
 
+def _row_ids(*columns: Sequence[float] | npt.NDArray[np.float64]) -> IntArray:
+    """Per row of the columns, an id, equal for equal rows (as `_ids` of their tuples, but
+    in numpy: a million rooms have a million ranges). One column at a time: the ids so far
+    and the next column's ids make one int64, renumbered."""
+    ids = np.zeros(len(columns[0]), dtype=np.int64)
+    for column in columns:
+        _, ids_c = np.unique(np.asarray(column, dtype=np.float64), return_inverse=True)
+        _, ids = np.unique(ids * (int(ids_c.max(initial=0)) + 1) + ids_c.reshape(-1),
+                           return_inverse=True)
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+    return ids
+
+
 def _arrays(problem: Problem) -> _Arrays:
     found = _ARRAYS.get(problem)
     if found is None:
@@ -131,8 +144,13 @@ def _arrays(problem: Problem) -> _Arrays:
         reads, _ = _padded(plan.reads, book)
         order, order_len = _padded(list(map(itemgetter(1), plan.signatures)), book)
         sig = np.array(_object_ids(map(itemgetter(0), plan.signatures)), dtype=np.int64)
-        ids = (np.array(i, dtype=np.int64).reshape(-1) for i in _ranges_ids(problem))
-        found = _ARRAYS[problem] = _Arrays(reads, order, order_len, sig, *ids)
+        grid_of, values_of = problem.grid_classes
+        n_in = len(values_of)
+        found = _ARRAYS[problem] = _Arrays(
+            reads, order, order_len, sig, _row_ids(grid_of, problem.x_lo, problem.x_hi),
+            _row_ids(problem.x_lo, problem.x_hi),
+            _row_ids(values_of, problem.uw_lo[:n_in], problem.uw_hi[:n_in]),
+            _row_ids(problem.uw_lo, problem.uw_hi))
     return found
 
 
