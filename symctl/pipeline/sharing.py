@@ -21,6 +21,7 @@ from typing import NamedTuple, cast
 import numpy as np
 import numpy.typing as npt
 
+from symctl.model.expr import disturbance_var, input_var, state_var
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 
@@ -111,12 +112,21 @@ def _codes(problem: Problem) -> _Codes:
     return found
 
 
-def _padded(rows: Sequence[Iterable[str]], code: dict[str, int]) -> tuple[IntArray, IntArray]:
+def _padded(rows: Sequence[Iterable[str]], n_inputs: int) -> tuple[IntArray, IntArray]:
     """(codes, lengths): row r's codes in ``codes[r, :lengths[r]]``, then `_PAD`; built
-    without a Python step per name."""
+    without a Python step per name. A canonical name is its kind's letter and its number
+    (`symctl.model.expr.state_var` and the others), read as such: on a million rows a
+    table from names to codes costs more to build, and more to look up, than the number
+    costs to parse."""
     lengths = np.fromiter(map(len, rows), np.int64, len(rows))  # type: ignore[arg-type]
-    flat = np.fromiter(map(code.__getitem__, chain.from_iterable(rows)), np.int64,
-                       int(lengths.sum()))
+    names = list(chain.from_iterable(rows))
+    kind = np.fromiter(map(ord, map(itemgetter(0), names)), np.int64, len(names))
+    number = np.fromiter(map(int, map(itemgetter(slice(1, None)), names)), np.int64,
+                         len(names))
+    x, u, w = (ord(state_var(0)[0]), ord(input_var(0)[0]), ord(disturbance_var(0)[0]))
+    if not np.isin(kind, (x, u, w)).all():
+        raise ValueError("a variable that is not a canonical state, input or disturbance")
+    flat = np.where(kind == x, number, np.where(kind == u, -1 - number, -1 - n_inputs - number))
     out = np.full((len(rows), max(1, int(lengths.max(initial=0)))), _PAD, dtype=np.int64)
     starts = np.cumsum(lengths) - lengths
     out[np.repeat(np.arange(len(rows)), lengths),
@@ -137,12 +147,19 @@ def _row_ids(*columns: Sequence[float] | npt.NDArray[np.float64]) -> IntArray:
     return ids
 
 
+def _same_counts(read_len: IntArray, order_len: IntArray) -> bool:
+    return bool(np.array_equal(read_len, order_len))
+
+
 def _arrays(problem: Problem) -> _Arrays:
     found = _ARRAYS.get(problem)
     if found is None:
-        plan, book = problem.plan, _book(problem)
-        reads, _ = _padded(plan.reads, book)
-        order, order_len = _padded(list(map(itemgetter(1), plan.signatures)), book)
+        plan, n_in = problem.plan, len(problem.input_names)
+        order, order_len = _padded(list(map(itemgetter(1), plan.signatures)), n_in)
+        # A row's signature lists every variable of its tree once (discrete time), so where
+        # the counts agree its reads are the same set, and the order's codes stand for them.
+        read_len = np.fromiter(map(len, plan.reads), np.int64, len(plan.reads))
+        reads = order if _same_counts(read_len, order_len) else _padded(plan.reads, n_in)[0]
         sig = np.array(_object_ids(map(itemgetter(0), plan.signatures)), dtype=np.int64)
         grid_of, values_of = problem.grid_classes
         n_in = len(values_of)

@@ -133,8 +133,12 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
     signs: list[dict[str, int]] = []
     issues: list[Issue] = []
     done: dict[RowSignature, dict[str, int] | NotMonotoneError] = {}
-    by_slot: dict[RowSignature, list[tuple[int, int]]] = {}
+    by_slot: dict[int, list[tuple[int, int]]] = {}  # by id: equal signatures are one object
     for i, (row, (sig, order)) in enumerate(zip(problem.flat.rows, sigs, strict=True)):
+        slots = by_slot.get(id(sig))
+        if slots is not None:  # a family's member: its template's signs, renamed
+            signs.append({order[k]: sgn for k, sgn in slots})
+            continue
         if sig not in done:
             to_template = {v: f"v{k}" for k, v in enumerate(order)}
             try:
@@ -164,10 +168,8 @@ def _verify_monotone(problem: Problem, sigs: Signatures) -> tuple[dict[str, int]
                                 "derivatives; shrink the ranges or change the model, or use "
                                 "`reach: {method: auto}`"))
             signs.append({})
-        else:
-            slots = by_slot.get(sig)
-            if slots is None:  # v<k> -> k once per signature, not once per row
-                slots = by_slot[sig] = [(int(t[1:]), sgn) for t, sgn in result.items()]
+        else:  # v<k> -> k once per signature, not once per row
+            slots = by_slot[id(sig)] = [(int(t[1:]), sgn) for t, sgn in result.items()]
             signs.append({order[k]: sgn for k, sgn in slots})
     if issues:
         raise ProblemError(problem.flat.file, issues)

@@ -115,6 +115,21 @@ def test_the_batch_keys_share_exactly_when_the_one_pass_key_does(name, monkeypat
     _same_classes(problem, every)
 
 
+@pytest.mark.parametrize("name", [*DISCRETE, "chain3.yaml", "toy_reach_avoid.yaml",
+                                  "disturbed"])
+def test_a_rows_signature_lists_what_it_reads(name, monkeypatch):
+    """What `memo_keys` rests on where the counts agree: a row's signature order holds
+    exactly the variables it reads. And without it (reads padded on their own), the
+    classes are the same."""
+    problem = compile_text(WITH_DISTURBANCE) if name == "disturbed" else bundled(name)
+    codes = sharing._codes(problem)
+    assert all(set(r) == set(o) for r, o in zip(codes.reads, codes.order, strict=True))
+    monkeypatch.setattr(sharing, "_same_counts", lambda *counts: False)
+    monkeypatch.setattr(sharing, "_ARRAYS", type(sharing._ARRAYS)())  # nothing cached
+    for subs in problem.decompositions.values():
+        _same_classes(problem, list(subs))
+
+
 # A ring whose rooms alternate between two ranges: a subsystem's class depends on which
 # rooms it holds, so subsystems of one pattern shifted by an even number of rooms share.
 TWO_RANGES = "\n".join(
