@@ -21,6 +21,7 @@ from __future__ import annotations
 import ast
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import overload
 
 from symctl.model.expr import ExpressionError, Symbols, _Canon, _parse, to_source, variables
@@ -204,3 +205,36 @@ class Rows(Sequence[ast.expr]):
         if len(set(order)) != len(order):
             return None
         return template.source, order
+
+    def shapes(self) -> list[tuple[str, tuple[str, ...]] | None]:
+        """`shape(i)` of every row. A template whose every variable is a placeholder gives
+        its members' orders by one C-level getter (a million-room family has a million
+        members)."""
+        getters: dict[int, Callable[[tuple[str, ...]], tuple[str, ...]] | None] = {}
+        out: list[tuple[str, tuple[str, ...]] | None] = []
+        for i, e in enumerate(self._entries):
+            if not isinstance(e, tuple):
+                out.append(None)
+                continue
+            template, leaves = e
+            if id(template) not in getters:
+                getters[id(template)] = _order_getter(template)
+            get = getters[id(template)]
+            if get is None:
+                out.append(self.shape(i))
+                continue
+            order = get(leaves)
+            out.append((template.source, order) if len(set(order)) == len(order) else None)
+        return out
+
+
+def _order_getter(template: Template) -> Callable[[tuple[str, ...]], tuple[str, ...]] | None:
+    """leaves -> the member's variables in first-seen order, where every item of the
+    template is a placeholder (None otherwise: `Rows.shape` then builds the order)."""
+    picks = template.picks
+    if not picks or min(picks) < 0:
+        return None
+    if len(picks) == 1:
+        only = picks[0]
+        return lambda leaves: (leaves[only],)
+    return itemgetter(*picks)

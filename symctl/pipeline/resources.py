@@ -125,11 +125,14 @@ def guard(problem: Problem, names: list[str], *, materialize: bool, force: bool)
     avail = available_bytes()
     if avail is None:
         return
-    ests = {n: estimate(problem, n) for n in problem.decompositions}
+    ests = {n: estimate(problem, n) for n in names}  # the others only for a hint
     for n in names:
         need = ests[n].total(materialize)
         if need > avail:
-            fits = [m for m, e in ests.items() if e.total(materialize) <= avail]
+            ests.update((m, estimate(problem, m)) for m in problem.decompositions
+                        if m not in ests)
+            fits = [m for m in problem.decompositions
+                    if ests[m].total(materialize) <= avail]
             hint = (f"try decomposition {' or '.join(fits)}" if fits else
                     "try a coarser grid (--cells/--values) or a finer decomposition")
             raise ResourceError(

@@ -277,13 +277,13 @@ def _signatures(problem: Problem, box: Box) -> Signatures:
     rows = problem.dynamics
     interned: dict[RowSignature, RowSignature] = {}
     out = []
-    for i in range(len(rows)):
-        shape = rows.shape(i)
+    bound = box.__getitem__
+    for i, shape in enumerate(rows.shapes()):
         if shape is None:
             sig, order = row_signature(rows[i], box)
         else:
             source, order = shape
-            sig = (source, tuple(box[v] for v in order))
+            sig = (source, tuple(map(bound, order)))
         out.append((interned.setdefault(sig, sig), order))
     return tuple(out)
 

@@ -14,10 +14,12 @@ import math
 from collections import Counter
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
-from itertools import chain, pairwise
+from itertools import chain, combinations, pairwise
+from operator import eq
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydantic import ValidationError
 
 from symctl.collect import paused_collection
@@ -458,16 +460,12 @@ class _Expander:
                 return None
             groups.append([c for c in columns if c is not None])
         ctl, obs, used = groups
-        width = len(ctl) + len(obs)
-
+        clash = _repeats(ctl + obs, size) | _repeats(used, size)
         rows_c, rows_o, rows_u = (list(zip(*g, strict=True)) if g else [()] * size
                                   for g in (ctl, obs, used))
 
         def member(m: int) -> Member | None:
-            c, o, u = rows_c[m], rows_o[m], rows_u[m]
-            if len(set(c + o)) != width or len(set(u)) != len(u):
-                return None
-            return c, o, u
+            return None if clash[m] else (rows_c[m], rows_o[m], rows_u[m])
 
         return member
 
@@ -512,6 +510,22 @@ class _Expander:
                       f"{_short(twice)} in more than one subsystem",
                       f"keep each in exactly one subsystem's `{key}` (use `observed` to share "
                       "a state)" if key == "controlled" else "keep each in one subsystem")
+
+
+_PAIRWISE_COLUMNS = 8
+
+
+def _repeats(columns: list[list[str]], size: int) -> np.ndarray:
+    """Per member, whether some name is in two of its columns (a family's member lists one
+    name per column): pairs of columns compared in C, a million members at once."""
+    if len(columns) > _PAIRWISE_COLUMNS:  # many names per member: a set per member
+        width = len(columns)
+        return np.fromiter((len(set(m)) != width for m in zip(*columns, strict=True)),
+                           np.bool_, size)
+    clash = np.zeros(size, dtype=np.bool_)
+    for a, b in combinations(columns, 2):
+        clash |= np.fromiter(map(eq, a, b), np.bool_, size)
+    return clash
 
 
 Member = tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]

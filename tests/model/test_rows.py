@@ -22,6 +22,7 @@ OVERLAPPING = ('  overlapping:            # S_c^2: room i controlled, both neigh
                'inputs: ["u[i]"]}\n')
 assert OVERLAPPING in RING
 SHORT = RING.replace(OVERLAPPING, "")  # a ring of one or two rooms has no two neighbours
+ROW = next(line + "\n" for line in RING.splitlines() if line.startswith('  T[i]: "'))
 
 TEXTS = {
     "ring20": RING,
@@ -45,6 +46,8 @@ decompositions:
     - {for: i, controlled: ["T[i]"], observed: ["T[i-1]", "T[i+1]"], inputs: ["u[i]"]}
 """,
     "index as a number": RING.replace('beta*(Te - T[i])', 'beta*(Te - T[i]) + 0.01*i'),
+    "a fixed state": RING.replace('beta*(Te - T[i])', 'beta*(Te - T[i]) + 0.001*T[1]'),
+    "one variable": SHORT.replace(ROW, '  T[i]: "0.9*T[i]"\n'),
 }
 
 
@@ -72,6 +75,7 @@ def test_templated_rows_are_the_rows_parsed_alone(name):
         if shape is not None:
             assert (shape[0], shape[1]) == (want[0][0], want[1])
         assert problem.plan.signatures[i] == want
+    assert rows.shapes() == [rows.shape(i) for i in range(len(rows))]
     assert [ast.dump(t) for t in rows] == [ast.dump(t) for t in alone]
     assert ast.dump(rows[-1]) == ast.dump(alone[-1]) and len(rows[0:2]) == min(2, len(rows))
 

@@ -438,3 +438,24 @@ def test_markup_in_names_is_printed_as_written(command, tmp_path):
     result = runner.invoke(app, [command, str(src)])
     assert result.exit_code == 0, result.output
     assert name in result.output and "[red]split[bold]" in result.output
+
+
+def test_family_members_that_repeat_a_name_are_reported_and_the_others_kept():
+    """On a ring of 2 rooms T[i-1] and T[i+1] are the same room: every member lists it
+    twice. On a ring of 4, T[i+2] is another room, and the same subsystem is fine. The
+    check is made for all members at once; the message names each member's own field."""
+    two = RING.replace("index: {i: 3}", "index: {i: 2}")
+    with pytest.raises(ProblemError) as err:
+        load_problem_text(two, "two.yaml")
+    fields = [issue.field for issue in err.value.issues]
+    assert fields == [f"decompositions.ring[0] (i={k}).observed" for k in (1, 2)]
+    assert all("listed twice" in issue.message for issue in err.value.issues)
+    clash = RING.replace('observed: ["T[i-1]", "T[i+1]"]', 'observed: ["T[i+2]"]')
+    with pytest.raises(ProblemError) as err:
+        load_problem_text(clash.replace("index: {i: 3}", "index: {i: 2}"), "clash.yaml")
+    assert {issue.field for issue in err.value.issues} == {
+        f"decompositions.ring[0] (i={k}).observed" for k in (1, 2)}
+    assert any("also controlled here" in issue.message for issue in err.value.issues)
+    four = load_problem_text(clash.replace("index: {i: 3}", "index: {i: 4}"), "four.yaml")
+    assert [s.observed for s in four.decompositions["ring"]] == [
+        ("T[3]",), ("T[4]",), ("T[1]",), ("T[2]",)]
