@@ -456,7 +456,10 @@ class _Expander:
         for names, known in ((sub.controlled, states), (sub.observed, states),
                              (sub.inputs, inputs)):
             columns = [member_names(str(t), sub.for_, size, self.families) for t in names]
-            if any(c is None or not known.issuperset(c) for c in columns):
+            # A column is one plain name, or members of one declared family, which are
+            # all declared or none are: its ends say whether every name is known.
+            if any(c is None or (c and not (c[0] in known and c[-1] in known))
+                   for c in columns):
                 return None
             groups.append([c for c in columns if c is not None])
         ctl, obs, used = groups

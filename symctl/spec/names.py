@@ -167,7 +167,8 @@ def member_names(text: str, index: str, size: int,
     """`resolve_name_string` of `text` for ``index = 1 .. size`` at once (the index
     arithmetic on a numpy range), when every member resolves without a message: a plain
     name, or a subscript of a cyclic family.  None otherwise (the caller then resolves
-    member by member, and reports)."""
+    member by member, and reports).  So the names are one plain name, or members of one
+    family (`symctl.spec.expand` relies on this to check a column by its ends)."""
     node = _name_node(text)
     if isinstance(node, ast.Name):
         return [node.id] * size

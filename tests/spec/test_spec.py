@@ -459,3 +459,18 @@ def test_family_members_that_repeat_a_name_are_reported_and_the_others_kept():
     four = load_problem_text(clash.replace("index: {i: 3}", "index: {i: 4}"), "four.yaml")
     assert [s.observed for s in four.decompositions["ring"]] == [
         ("T[3]",), ("T[4]",), ("T[1]",), ("T[2]",)]
+
+
+@pytest.mark.parametrize(("old", "new", "field", "phrase"), [
+    ('inputs: ["u[i]"]', 'inputs: ["T[i]"]', "inputs", "unknown input 'T[1]'"),
+    ('observed: ["T[i-1]", "T[i+1]"]', 'observed: ["u[i-1]"]', "observed", "unknown state"),
+])
+def test_a_family_column_of_the_wrong_kind_is_reported_per_member(old, new, field, phrase):
+    """A `for:` column is checked by its ends (one family, all declared or none): a state
+    family where inputs are expected, or the reverse, is still a message per member."""
+    with pytest.raises(ProblemError) as err:
+        load_problem_text(RING.replace(old, new), "kind.yaml")
+    issues = [i for i in err.value.issues if i.field.endswith(f".{field}")]
+    assert [i.field for i in issues] == [f"decompositions.ring[0] (i={k}).{field}"
+                                         for k in (1, 2, 3)]
+    assert phrase in issues[0].message
