@@ -263,17 +263,22 @@ def _key_rows(arrays: _Arrays, modeled: IntArray, inputs: IntArray,
     n, d = modeled.shape
     q = inputs.shape[1]
     u_codes = -1 - inputs
-    read = arrays.reads[modeled].reshape(n, -1)
-    in_x, _ = _position(read, modeled)
-    in_u, _ = _position(read, u_codes)
+    order = arrays.order[modeled]                       # (n, d, longest order)
+    x_found, x_at = _position(order, modeled)
+    u_found, u_at = _position(order, u_codes)
+    if arrays.reads is arrays.order:  # the reads are the order's variables (`_arrays`)
+        read, in_x, in_u = (a.reshape(n, -1) for a in (order, x_found, u_found))
+    else:
+        read = arrays.reads[modeled].reshape(n, -1)
+        in_x, _ = _position(read, modeled)
+        in_u, _ = _position(read, u_codes)
     more_x = _sorted_sets(np.where((read >= 0) & ~in_x, read, _BIG))
     more_u = _sorted_sets(np.where((read < 0) & (read != _PAD) & ~in_u, -1 - read, _BIG))
-    order = arrays.order[modeled]                       # (n, d, longest order)
-    slot = np.full(order.shape, _PAD, dtype=np.int64)
-    for among, first, step in ((modeled, 0, 1), (more_x, d, 1), (u_codes, -1, -1),
-                               (-1 - more_u, -1 - q, -1)):
-        found, p = _position(order, among)
-        slot = np.where(found, first + step * p, slot)
+    slot = np.where(x_found, x_at, np.where(u_found, -1 - u_at, _PAD))
+    found, at = _position(order, more_x)
+    slot = np.where(found, d + at, slot)
+    found, at = _position(order, -1 - more_u)
+    slot = np.where(found, -1 - q - at, slot)
 
     def ids(table: IntArray, index: IntArray) -> IntArray:
         """table[index] where index is not padding, padded to every read's width: so the
