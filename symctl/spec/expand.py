@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from itertools import chain, combinations, pairwise
 from operator import eq
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from pydantic import ValidationError
@@ -64,9 +64,11 @@ class FlatComponent:
     points: tuple[float, ...] | None = None
 
 
-@dataclass(frozen=True)
-class FlatRow:
-    """One dynamics row x_i(t+1) = text, with the index binding it was expanded under."""
+class FlatRow(NamedTuple):
+    """One dynamics row x_i(t+1) = text, with the index binding it was expanded under.
+
+    This and `FlatSubsystem` are named tuples, not dataclasses: a million-member family
+    makes a million of each, and a tuple is made in a third of the time."""
 
     state: str
     text: str
@@ -74,8 +76,7 @@ class FlatRow:
     field: str
 
 
-@dataclass(frozen=True)
-class FlatSubsystem:
+class FlatSubsystem(NamedTuple):
     """Index sets of one subsystem, by name; `field` locates it in the file."""
 
     controlled: tuple[str, ...]
