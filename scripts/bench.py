@@ -73,7 +73,7 @@ SCOTS_GRIDS = {1.0: ("1.15025", "1.54975", "5.45025", "5.84975", 799),
                0.25: ("1.1500625", "1.5499375", "5.4500625", "5.8499375", 3199)}
 
 RING_DRIVER = """
-import sys, time
+import os, sys, time
 t0 = time.perf_counter()
 from symctl.app.jobs import load
 from symctl.bigint import digits
@@ -83,6 +83,10 @@ t1 = time.perf_counter()
 r = run_decomposition(p, "overlapping")
 t2 = time.perf_counter()
 print("RESULT", digits(r.domain), f"{t1 - t0:.3f}", f"{t2 - t1:.3f}")
+# Ends as the command line does (symctl.cli.app.main): output flushed, then no interpreter
+# teardown, which takes about 2 s on this process's 5 GB of objects.
+sys.stdout.flush()
+os._exit(0)
 """
 
 

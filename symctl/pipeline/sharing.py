@@ -248,12 +248,18 @@ def _sorted_sets(values: IntArray) -> IntArray:
 
 
 def _position(codes: IntArray, among: IntArray) -> tuple[npt.NDArray[np.bool_], IntArray]:
-    """(found, p): where codes[s, ...] is among[s, p] (for each subsystem s)."""
-    if among.shape[1] == 0:
-        return np.zeros(codes.shape, dtype=np.bool_), np.zeros(codes.shape, dtype=np.int64)
-    shape = (among.shape[0],) + (1,) * (codes.ndim - 1) + (among.shape[1],)
-    equal = codes[..., None] == among.reshape(shape)
-    return equal.any(axis=-1), equal.argmax(axis=-1)
+    """(found, p): where codes[s, ...] is among[s, p], the first such p (for each subsystem
+    s). One pass over `codes` per column of `among` (a few): numpy's reductions over a
+    last axis of two or three cost more than the passes."""
+    found = np.zeros(codes.shape, dtype=np.bool_)
+    at = np.zeros(codes.shape, dtype=np.int64)
+    shape = (among.shape[0],) + (1,) * (codes.ndim - 1)
+    for p in range(among.shape[1]):
+        hit = codes == among[:, p].reshape(shape)
+        hit &= ~found
+        at[hit] = p
+        found |= hit
+    return found, at
 
 
 def _key_rows(arrays: _Arrays, modeled: IntArray, inputs: IntArray,
