@@ -7,14 +7,16 @@ the kernels need about sigma is derived from these index sets and the grids.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class Subsystem:
-    """Index sets of one subsystem; `label` says where it came from in the file."""
+class Subsystem(NamedTuple):
+    """Index sets of one subsystem; `label` says where it came from in the file.
+
+    A named tuple (immutable, compared by value): a million-room ring has a million, and a
+    tuple is made in a third of a frozen dataclass's time."""
 
     modeled: tuple[int, ...]      # I_sigma, increasing global state indices
     controlled: tuple[bool, ...]  # for each modeled state: in I^c_sigma?
