@@ -161,8 +161,7 @@ def _arrays(problem: Problem) -> _Arrays:
         read_len = np.fromiter(map(len, plan.reads), np.int64, len(plan.reads))
         reads = order if _same_counts(read_len, order_len) else _padded(plan.reads, n_in)[0]
         sig = np.array(_object_ids(map(itemgetter(0), plan.signatures)), dtype=np.int64)
-        grid_of, values_of = problem.grid_classes
-        n_in = len(values_of)
+        grid_of, values_of = problem.grid_classes  # per state, per input (n_in of them)
         found = _ARRAYS[problem] = _Arrays(
             reads, order, order_len, sig, _row_ids(grid_of, problem.x_lo, problem.x_hi),
             _row_ids(problem.x_lo, problem.x_hi),
