@@ -10,9 +10,10 @@ it and returns a copy of the problem that carries it (`Problem.reach`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TypeVar
 
 import numpy as np
 
@@ -33,6 +34,23 @@ from symctl.model.specification import Specification, build_specification
 from symctl.model.subsystem import Subsystem, make_subsystem
 from symctl.spec.expand import FlatProblem, FlatSubsystem
 from symctl.spec.names import split_family
+
+T = TypeVar("T")
+
+
+def object_ids(values: Iterable[T], value: Callable[[T], Hashable]) -> list[int]:
+    """Per item, a small int, equal for items of equal `value`, where most items are one of
+    a few objects (a family's members share one grid, one signature): each distinct object's
+    value is made and hashed once, not each occurrence."""
+    seen: dict[Hashable, int] = {}
+    by_id: dict[int, int] = {}
+    out = []
+    for v in values:
+        k = by_id.get(id(v))
+        if k is None:
+            k = by_id[id(v)] = seen.setdefault(value(v), len(seen))
+        out.append(k)
+    return out
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -100,18 +118,8 @@ class Problem:
     def grid_classes(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """(per state, per input) a small int naming its cell boundaries / values: equal
         grids get equal ints (an index family's members share one array, looked at once)."""
-        def classes(arrays: tuple[np.ndarray, ...]) -> tuple[int, ...]:
-            by_id: dict[int, int] = {}
-            by_bytes: dict[bytes, int] = {}
-            out = []
-            for a in arrays:
-                k = by_id.get(id(a))
-                if k is None:
-                    k = by_id[id(a)] = by_bytes.setdefault(a.tobytes(), len(by_bytes))
-                out.append(k)
-            return tuple(out)
-
-        return classes(self.boundaries), classes(self.input_grid)
+        return (tuple(object_ids(self.boundaries, np.ndarray.tobytes)),
+                tuple(object_ids(self.input_grid, np.ndarray.tobytes)))
 
     @cached_property
     def slot_names(self) -> tuple[list[str], list[str]]:

@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from symctl.model.expr import disturbance_var, input_var, state_var
-from symctl.model.problem import Problem
+from symctl.model.problem import Problem, object_ids
 from symctl.model.subsystem import Subsystem
 
 IntArray = npt.NDArray[np.int64]
@@ -72,18 +72,8 @@ def _ids(values: Iterable[object]) -> list[int]:
     return [seen.setdefault(v, len(seen)) for v in values]
 
 
-def _object_ids(values: Iterable[object]) -> list[int]:
-    """`_ids` of objects most of which are one of a few (the interned signatures): each
-    distinct object is hashed once, not each occurrence."""
-    seen: dict[object, int] = {}
-    by_id: dict[int, int] = {}
-    out = []
-    for v in values:
-        k = by_id.get(id(v))
-        if k is None:
-            k = by_id[id(v)] = seen.setdefault(v, len(seen))
-        out.append(k)
-    return out
+def _same(value: object) -> object:
+    return value
 
 
 def _book(problem: Problem) -> dict[str, int]:
@@ -108,7 +98,7 @@ def _codes(problem: Problem) -> _Codes:
         found = _CODES[problem] = _Codes(
             [tuple(map(code, r)) for r in plan.reads],
             [tuple(map(code, order)) for _, order in plan.signatures],
-            _object_ids(map(itemgetter(0), plan.signatures)), *_ranges_ids(problem))
+            object_ids(map(itemgetter(0), plan.signatures), _same), *_ranges_ids(problem))
     return found
 
 
@@ -160,7 +150,7 @@ def _arrays(problem: Problem) -> _Arrays:
         # the counts agree its reads are the same set, and the order's codes stand for them.
         read_len = np.fromiter(map(len, plan.reads), np.int64, len(plan.reads))
         reads = order if _same_counts(read_len, order_len) else _padded(plan.reads, n_in)[0]
-        sig = np.array(_object_ids(map(itemgetter(0), plan.signatures)), dtype=np.int64)
+        sig = np.array(object_ids(map(itemgetter(0), plan.signatures), _same), dtype=np.int64)
         grid_of, values_of = problem.grid_classes  # per state, per input (n_in of them)
         found = _ARRAYS[problem] = _Arrays(
             reads, order, order_len, sig, _row_ids(grid_of, problem.x_lo, problem.x_hi),
