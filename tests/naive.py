@@ -11,6 +11,8 @@ the comparison, the subsystems' tables as data).
 * `naive_violations`: Theorem 5 and Corollary 6 pair by pair over P x V, with
   the composed transitions of eqs. (7)-(9) as explicit sets of cells of P, for
   `symctl.kernels.compare`.
+* `naive_memo_key`: one subsystem's sharing key from the rows' variables in plain Python
+  dicts and sets, for `symctl.pipeline.sharing.memo_keys`.
 """
 
 from __future__ import annotations
@@ -515,3 +517,62 @@ def naive_certificate(problem: Problem, sub: Subsystem, value: np.ndarray,
         if k == 0 and not (cell in safe and cell in target):
             wrong.append(f"{cell}: value 0 outside the safe target cells")
     return wrong
+
+
+def naive_codes(problem: Problem) -> dict[str, Any]:
+    """What a sharing key reads of a problem, as small ints. Variables: state k -> k; reach
+    parameter slot j (an input, or a disturbance, as `Problem.uw_lo` orders them) -> -1 - j.
+    Everything else an id, equal ids for equal values: a row's signature; a state's (grid,
+    range) when it is modeled and its range when it is only read; the same for a slot,
+    (values, range) and range."""
+    x_names, slot_names = problem.slot_names
+    code = {v: k for k, v in enumerate(x_names)}
+    code.update((v, -1 - j) for j, v in enumerate(slot_names))
+
+    def ids(values: Any) -> list[int]:
+        seen: dict[object, int] = {}
+        return [seen.setdefault(v, len(seen)) for v in values]
+
+    grid_of, values_of = problem.grid_classes
+    x_lo, x_hi, u_lo, u_hi = problem.slot_ranges
+    plan = problem.plan
+    return {"reads": [tuple(code[v] for v in r) for r in plan.reads],
+            "order": [tuple(code[v] for v in order) for _, order in plan.signatures],
+            "sig": ids(sig for sig, _ in plan.signatures),
+            "x_full": ids(zip(grid_of, x_lo, x_hi, strict=True)),
+            "x_box": ids(zip(x_lo, x_hi, strict=True)),
+            "u_full": ids(zip(values_of, u_lo, u_hi, strict=False)),
+            "u_box": ids(zip(u_lo, u_hi, strict=True))}
+
+
+def naive_memo_key(problem: Problem, sub: Subsystem) -> tuple[object, ...] | None:
+    """A key of `sub` that two subsystems of `problem` share exactly when their
+    `subsystem_key`s with the structural source (`abstract._structural_source`) are equal;
+    None for sampled systems. Modeled states take slots 0.., the other states they read the
+    next ones in state order; inputs take slots -1, -2, ..., then the other slots they read."""
+    if problem.sampling is not None:
+        return None
+    codes = naive_codes(problem)
+    modeled, inputs = sub.modeled, sub.inputs
+    x_slot = {k: p for p, k in enumerate(modeled)}
+    u_slot = {j: p for p, j in enumerate(inputs)}
+    extra_x: set[int] = set()
+    extra_u: set[int] = set()
+    for i in modeled:
+        for c in codes["reads"][i]:
+            if c >= 0:
+                if c not in x_slot:
+                    extra_x.add(c)
+            elif -1 - c not in u_slot:
+                extra_u.add(-1 - c)
+    more_x, more_u = sorted(extra_x), sorted(extra_u)  # inputs before disturbances, as j is
+    for p, k in enumerate(more_x, len(modeled)):
+        x_slot[k] = p
+    for p, j in enumerate(more_u, len(inputs)):
+        u_slot[j] = p
+    rows = tuple((codes["sig"][i], *(x_slot[c] if c >= 0 else -1 - u_slot[-1 - c]
+                                     for c in codes["order"][i]))
+                 for i in modeled)
+    return (rows, tuple(codes["x_full"][k] for k in modeled),
+            tuple(codes["x_box"][k] for k in more_x), tuple(codes["u_full"][j] for j in inputs),
+            tuple(codes["u_box"][j] for j in more_u), sub.controlled)

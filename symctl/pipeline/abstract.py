@@ -22,7 +22,7 @@ from symctl.model.expr import input_var, state_var
 from symctl.model.grid import cell_index_dtype
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
-from symctl.pipeline.sharing import memo_key
+from symctl.pipeline.sharing import memo_keys
 
 
 @dataclass
@@ -117,10 +117,11 @@ def abstract_subsystem(problem: Problem, sub: Subsystem,
     With a `memo`, a subsystem identical up to renaming to one already abstracted
     (see `subsystem_key`) shares its tables instead of recomputing them: a
     homogeneous ring costs a handful of subsystems, whatever its length.  The memo is
-    keyed by `key` (`symctl.pipeline.sharing.memo_keys` of the whole decomposition, the
-    same kind for every subsystem of one memo) or, if None, by `memo_key`."""
+    keyed by `key`, `symctl.pipeline.sharing.memo_keys` of the whole decomposition, or, if
+    None, by that of `sub` alone (the same key)."""
     if memo is not None and key is None:
-        key = memo_key(problem, sub)
+        alone = memo_keys(problem, [sub])
+        key = None if alone is None else alone[0]
     if memo is not None and key is not None:
         hit = memo.get(key)
         if hit is not None:

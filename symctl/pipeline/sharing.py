@@ -2,12 +2,13 @@
 
 Subsystems identical up to renaming get identical abstractions
 (`symctl.pipeline.abstract.subsystem_key`): the same row signatures read over the same
-local slots, the same grids and fixed ranges, the same controlled flags. `memo_key`
-says this of one subsystem in small ints. `memo_keys` says it of every subsystem of a
-decomposition at once, in numpy. A 1,000,000-room ring has a million subsystems, and one
-Python pass over each cost more than all the rest of the run did with them (15 us each
-against 21 us). The two put subsystems into the same classes; this is tested on every
-bundled problem, and `memo_key` is the reference.
+local slots, the same grids and fixed ranges, the same controlled flags. `memo_keys`
+says this of every subsystem of a decomposition at once, in numpy: a 1,000,000-room ring
+has a million subsystems, and one Python pass over each cost more than all the rest of
+the run did with them (15 us each against 21 us). A subsystem's key does not depend on
+which others are keyed with it. The reference is the one-subsystem, pure-Python
+`naive_memo_key` of `tests/naive.py`: the two put subsystems into the same classes on
+every bundled problem, exhaustively on small ones and on random ones.
 """
 
 from __future__ import annotations
@@ -34,24 +35,13 @@ _BIG = 1 << 40      # after every state index and slot index: the padding of a s
 _PAD = -(1 << 50)   # below every variable code: the padding of a row's codes
 
 
-class _Codes(NamedTuple):
-    """What `memo_key` reads of a problem, per row, state and reach parameter slot, as small
-    ints.  Variables: state k -> k; reach parameter slot j (an input, or a disturbance, as
-    `Problem.uw_lo` orders them) -> -1 - j.  Everything else an id, equal ids for equal
-    values: a row's signature; a state's (grid, range) when it is modeled and its range when
-    it is only read; the same for a slot, (values, range) and range."""
-
-    reads: list[tuple[int, ...]]   # per row: the variables its bound reads
-    order: list[tuple[int, ...]]   # per row: its signature's variables, in order
-    sig: list[int]                 # per row
-    x_full: list[int]              # per state
-    x_box: list[int]
-    u_full: list[int]              # per input
-    u_box: list[int]               # per slot
-
-
 class _Arrays(NamedTuple):
-    """`_Codes` as arrays, for `memo_keys`: a row's codes padded with `_PAD`."""
+    """What `memo_keys` reads of a problem, per row, state and reach parameter slot, as
+    small ints. Variables: state k -> k; reach parameter slot j (an input, or a
+    disturbance, as `Problem.uw_lo` orders them) -> -1 - j; a row's codes padded with
+    `_PAD`. Everything else an id, equal ids for equal values: a row's signature; a
+    state's (grid, range) when it is modeled and its range when it is only read; the same
+    for a slot, (values, range) and range."""
 
     reads: IntArray       # (rows, most read)
     order: IntArray       # (rows, longest order)
@@ -63,43 +53,11 @@ class _Arrays(NamedTuple):
     u_box: IntArray
 
 
-_CODES: weakref.WeakKeyDictionary[Problem, _Codes] = weakref.WeakKeyDictionary()
 _ARRAYS: weakref.WeakKeyDictionary[Problem, _Arrays] = weakref.WeakKeyDictionary()
-
-
-def _ids(values: Iterable[object]) -> list[int]:
-    seen: dict[object, int] = {}
-    return [seen.setdefault(v, len(seen)) for v in values]
 
 
 def _same(value: object) -> object:
     return value
-
-
-def _book(problem: Problem) -> dict[str, int]:
-    """Canonical variable name -> code (state k -> k, slot j -> -1 - j)."""
-    x_names, slot_names = problem.slot_names
-    book = {v: k for k, v in enumerate(x_names)}
-    book.update((v, -1 - j) for j, v in enumerate(slot_names))
-    return book
-
-
-def _ranges_ids(problem: Problem) -> tuple[list[int], list[int], list[int], list[int]]:
-    grid_of, values_of = problem.grid_classes
-    x_lo, x_hi, u_lo, u_hi = problem.slot_ranges
-    return (_ids(zip(grid_of, x_lo, x_hi, strict=True)), _ids(zip(x_lo, x_hi, strict=True)),
-            _ids(zip(values_of, u_lo, u_hi, strict=False)), _ids(zip(u_lo, u_hi, strict=True)))
-
-
-def _codes(problem: Problem) -> _Codes:
-    found = _CODES.get(problem)
-    if found is None:
-        plan, code = problem.plan, _book(problem).__getitem__
-        found = _CODES[problem] = _Codes(
-            [tuple(map(code, r)) for r in plan.reads],
-            [tuple(map(code, order)) for _, order in plan.signatures],
-            object_ids(map(itemgetter(0), plan.signatures), _same), *_ranges_ids(problem))
-    return found
 
 
 def _padded(rows: Sequence[Iterable[str]], n_inputs: int) -> tuple[IntArray, IntArray]:
@@ -160,43 +118,12 @@ def _arrays(problem: Problem) -> _Arrays:
     return found
 
 
-def memo_key(problem: Problem, sub: Subsystem) -> tuple[object, ...] | None:
-    """A key of `sub` that two subsystems of `problem` share exactly when their
-    `subsystem_key`s with the structural source (`abstract._structural_source`) are equal,
-    made of small ints in one pass over the rows' variables; None for sampled systems."""
-    if problem.sampling is not None:
-        return None
-    codes = _codes(problem)
-    modeled, inputs = sub.modeled, sub.inputs
-    x_slot = {k: p for p, k in enumerate(modeled)}
-    u_slot = {j: p for p, j in enumerate(inputs)}
-    extra_x: set[int] = set()
-    extra_u: set[int] = set()
-    for i in modeled:
-        for c in codes.reads[i]:
-            if c >= 0:
-                if c not in x_slot:
-                    extra_x.add(c)
-            elif -1 - c not in u_slot:
-                extra_u.add(-1 - c)
-    more_x, more_u = sorted(extra_x), sorted(extra_u)  # inputs before disturbances, as j is
-    for p, k in enumerate(more_x, len(modeled)):
-        x_slot[k] = p
-    for p, j in enumerate(more_u, len(inputs)):
-        u_slot[j] = p
-    order, sig = codes.order, codes.sig
-    rows = tuple((sig[i], *(x_slot[c] if c >= 0 else -1 - u_slot[-1 - c] for c in order[i]))
-                 for i in modeled)
-    return (rows, tuple(map(codes.x_full.__getitem__, modeled)),
-            tuple(map(codes.x_box.__getitem__, more_x)),
-            tuple(map(codes.u_full.__getitem__, inputs)),
-            tuple(map(codes.u_box.__getitem__, more_u)), sub.controlled)
-
-
 def memo_keys(problem: Problem, subs: Sequence[Subsystem]) -> list[bytes] | None:
-    """Keys of `subs` (one decomposition's) that two of them share exactly when their
-    `memo_key`s are equal; None for sampled systems. A key is the bytes of one row of int64
-    that holds everything `memo_key` holds, with the lengths that make it unambiguous."""
+    """Keys of `subs` (a decomposition's, or any subsystems of `problem`) that two of them
+    share exactly when they are identical up to renaming (see the module's docstring); None
+    for sampled systems. A key is the bytes of one row of int64: per modeled row its
+    signature and the local slots of its variables, the ids of the grids and ranges, the
+    controlled flags, and the lengths that make the row unambiguous."""
     if problem.sampling is not None:
         return None
     arrays = _arrays(problem)
@@ -254,7 +181,9 @@ def _position(codes: IntArray, among: IntArray) -> tuple[npt.NDArray[np.bool_], 
 def _key_rows(arrays: _Arrays, modeled: IntArray, inputs: IntArray,
               controlled: IntArray) -> list[bytes]:
     """`memo_keys` of subsystems with `modeled.shape[1]` states and `inputs.shape[1]`
-    inputs each: the slots as `memo_key` numbers them, then everything as one int row."""
+    inputs each: the slots numbered as `naive_memo_key` numbers them (modeled states 0.., the
+    other states read next, in state order; inputs -1, -2, ..., then the other slots read),
+    then everything as one int row."""
     n, d = modeled.shape
     q = inputs.shape[1]
     u_codes = -1 - inputs

@@ -16,7 +16,6 @@ from symctl.pipeline import sharing
 from symctl.pipeline.abstract import (
     _structural_source,
     abstract_subsystem,
-    memo_key,
     subsystem_key,
 )
 from symctl.pipeline.run import run_decomposition
@@ -24,6 +23,8 @@ from symctl.pipeline.sharing import memo_keys
 from symctl.pipeline.synthesize import synthesize_subsystem
 
 from conftest import PROBLEMS, bundled, compile_text
+from naive import naive_codes
+from naive import naive_memo_key as memo_key
 
 DISCRETE = ["paper_case1.yaml", "paper_case2.yaml", "roomtemp3.yaml", "traffic3.yaml",
             "pendulum_pair.yaml"]
@@ -72,7 +73,7 @@ decompositions:
 @pytest.mark.parametrize("name", [*DISCRETE, "chain3.yaml", "toy_reach_avoid.yaml",
                                   "paper_case1_matrix_order.yaml", "disturbed"])
 def test_the_one_pass_key_shares_exactly_when_the_structural_key_does(name):
-    """`memo_key` (small ints, one pass) and `subsystem_key` of `_structural_source` put the
+    """`naive_memo_key` (small ints, one pass) and `subsystem_key` of `_structural_source` put the
     subsystems of a problem (every decomposition) into the same classes."""
     problem = compile_text(WITH_DISTURBANCE) if name == "disturbed" else bundled(name)
     fast: dict[object, object] = {}
@@ -88,7 +89,7 @@ def test_the_one_pass_key_shares_exactly_when_the_structural_key_does(name):
 
 
 def _same_classes(problem, subs):
-    """memo_keys and memo_key put `subs` into the same classes."""
+    """memo_keys and naive_memo_key put `subs` into the same classes."""
     batch = memo_keys(problem, subs)
     assert batch is not None and len(batch) == len(subs)
     one_by_one: dict[object, object] = {}
@@ -122,8 +123,8 @@ def test_a_rows_signature_lists_what_it_reads(name, monkeypatch):
     exactly the variables it reads. And without it (reads padded on their own), the
     classes are the same."""
     problem = compile_text(WITH_DISTURBANCE) if name == "disturbed" else bundled(name)
-    codes = sharing._codes(problem)
-    assert all(set(r) == set(o) for r, o in zip(codes.reads, codes.order, strict=True))
+    codes = naive_codes(problem)
+    assert all(set(r) == set(o) for r, o in zip(codes["reads"], codes["order"], strict=True))
     monkeypatch.setattr(sharing, "_same_counts", lambda *counts: False)
     monkeypatch.setattr(sharing, "_ARRAYS", type(sharing._ARRAYS)())  # nothing cached
     for subs in problem.decompositions.values():
