@@ -474,3 +474,20 @@ def test_a_family_column_of_the_wrong_kind_is_reported_per_member(old, new, fiel
     assert [i.field for i in issues] == [f"decompositions.ring[0] (i={k}).{field}"
                                          for k in (1, 2, 3)]
     assert phrase in issues[0].message
+
+
+@pytest.mark.parametrize(("rooms", "clash"), [(10, False), (9, True)])
+def test_a_member_with_many_names_is_checked_by_a_set(rooms, clash):
+    """Ten names per member (controlled T[i], observed T[i+1] .. T[i+9]): more columns than
+    are compared pair by pair. On 10 rooms they are distinct; on 9, T[i+9] is T[i]."""
+    observed = ", ".join(f'"T[i+{k}]"' for k in range(1, 10))
+    text = RING.replace('observed: ["T[i-1]", "T[i+1]"]', f"observed: [{observed}]")
+    text = text.replace("index: {i: 3}", f"index: {{i: {rooms}}}")
+    if not clash:
+        flat = load_problem_text(text, "many.yaml")
+        assert [len(s.observed) for s in flat.decompositions["ring"]] == [9] * rooms
+        return
+    with pytest.raises(ProblemError) as err:
+        load_problem_text(text, "many.yaml")
+    fields = {i.field for i in err.value.issues}
+    assert fields == {f"decompositions.ring[0] (i={k}).observed" for k in range(1, rooms + 1)}
