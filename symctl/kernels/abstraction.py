@@ -34,7 +34,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from symctl.kernels.checks import (
     Shape,
@@ -47,7 +47,7 @@ from symctl.kernels.checks import (
     offsets,
 )
 from symctl.kernels.digits import c_strides, cell_offsets
-from symctl.kernels.threads import run_split, split, threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, run_split, split, threads_for
 
 
 class Grid(NamedTuple):
@@ -411,11 +411,10 @@ def check_tables(shape: Shape, tables: RowTables) -> tuple[npt.NDArray[np.int64]
     return shape, RowTables(t_lo, t_hi, t_out, tab_off, x_stride, in_off)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo, succ_hi,
-                      out):
+                      out, coff):
     d = shape.size
-    coff = np.empty(d, dtype=np.int64)
     cell_offsets(c, shape, x_stride, tab_off, coff)
     for v in range(succ_lo.shape[1]):
         o = False
@@ -427,14 +426,17 @@ def _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, su
         out[c, v] = o
 
 
-@njit(cache=True, parallel=True)
-def _materialize_parallel(shape, tables, succ_lo, succ_hi, out):
-    """Successor boxes and Out flags of every pair, from the row tables."""
+@chunk_kernel
+def _materialize_chunks(j_lo, j_hi, n_chunks, shape, tables, succ_lo, succ_hi, out, scratch):
+    """Successor boxes and Out flags of every pair of chunks j_lo .. j_hi - 1 of the cells,
+    from the row tables (`run_chunks`; ``scratch[j]`` a vector of d)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    for c in prange(succ_lo.shape[0]):
-        _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo,
-                          succ_hi, out)
+    n = succ_lo.shape[0]
+    for j in range(j_lo, j_hi):
+        for c in range(j * n // n_chunks, (j + 1) * n // n_chunks):
+            _materialize_cell(c, shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out, succ_lo,
+                              succ_hi, out, scratch[j])
 
 
 def materialize(shape: Shape, tables: RowTables, *, parallel: bool | None = None) -> Boxes:
@@ -447,5 +449,7 @@ def materialize(shape: Shape, tables: RowTables, *, parallel: bool | None = None
     succ_hi = np.empty_like(succ_lo)
     out = np.empty((n_cells, n_inputs), dtype=np.bool_)
     with threads_for(n_cells * n_inputs, parallel):
-        _materialize_parallel(shape, tables, succ_lo, succ_hi, out)
+        n_chunks = chunks()
+        run_chunks(_materialize_chunks, n_chunks, shape, tables, succ_lo, succ_hi, out,
+                   np.empty((n_chunks, d), np.int64))
     return Boxes(succ_lo, succ_hi, out)

@@ -44,13 +44,13 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.synthesis import box_safe_count
-from symctl.kernels.threads import threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
 from symctl.kernels.worklist import (
     ALL_CELLS,
     INT32_MAX,
@@ -90,41 +90,43 @@ class ReachInfo(NamedTuple):
     entries: int      # entries of the CSR: built, or refused by max_bytes; 0 if never counted
 
 
-@njit(cache=True, parallel=True)
-def _counters(shape: Index, cstr: Index, tables: RowTables, alive: Mask, count: Index,
-              win: Mask, counter: np.ndarray, entries: Index) -> None:
+@chunk_kernel
+def _counters(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index,
+              tables: RowTables, alive: Mask, count: Index, win: Mask, counter: np.ndarray,
+              entries: Index, scratch: Index) -> None:
     """counter[c * n_inputs + v] = the cells of an alive pair's box not in W = `win` (the
     ones it waits for), -1 for the other pairs (never 0, so they never fire; they are in no
     predecessor list); entries[c] = their sum over c's pairs, the CSR's size.  count[c] =
-    alive pairs of c: cells with none are filled at once."""
+    alive pairs of c: cells with none are filled at once.  Chunks j_lo .. j_hi - 1 of the
+    cells (`run_chunks`), ``scratch[j]`` four vectors of d."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs) = shape.size, alive.shape
-    for c in prange(n_cells):
-        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        pos = np.empty(d, np.int64)
-        total = np.int64(0)
-        if count[c] == 0:
-            for p in range(c * n_inputs, (c + 1) * n_inputs):
-                counter[p] = -1
-            entries[c] = 0
-            continue
-        cell_offsets(c, shape, x_stride, tab_off, coff)
-        for v in range(n_inputs):
-            p = c * n_inputs + v
-            if not alive[c, v]:
-                counter[p] = -1
+    for j in range(j_lo, j_hi):
+        coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
+        for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            total = np.int64(0)
+            if count[c] == 0:
+                for p in range(c * n_inputs, (c + 1) * n_inputs):
+                    counter[p] = -1
+                entries[c] = 0
                 continue
-            pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
-            n = 0
-            flat = box_first(cstr, d, lo, pos)
-            while flat >= 0:  # the box's cells, in C order
-                if not win[flat]:
-                    n += 1
-                flat = box_next(cstr, d, lo, hi, pos, flat)
-            counter[p] = n
-            total += n
-        entries[c] = total
+            cell_offsets(c, shape, x_stride, tab_off, coff)
+            for v in range(n_inputs):
+                p = c * n_inputs + v
+                if not alive[c, v]:
+                    counter[p] = -1
+                    continue
+                pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi)
+                n = 0
+                flat = box_first(cstr, d, lo, pos)
+                while flat >= 0:  # the box's cells, in C order
+                    if not win[flat]:
+                        n += 1
+                    flat = box_next(cstr, d, lo, hi, pos, flat)
+                counter[p] = n
+                total += n
+            entries[c] = total
 
 
 @njit(cache=True)
@@ -170,33 +172,37 @@ def _attract(start: Index, pre: np.ndarray, counter: np.ndarray, count: Index, v
                 allowed[p] = level < value[c]
 
 
-@njit(cache=True, parallel=True)
-def _hulls(shape: Index, tables: RowTables, uoff: Index, n_uoff: Index, hull: Index) -> None:
+@chunk_kernel
+def _hulls(j_lo: int, j_hi: int, n_chunks: int, shape: Index, tables: RowTables, uoff: Index,
+           n_uoff: Index, hull: Index, scratch: Index) -> None:
     """hull[c, 0, k] .. hull[c, 1, k] = the union of the ranges along k of cell c's usable
     row entries (no Out, nonempty), over the distinct input offsets ``uoff[k, :n_uoff[k]]``:
     a box holding every usable pair's box, from a few lookups per cell (one per distinct
-    offset, not per input).  lo > hi along some k if c has no usable pair."""
+    offset, not per input).  lo > hi along some k if c has no usable pair.  Chunks j_lo ..
+    j_hi - 1 of the cells (`run_chunks`), ``scratch[j]`` a vector of d."""
     x_stride, tab_off = tables.x_stride, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    d = shape.size
-    for c in prange(hull.shape[0]):
-        coff = np.empty(d, np.int64)
-        cell_offsets(c, shape, x_stride, tab_off, coff)
-        for k in range(d):
-            lo, hi = shape[k], np.int64(-1)
-            for j in range(n_uoff[k]):
-                t = coff[k] + uoff[k, j]
-                if not t_out[t] and t_lo[t] <= t_hi[t]:
-                    lo = min(lo, np.int64(t_lo[t]))
-                    hi = max(hi, np.int64(t_hi[t]))
-            hull[c, 0, k] = lo
-            hull[c, 1, k] = hi
+    d, n_cells = shape.size, hull.shape[0]
+    for j in range(j_lo, j_hi):
+        coff = scratch[j]
+        for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            cell_offsets(c, shape, x_stride, tab_off, coff)
+            for k in range(d):
+                lo, hi = shape[k], np.int64(-1)
+                for e in range(n_uoff[k]):
+                    t = coff[k] + uoff[k, e]
+                    if not t_out[t] and t_lo[t] <= t_hi[t]:
+                        lo = min(lo, np.int64(t_lo[t]))
+                        hi = max(hi, np.int64(t_hi[t]))
+                hull[c, 0, k] = lo
+                hull[c, 1, k] = hi
 
 
-@njit(cache=True, parallel=True)
-def _level(shape: Index, cstr: Index, tables: RowTables, uoff: Index, n_uoff: Index,
-           vidx: Index, cand: Mask, win: Mask, sat: Index, strides: Index, hull: Index,
-           fsat: Index, fstrides: Index, allowed: Mask, new: Mask, n_chunks: int) -> None:
+@chunk_kernel
+def _level(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index, tables: RowTables,
+           uoff: Index, n_uoff: Index, vidx: Index, cand: Mask, win: Mask, sat: Index,
+           strides: Index, hull: Index, fsat: Index, fstrides: Index, allowed: Mask, new: Mask,
+           scratch: Index, cache: Index, cache_ok: Mask) -> None:
     """One level of the sweeps: for every candidate cell (safe, not yet in W) allowed[c, v] =
     the pair is usable with its box inside W_k = `win` (`sat`, `strides` its summed-area
     table), and new[c] = some v is.  Rows of the cells that enter are thus complete, and W_k
@@ -209,15 +215,17 @@ def _level(shape: Index, cstr: Index, tables: RowTables, uoff: Index, n_uoff: In
     anyway).  Most tests fail, so they are made cheap: the cell's row entries at the
     distinct input offsets ``uoff[k, :n_uoff[k]]`` are read once into a small cache
     (input v reads entry ``vidx[v, k]``), and a pair is rejected by the cache's usable flags
-    and one lookup of its box's lowest corner in W before the box is tested."""
+    and one lookup of its box's lowest corner in W before the box is tested.
+
+    Chunks j_lo .. j_hi - 1 of n_chunks (`run_chunks`), with their scratch: ``scratch[j]``
+    four vectors of d, ``cache[j]`` the caches elo, ehi, eflat and ``cache_ok[j]`` eok, each
+    (d, width of uoff)."""
     x_stride, tab_off = tables.x_stride, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    d, (n_cells, n_inputs), width = shape.size, allowed.shape, uoff.shape[1]
-    for j in prange(n_chunks):
-        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        pos = np.empty(d, np.int64)
-        elo, ehi = np.empty((d, width), np.int64), np.empty((d, width), np.int64)
-        eflat, eok = np.empty((d, width), np.int64), np.empty((d, width), np.bool_)
+    d, (n_cells, n_inputs) = shape.size, allowed.shape
+    for j in range(j_lo, j_hi):
+        coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
+        elo, ehi, eflat, eok = cache[j, 0], cache[j, 1], cache[j, 2], cache_ok[j]
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
             hit = False
             if cand[c] and box_safe_count(fsat, fstrides, d, hull[c, 0], hull[c, 1]) > 0:
@@ -283,7 +291,9 @@ def _hull_boxes(shape: Index, tables: RowTables, uoff: Index, n_uoff: Index,
     usable entry, the empty box 1..0 along every axis (its summed-area count is then 0,
     whereas boxes reversed along two axes would count positively)."""
     hull = np.empty((cand.size, 2, shape.size), dtype=np.int64)
-    _hulls(shape, tables, uoff, n_uoff, hull)
+    n_chunks = chunks()
+    run_chunks(_hulls, n_chunks, shape, tables, uoff, n_uoff, hull,
+               np.empty((n_chunks, shape.size), np.int64))
     empty = ~cand | (hull[:, 0] > hull[:, 1]).any(axis=1)
     hull[empty, 0] = 1
     hull[empty, 1] = 0
@@ -319,14 +329,18 @@ class _Levels:
             self._hull = _hull_boxes(shape, tables, self._offsets[0], self._offsets[1], self.cand)
             self._large = large_boxes(shape, tables)
         (uoff, n_uoff, vidx), cstr, large = self._offsets, c_strides(shape), self._large
-        chunks = 8 * numba.get_num_threads()  # candidates cluster: several chunks per thread
+        n_chunks, d, width = 8 * chunks(), shape.size, uoff.shape[1]  # candidates cluster
+        scratch = np.empty((n_chunks, 4, d), np.int64)
+        cache = np.empty((n_chunks, 3, d, width), np.int64)
+        cache_ok = np.empty((n_chunks, d, width), np.bool_)
         swept = 0
         while not self.done and (limit is None or swept < limit):
             sat, strides = summed_area(self.win, shape, large)
             fsat, fstrides = summed_area(self.frontier, shape)
             new = np.empty(n_cells, dtype=np.bool_)
-            _level(shape, cstr, tables, uoff, n_uoff, vidx, self.cand, self.win, sat, strides,
-                   self._hull, fsat, fstrides, self.allowed, new, chunks)
+            run_chunks(_level, n_chunks, shape, cstr, tables, uoff, n_uoff, vidx, self.cand,
+                       self.win, sat, strides, self._hull, fsat, fstrides, self.allowed, new,
+                       scratch, cache, cache_ok)
             self.passes += 1
             swept += 1
             if not new.any():
@@ -345,8 +359,10 @@ class _Levels:
         W_level."""
         counter = np.empty(alive.size, dtype=np.int32 if self.win.size <= INT32_MAX else np.int64)
         per_cell = np.empty(self.win.size, dtype=np.int64)
-        _counters(self.shape, c_strides(self.shape), self.tables, alive, count, self.win,
-                  counter, per_cell)
+        n_chunks = chunks()
+        run_chunks(_counters, n_chunks, self.shape, c_strides(self.shape), self.tables, alive,
+                   count, self.win, counter, per_cell,
+                   np.empty((n_chunks, 4, self.shape.size), np.int64))
         return counter, int(per_cell.sum())
 
     def finish_by_worklist(self, alive: Mask, count: Index, counter: np.ndarray,

@@ -21,12 +21,12 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, grid_shape
 from symctl.kernels.digits import c_strides
-from symctl.kernels.threads import threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
 
 
 class DecompositionPart(NamedTuple):
@@ -139,10 +139,13 @@ def _box_included(lo_a, hi_a, lo_b, hi_b):
     return nonempty, inside
 
 
-@njit(cache=True, parallel=True)
-def _compare_kernel(p_shape, v_shape, dec_a, dec_b, c_start, c_stop):
-    """Counts (box, out, controller) of pairs where A's transition or controller is not in B's,
-    over the cells c_start <= c < c_stop of P (C order) and every input.
+@chunk_kernel
+def _compare_kernel(j_lo, j_hi, n_chunks, p_shape, v_shape, dec_a, dec_b, c_start, c_stop, bad,
+                    scratch, in_digits):
+    """bad[j] += counts (box, out, controller) of pairs where A's transition or controller is
+    not in B's, over chunk j (of j_lo .. j_hi - 1, `run_chunks`) of the cells
+    c_start <= c < c_stop of P (C order) and every input; ``scratch[j]`` five vectors of n,
+    ``in_digits[j]`` one of p.
 
     The records are unpacked once here: the per-pair code reads plain arrays (reading
     the record's fields there was measured 45% slower)."""
@@ -155,41 +158,38 @@ def _compare_kernel(p_shape, v_shape, dec_a, dec_b, c_start, c_stop):
     n_inputs = 1
     for k in range(p):
         n_inputs *= v_shape[k]
-    bad = np.zeros((c_stop - c_start, 3), dtype=np.int64)
-    for r in prange(c_stop - c_start):
-        c = c_start + r
-        cell_dig = np.empty(n, dtype=np.int64)
-        rem = np.int64(c)
-        for k in range(n - 1, -1, -1):
-            cell_dig[k] = rem % p_shape[k]
-            rem //= p_shape[k]
-        in_dig = np.zeros(p, dtype=np.int64)
-        lo_a = np.empty(n, dtype=np.int64)
-        hi_a = np.empty(n, dtype=np.int64)
-        lo_b = np.empty(n, dtype=np.int64)
-        hi_b = np.empty(n, dtype=np.int64)
-        for v in range(n_inputs):
-            if v > 0:
-                _next_input(in_dig, v_shape)
-            for k in range(n):
-                lo_a[k] = 0
-                hi_a[k] = p_shape[k] - 1
-                lo_b[k] = 0
-                hi_b[k] = p_shape[k] - 1
-            out_a, ok_a = _compose(cell_dig, in_dig, a_dims, a_nd, a_ins, a_nq, a_cstr, a_ustr,
-                                   a_tab, a_xstr, a_inoff, a_inbase, a_tlo, a_thi, a_tout,
-                                   a_allowed, a_albase, a_alw, lo_a, hi_a)
-            out_b, ok_b = _compose(cell_dig, in_dig, b_dims, b_nd, b_ins, b_nq, b_cstr, b_ustr,
-                                   b_tab, b_xstr, b_inoff, b_inbase, b_tlo, b_thi, b_tout,
-                                   b_allowed, b_albase, b_alw, lo_b, hi_b)
-            nonempty, inside = _box_included(lo_a, hi_a, lo_b, hi_b)
-            if nonempty and not inside:
-                bad[r, 0] += 1
-            if out_a and not out_b:
-                bad[r, 1] += 1
-            if ok_b and not ok_a:
-                bad[r, 2] += 1
-    return bad.sum(axis=0)
+    n_pick = c_stop - c_start
+    for j in range(j_lo, j_hi):
+        cell_dig, lo_a, hi_a = scratch[j, 0], scratch[j, 1], scratch[j, 2]
+        lo_b, hi_b, in_dig = scratch[j, 3], scratch[j, 4], in_digits[j]
+        for c in range(c_start + j * n_pick // n_chunks, c_start + (j + 1) * n_pick // n_chunks):
+            rem = np.int64(c)
+            for k in range(n - 1, -1, -1):
+                cell_dig[k] = rem % p_shape[k]
+                rem //= p_shape[k]
+            for k in range(p):
+                in_dig[k] = 0
+            for v in range(n_inputs):
+                if v > 0:
+                    _next_input(in_dig, v_shape)
+                for k in range(n):
+                    lo_a[k] = 0
+                    hi_a[k] = p_shape[k] - 1
+                    lo_b[k] = 0
+                    hi_b[k] = p_shape[k] - 1
+                out_a, ok_a = _compose(cell_dig, in_dig, a_dims, a_nd, a_ins, a_nq, a_cstr,
+                                       a_ustr, a_tab, a_xstr, a_inoff, a_inbase, a_tlo, a_thi,
+                                       a_tout, a_allowed, a_albase, a_alw, lo_a, hi_a)
+                out_b, ok_b = _compose(cell_dig, in_dig, b_dims, b_nd, b_ins, b_nq, b_cstr,
+                                       b_ustr, b_tab, b_xstr, b_inoff, b_inbase, b_tlo, b_thi,
+                                       b_tout, b_allowed, b_albase, b_alw, lo_b, hi_b)
+                nonempty, inside = _box_included(lo_a, hi_a, lo_b, hi_b)
+                if nonempty and not inside:
+                    bad[j, 0] += 1
+                if out_a and not out_b:
+                    bad[j, 1] += 1
+                if ok_b and not ok_a:
+                    bad[j, 2] += 1
 
 
 def pack_decomposition(parts: Sequence[DecompositionPart]) -> PackedDecomposition:
@@ -326,9 +326,15 @@ def count_violations(cells: Shape, values: Shape, coarse: PackedDecomposition,
     step = max(1, CHUNK_PAIRS // max(n_inputs, 1))
     total = np.zeros(3, dtype=np.int64)
     with threads_for(n_cells * n_inputs, parallel):
+        n_chunks = chunks()
+        scratch = np.empty((n_chunks, 5, cells.size), np.int64)
+        in_digits = np.empty((n_chunks, values.size), np.int64)
         for start in range(0, n_cells, step):
             stop = min(n_cells, start + step)
-            total += _compare_kernel(cells, values, coarse, fine, start, stop)
+            bad = np.zeros((n_chunks, 3), dtype=np.int64)
+            run_chunks(_compare_kernel, n_chunks, cells, values, coarse, fine, start, stop, bad,
+                       scratch, in_digits)
+            total += bad.sum(axis=0)
             if progress is not None:
                 progress(stop, n_cells)
     return Violations(box=int(total[0]), out=int(total[1]), controller=int(total[2]))

@@ -24,12 +24,12 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
-from symctl.kernels.threads import threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
 
 
 class FixedPoint(NamedTuple):
@@ -142,11 +142,10 @@ def _pair_ok(coff, in_off_v, t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo,
 
 @njit(cache=True, inline="always")
 def _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                 strides):
-    """Does safe cell c keep some good input?  (stops at the first)"""
+                 strides, coff, lo, hi, pos):
+    """Does safe cell c keep some good input?  (stops at the first; coff, lo, hi, pos are
+    scratch vectors of d)"""
     d = shape.size
-    coff = np.empty(d, dtype=np.int64)
-    lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
     cell_offsets(c, shape, x_stride, tab_off, coff)
     for v in range(in_off.shape[0]):
         if _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides, d, lo, hi, pos):
@@ -156,38 +155,65 @@ def _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, s
 
 @njit(cache=True, inline="always")
 def _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                  strides, allowed):
-    """Row c of the allowed table w.r.t. the final safe set."""
+                  strides, allowed, coff, lo, hi, pos):
+    """Row c of the allowed table w.r.t. the final safe set (scratch as `_cell_any_ok`)."""
     d = shape.size
     if not safe[c]:
         for v in range(in_off.shape[0]):
             allowed[c, v] = False
         return
-    coff = np.empty(d, dtype=np.int64)
-    lo, hi, pos = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
     cell_offsets(c, shape, x_stride, tab_off, coff)
     for v in range(in_off.shape[0]):
         allowed[c, v] = _pair_ok(coff, in_off[v], t_lo, t_hi, t_out, safe, cstr, sat, strides,
                                  d, lo, hi, pos)
 
 
-@njit(cache=True, parallel=True)
-def sweep_pass(shape, cstr, tables, safe, sat, strides, keep):
-    """keep[c]: cell c is safe and keeps a good input (one application of the operator)."""
+@chunk_kernel
+def _sweep_chunks(j_lo, j_hi, n_chunks, shape, cstr, tables, safe, sat, strides, keep, scratch):
+    """`sweep_pass` over chunks j_lo .. j_hi - 1 of the cells (`run_chunks`)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    for c in prange(safe.size):
-        keep[c] = safe[c] and _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo,
-                                           t_hi, t_out, safe, sat, strides)
+    n = safe.size
+    for j in range(j_lo, j_hi):
+        coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
+        for c in range(j * n // n_chunks, (j + 1) * n // n_chunks):
+            keep[c] = safe[c] and _cell_any_ok(c, shape, cstr, x_stride, in_off, tab_off, t_lo,
+                                               t_hi, t_out, safe, sat, strides, coff, lo, hi,
+                                               pos)
 
 
-@njit(cache=True, parallel=True)
-def allowed_pass(shape, cstr, tables, safe, sat, strides, allowed):
+@chunk_kernel
+def _allowed_chunks(j_lo, j_hi, n_chunks, shape, cstr, tables, safe, sat, strides, allowed,
+                    scratch):
+    """`allowed_pass` over chunks j_lo .. j_hi - 1 of the cells (`run_chunks`)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    for c in prange(safe.size):
-        _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe, sat,
-                      strides, allowed)
+    n = safe.size
+    for j in range(j_lo, j_hi):
+        coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
+        for c in range(j * n // n_chunks, (j + 1) * n // n_chunks):
+            _cell_allowed(c, shape, cstr, x_stride, in_off, tab_off, t_lo, t_hi, t_out, safe,
+                          sat, strides, allowed, coff, lo, hi, pos)
+
+
+def sweep_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables: RowTables,
+               safe: npt.NDArray[np.bool_], sat: npt.NDArray[np.int64],
+               strides: npt.NDArray[np.int64], keep: npt.NDArray[np.bool_]) -> None:
+    """keep[c]: cell c is safe and keeps a good input (one application of the operator),
+    on the threads `threads_for` allows."""
+    n_chunks = chunks()
+    run_chunks(_sweep_chunks, n_chunks, shape, cstr, tables, safe, sat, strides, keep,
+               np.empty((n_chunks, 4, shape.size), np.int64))
+
+
+def allowed_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables: RowTables,
+                 safe: npt.NDArray[np.bool_], sat: npt.NDArray[np.int64],
+                 strides: npt.NDArray[np.int64], allowed: npt.NDArray[np.bool_]) -> None:
+    """allowed[c, v]: the allowed table w.r.t. the safe set `safe` (rows of unsafe cells
+    False), on the threads `threads_for` allows."""
+    n_chunks = chunks()
+    run_chunks(_allowed_chunks, n_chunks, shape, cstr, tables, safe, sat, strides, allowed,
+               np.empty((n_chunks, 4, shape.size), np.int64))
 
 
 def safety_controller(shape: Shape, tables: RowTables, *,

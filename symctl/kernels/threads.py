@@ -1,15 +1,22 @@
 """How many threads a kernel runs on.
 
-Two ways.  A `prange` kernel: the serial path is the same kernel on one thread
-(`threads_for`); separate `range` twins were tried and measured about 4x slower per
-thread than the prange kernel on one thread, so there are none.  Or a serial ``nogil``
-kernel over a range of work items, run on contiguous ranges from Python threads
-(`split`, `run_split`): the abstraction's kernel does this, because Numba compiles a
-`prange` loop that calls a function twice over, which cost more than half of a cold
-start (about 20% more time per item was measured in exchange, a few milliseconds on
-SCOTS's DC-DC grid).  Either way, small work runs on one thread: on a loaded machine,
-waiting for the second worker can cost a scheduler time slice (milliseconds), more than
-the work itself.
+Every parallel kernel is a serial ``nogil`` Numba kernel over a range of work items,
+run on contiguous ranges from Python threads (`split`, `run_split`; `run_chunks` for
+kernels over chunks of cells, one chunk per thread).  Numba's `prange` was the other way,
+and it cost most of a first run: a `prange` loop is compiled twice over (the loop and the
+gufunc of its body), through passes whose time grows with the body, about 2-7 s per
+kernel.  Serial kernels had been measured 2-3x slower per thread than the same `prange`
+loop on one thread; the cause was reference counting.  A `prange` body receives its
+arrays as bare pointers, with no reference count, while an ordinary Numba function
+increfs and decrefs an array each time one is bound to a name, which the inlined helpers
+do for every pair; on an array shared by two threads each of those atomic operations
+contends for one cache line.  So the chunk kernels are compiled without Numba's runtime
+(`chunk_kernel`): no reference counts at all, and no allocation inside; their scratch
+arrays, one row per chunk, come from the caller.  They then run as fast per thread as the
+`prange` loops did.
+
+Either way, small work runs on one thread: on a loaded machine, waiting for the second
+worker can cost a scheduler time slice (milliseconds), more than the work itself.
 """
 
 from __future__ import annotations
@@ -17,8 +24,14 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any, TypeVar
 
 import numba
+
+F = TypeVar("F", bound=Callable[..., object])
+
+CHUNK_OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "_nrt": False}
+"""Numba's options for a chunk kernel (`chunk_kernel`); ``_nrt`` is not in its stubs."""
 
 PARALLEL_MIN_WORK = 1 << 15
 """Loop iterations from which a kernel uses every thread."""
@@ -52,9 +65,8 @@ def run_split(kernel: Callable[..., None], ranges: list[tuple[int, int]],
     """``kernel(lo, hi, *args)`` for every range, on one Python thread each (the first on
     this one): `kernel` is a serial ``nogil`` Numba kernel, so the ranges run in parallel.
 
-    This is how the abstraction's kernel uses every core without a `prange` loop: Numba
-    compiles a parallel loop twice over (the loop, and the chunk it calls for each of two
-    index types) and that was most of a cold start; a serial kernel compiles once."""
+    This is how the kernels use every core without a `prange` loop, which Numba compiles
+    twice over (see the module's docstring); a serial kernel compiles once."""
     if len(ranges) <= 1:
         for lo, hi in ranges:
             kernel(lo, hi, *args)
@@ -75,3 +87,23 @@ def run_split(kernel: Callable[..., None], ranges: list[tuple[int, int]],
         t.join()
     if errors:
         raise errors[0]
+
+
+def chunk_kernel(fn: F) -> F:
+    """Compile `fn` as a chunk kernel: cached, without the GIL, and without Numba's runtime,
+    so that binding an array to a name costs no atomic reference count (the module's
+    docstring says why).  Such a kernel allocates nothing: its scratch comes from the caller."""
+    kernel: F = numba.njit(**CHUNK_OPTIONS)(fn)
+    return kernel
+
+
+def chunks() -> int:
+    """How many chunks `run_chunks` cuts work into: one per thread `threads_for` allows."""
+    return int(numba.get_num_threads())
+
+
+def run_chunks(kernel: Callable[..., None], n_chunks: int, *args: object) -> None:
+    """``kernel(j_lo, j_hi, n_chunks, *args)`` over the chunks 0 .. n_chunks - 1, one Python
+    thread per range of them (`run_split`); chunk j of n items is items
+    ``j * n // n_chunks`` up to ``(j + 1) * n // n_chunks``, and row j of each scratch."""
+    run_split(kernel, split(n_chunks, True), n_chunks, *args)

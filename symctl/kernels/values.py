@@ -14,40 +14,41 @@ Public wrapper: `successor_values`.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, integer_array
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
-from symctl.kernels.threads import threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
 from symctl.kernels.worklist import pair_box
 
 
-@njit(cache=True, parallel=True)
-def _successor_values(shape, cstr, tables, value, allowed, after):
+@chunk_kernel
+def _successor_values(j_lo, j_hi, n_chunks, shape, cstr, tables, value, allowed, after, scratch):
     """after[c, v] = the largest value over the box of allowed pair (c, v), -1 if some cell
-    of it has none (or the pair is not allowed or not usable)."""
+    of it has none (or the pair is not allowed or not usable).  Chunks j_lo .. j_hi - 1 of
+    the cells (`run_chunks`), ``scratch[j]`` four vectors of d."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs) = shape.size, allowed.shape
-    for c in prange(n_cells):
-        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        pos = np.empty(d, np.int64)
-        cell_offsets(c, shape, x_stride, tab_off, coff)
-        for v in range(n_inputs):
-            after[c, v] = -1
-            if not allowed[c, v] or pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) == 0:
-                continue
-            flat = box_first(cstr, d, lo, pos)
-            top = np.int64(-1)
-            while flat >= 0:  # the box's cells, in C order
-                w = np.int64(value[flat])
-                if w < 0:
-                    top = np.int64(-1)
-                    break
-                top = max(top, w)
-                flat = box_next(cstr, d, lo, hi, pos, flat)
-            after[c, v] = top
+    for j in range(j_lo, j_hi):
+        coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
+        for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
+            cell_offsets(c, shape, x_stride, tab_off, coff)
+            for v in range(n_inputs):
+                after[c, v] = -1
+                if not allowed[c, v] or pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo,
+                                                 hi) == 0:
+                    continue
+                flat = box_first(cstr, d, lo, pos)
+                top = np.int64(-1)
+                while flat >= 0:  # the box's cells, in C order
+                    w = np.int64(value[flat])
+                    if w < 0:
+                        top = np.int64(-1)
+                        break
+                    top = max(top, w)
+                    flat = box_next(cstr, d, lo, hi, pos, flat)
+                after[c, v] = top
 
 
 def value_dtype(largest: int) -> np.dtype:
@@ -74,5 +75,7 @@ def successor_values(shape: Shape, tables: RowTables, value: np.ndarray, allowed
     expect_shape("allowed", allowed, (n_cells, n_inputs))
     after = np.empty((n_cells, n_inputs), dtype=value_dtype(int(value.max(initial=0))))
     with threads_for(n_cells * n_inputs, parallel):
-        _successor_values(grid, c_strides(grid), tables, value, allowed, after)
+        n_chunks = chunks()
+        run_chunks(_successor_values, n_chunks, grid, c_strides(grid), tables, value, allowed,
+                   after, np.empty((n_chunks, 4, grid.size), np.int64))
     return after

@@ -48,7 +48,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from symctl.kernels import corners
 from symctl.kernels.abstraction import RowTables, check_tables
@@ -60,7 +60,7 @@ from symctl.kernels.synthesis import (
     summed_area_table,
     sweep_pass,
 )
-from symctl.kernels.threads import threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
 
 INT32_MAX = np.iinfo(np.int32).max
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
@@ -147,13 +147,15 @@ def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok, hu
     return volume
 
 
-@njit(cache=True, parallel=True)
-def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count, volume,
-                  n_chunks, off_vals, off_n, which):
+@chunk_kernel
+def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat, strides,
+                  alive, count, volume, off_vals, off_n, which, scratch, e_lo_s, e_hi_s, e_ok_s):
     """alive[c, v]: c is in `owner` (every cell if empty), the pair is structurally usable
     and its box lies in `inside` (anywhere if empty; `sat`, `strides` its summed-area
-    table); count[c] = alive inputs of c, volume[c] = sum of their box volumes.  One chunk
-    of cells per thread, so the scratch arrays are allocated once per chunk.
+    table); count[c] = alive inputs of c, volume[c] = sum of their box volumes.  Chunks
+    j_lo .. j_hi - 1 of n_chunks (`run_chunks`), with their rows of the scratch arrays:
+    ``scratch[j]`` six vectors of d, and ``e_lo_s[j]``, ``e_hi_s[j]``, ``e_ok_s[j]`` the
+    (d, m) entry caches.
 
     A cell reads few distinct entries of each row table (`input_offsets`); when the hull of
     its usable ones lies in `inside`, so does every usable pair's box, and no pair of the
@@ -161,12 +163,10 @@ def _alive_kernel(shape, cstr, tables, owner, inside, sat, strides, alive, count
     x_stride, tab_off = tables.x_stride, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs) = shape.size, alive.shape
-    m = off_vals.shape[1]
-    for j in prange(n_chunks):
-        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        pos, hull_lo, hull_hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        e_lo, e_hi = np.empty((d, m), np.int64), np.empty((d, m), np.int64)
-        e_ok = np.empty((d, m), np.bool_)
+    for j in range(j_lo, j_hi):
+        coff, lo, hi = scratch[j, 0], scratch[j, 1], scratch[j, 2]
+        pos, hull_lo, hull_hi = scratch[j, 3], scratch[j, 4], scratch[j, 5]
+        e_lo, e_hi, e_ok = e_lo_s[j], e_hi_s[j], e_ok_s[j]
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
             n, total = 0, np.int64(0)
             if owner.size == 0 or owner[c]:
@@ -222,20 +222,21 @@ def input_offsets(in_off: npt.NDArray[np.int64]
     return off_vals, np.array([u.size for u, _ in uniques], dtype=np.int64), which
 
 
-@njit(cache=True, parallel=True)
-def _scatter(shape, cstr, tables, alive, count, cells, rows, pre, fill, by_corner):
+@chunk_kernel
+def _scatter(j_lo, j_hi, n_chunks, shape, cstr, tables, alive, count, cells, rows, pre, fill,
+             by_corner, scratch):
     """For every alive pair p and cell r of its box in `cells` (every cell if empty), or
     only its lowest corner r if `by_corner` (`symctl.kernels.corners`):
     rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
-    the chunk of cells, one per thread.  count[c] = alive pairs of c: cells with none are
-    skipped at once (a seeded work list has few cells left)."""
+    the chunk of cells, one per thread (`run_chunks`; ``scratch[j]`` its three vectors of
+    d).  count[c] = alive pairs of c: cells with none are skipped at once (a seeded work
+    list has few cells left)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
-    d, (n_cells, n_inputs), n_chunks = shape.size, alive.shape, rows.shape[0]
-    for j in prange(n_chunks):
+    d, (n_cells, n_inputs) = shape.size, alive.shape
+    for j in range(j_lo, j_hi):
         row = rows[j]
-        coff, lo, hi = np.empty(d, np.int64), np.empty(d, np.int64), np.empty(d, np.int64)
-        pos = np.empty(d, np.int64)
+        coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
             if count[c] == 0:
                 continue
@@ -380,8 +381,12 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     volume = np.empty(n_cells, dtype=np.int64)
     sat, strides = summed_area(inside, shape,
                                inside.size > 0 and large_boxes(shape, tables, width))
-    _alive_kernel(shape, c_strides(shape), tables, owner, inside, sat, strides, alive, count,
-                  volume, numba.get_num_threads(), *input_offsets(tables.in_off))
+    off_vals, off_n, which = input_offsets(tables.in_off)
+    n_chunks, d, m = chunks(), shape.size, off_vals.shape[1]
+    run_chunks(_alive_kernel, n_chunks, shape, c_strides(shape), tables, owner, inside, sat,
+               strides, alive, count, volume, off_vals, off_n, which,
+               np.empty((n_chunks, 6, d), np.int64), np.empty((n_chunks, d, m), np.int64),
+               np.empty((n_chunks, d, m), np.int64), np.empty((n_chunks, d, m), np.bool_))
     return alive, count, int(volume.sum())
 
 
@@ -398,12 +403,16 @@ def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Ma
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
     position = np.int64 if entries > INT32_MAX else np.int32
-    rows = np.zeros((numba.get_num_threads(), n_cells), dtype=position)
+    n_chunks = chunks()
+    rows = np.zeros((n_chunks, n_cells), dtype=position)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=position)
-    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, False, by_corner)
-    _prefix(rows, start)
-    _scatter(shape, cstr, tables, alive, count, cells, rows, pre, True, by_corner)
+    scratch = np.empty((n_chunks, 4, shape.size), np.int64)
+    for fill in (False, True):  # count pass, prefix sum, fill pass
+        run_chunks(_scatter, n_chunks, shape, cstr, tables, alive, count, cells, rows, pre,
+                   fill, by_corner, scratch)
+        if not fill:
+            _prefix(rows, start)
     return start, pre
 
 
