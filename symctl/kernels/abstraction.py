@@ -47,7 +47,15 @@ from symctl.kernels.checks import (
     offsets,
 )
 from symctl.kernels.digits import c_strides, cell_offsets
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, run_split, split, threads_for
+from symctl.kernels.threads import (
+    chunk_kernel,
+    chunks,
+    run_chunks,
+    run_split,
+    scratch,
+    split,
+    threads_for,
+)
 
 
 class Grid(NamedTuple):
@@ -451,5 +459,5 @@ def materialize(shape: Shape, tables: RowTables, *, parallel: bool | None = None
     with threads_for(n_cells * n_inputs, parallel):
         n_chunks = chunks()
         run_chunks(_materialize_chunks, n_chunks, shape, tables, succ_lo, succ_hi, out,
-                   np.empty((n_chunks, d), np.int64))
+                   scratch(n_chunks, (d,), np.int64))
     return Boxes(succ_lo, succ_hi, out)

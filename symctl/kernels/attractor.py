@@ -50,7 +50,7 @@ from symctl.kernels.abstraction import RowTables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.synthesis import box_safe_count
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
 from symctl.kernels.worklist import (
     ALL_CELLS,
     INT32_MAX,
@@ -293,7 +293,7 @@ def _hull_boxes(shape: Index, tables: RowTables, uoff: Index, n_uoff: Index,
     hull = np.empty((cand.size, 2, shape.size), dtype=np.int64)
     n_chunks = chunks()
     run_chunks(_hulls, n_chunks, shape, tables, uoff, n_uoff, hull,
-               np.empty((n_chunks, shape.size), np.int64))
+               scratch(n_chunks, (shape.size,), np.int64))
     empty = ~cand | (hull[:, 0] > hull[:, 1]).any(axis=1)
     hull[empty, 0] = 1
     hull[empty, 1] = 0
@@ -330,9 +330,9 @@ class _Levels:
             self._large = large_boxes(shape, tables)
         (uoff, n_uoff, vidx), cstr, large = self._offsets, c_strides(shape), self._large
         n_chunks, d, width = 8 * chunks(), shape.size, uoff.shape[1]  # candidates cluster
-        scratch = np.empty((n_chunks, 4, d), np.int64)
-        cache = np.empty((n_chunks, 3, d, width), np.int64)
-        cache_ok = np.empty((n_chunks, d, width), np.bool_)
+        rows = scratch(n_chunks, (4, d), np.int64)
+        cache = scratch(n_chunks, (3, d, width), np.int64)
+        cache_ok = scratch(n_chunks, (d, width), np.bool_)
         swept = 0
         while not self.done and (limit is None or swept < limit):
             sat, strides = summed_area(self.win, shape, large)
@@ -340,7 +340,7 @@ class _Levels:
             new = np.empty(n_cells, dtype=np.bool_)
             run_chunks(_level, n_chunks, shape, cstr, tables, uoff, n_uoff, vidx, self.cand,
                        self.win, sat, strides, self._hull, fsat, fstrides, self.allowed, new,
-                       scratch, cache, cache_ok)
+                       rows, cache, cache_ok)
             self.passes += 1
             swept += 1
             if not new.any():
@@ -362,7 +362,7 @@ class _Levels:
         n_chunks = chunks()
         run_chunks(_counters, n_chunks, self.shape, c_strides(self.shape), self.tables, alive,
                    count, self.win, counter, per_cell,
-                   np.empty((n_chunks, 4, self.shape.size), np.int64))
+                   scratch(n_chunks, (4, self.shape.size), np.int64))
         return counter, int(per_cell.sum())
 
     def finish_by_worklist(self, alive: Mask, count: Index, counter: np.ndarray,

@@ -26,7 +26,7 @@ from numba import njit
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, grid_shape
 from symctl.kernels.digits import c_strides
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
 
 
 class DecompositionPart(NamedTuple):
@@ -327,14 +327,14 @@ def count_violations(cells: Shape, values: Shape, coarse: PackedDecomposition,
     total = np.zeros(3, dtype=np.int64)
     with threads_for(n_cells * n_inputs, parallel):
         n_chunks = chunks()
-        scratch = np.empty((n_chunks, 5, cells.size), np.int64)
-        in_digits = np.empty((n_chunks, values.size), np.int64)
+        vectors = scratch(n_chunks, (5, cells.size), np.int64)
+        in_digits = scratch(n_chunks, (values.size,), np.int64)
         for start in range(0, n_cells, step):
             stop = min(n_cells, start + step)
-            bad = np.zeros((n_chunks, 3), dtype=np.int64)
+            bad = scratch(n_chunks, (3,), np.int64, zero=True)
             run_chunks(_compare_kernel, n_chunks, cells, values, coarse, fine, start, stop, bad,
-                       scratch, in_digits)
-            total += bad.sum(axis=0)
+                       vectors, in_digits)
+            total += bad[:, :3].sum(axis=0)
             if progress is not None:
                 progress(stop, n_cells)
     return Violations(box=int(total[0]), out=int(total[1]), controller=int(total[2]))

@@ -29,7 +29,7 @@ from numba import njit
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
 
 
 class FixedPoint(NamedTuple):
@@ -203,7 +203,7 @@ def sweep_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables
     on the threads `threads_for` allows."""
     n_chunks = chunks()
     run_chunks(_sweep_chunks, n_chunks, shape, cstr, tables, safe, sat, strides, keep,
-               np.empty((n_chunks, 4, shape.size), np.int64))
+               scratch(n_chunks, (4, shape.size), np.int64))
 
 
 def allowed_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables: RowTables,
@@ -213,7 +213,7 @@ def allowed_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tabl
     False), on the threads `threads_for` allows."""
     n_chunks = chunks()
     run_chunks(_allowed_chunks, n_chunks, shape, cstr, tables, safe, sat, strides, allowed,
-               np.empty((n_chunks, 4, shape.size), np.int64))
+               scratch(n_chunks, (4, shape.size), np.int64))
 
 
 def safety_controller(shape: Shape, tables: RowTables, *,

@@ -18,7 +18,7 @@ import numpy as np
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, integer_array
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
 from symctl.kernels.worklist import pair_box
 
 
@@ -77,5 +77,5 @@ def successor_values(shape: Shape, tables: RowTables, value: np.ndarray, allowed
     with threads_for(n_cells * n_inputs, parallel):
         n_chunks = chunks()
         run_chunks(_successor_values, n_chunks, grid, c_strides(grid), tables, value, allowed,
-                   after, np.empty((n_chunks, 4, grid.size), np.int64))
+                   after, scratch(n_chunks, (4, grid.size), np.int64))
     return after

@@ -60,7 +60,7 @@ from symctl.kernels.synthesis import (
     summed_area_table,
     sweep_pass,
 )
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, threads_for
+from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
 
 INT32_MAX = np.iinfo(np.int32).max
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
@@ -385,8 +385,8 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     n_chunks, d, m = chunks(), shape.size, off_vals.shape[1]
     run_chunks(_alive_kernel, n_chunks, shape, c_strides(shape), tables, owner, inside, sat,
                strides, alive, count, volume, off_vals, off_n, which,
-               np.empty((n_chunks, 6, d), np.int64), np.empty((n_chunks, d, m), np.int64),
-               np.empty((n_chunks, d, m), np.int64), np.empty((n_chunks, d, m), np.bool_))
+               scratch(n_chunks, (6, d), np.int64), scratch(n_chunks, (d, m), np.int64),
+               scratch(n_chunks, (d, m), np.int64), scratch(n_chunks, (d, m), np.bool_))
     return alive, count, int(volume.sum())
 
 
@@ -407,10 +407,10 @@ def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Ma
     rows = np.zeros((n_chunks, n_cells), dtype=position)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=position)
-    scratch = np.empty((n_chunks, 4, shape.size), np.int64)
+    vectors = scratch(n_chunks, (4, shape.size), np.int64)
     for fill in (False, True):  # count pass, prefix sum, fill pass
         run_chunks(_scatter, n_chunks, shape, cstr, tables, alive, count, cells, rows, pre,
-                   fill, by_corner, scratch)
+                   fill, by_corner, vectors)
         if not fill:
             _prefix(rows, start)
     return start, pre
