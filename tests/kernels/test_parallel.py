@@ -54,3 +54,30 @@ def test_split_covers_the_work_and_run_split_raises_in_the_caller():
             run_split(kernel, ranges, "t")
     run_split(kernel, [(0, 10)], "s")
     assert (0, 10, "s") in seen
+
+
+@pytest.mark.parametrize(("shape", "dtype"), [((4, 2), np.int64), ((3, 5, 2), np.bool_),
+                                              ((1,), np.int64), ((2, 3), np.int32)])
+def test_scratch_rows_of_chunks_lie_apart(shape, dtype):
+    from symctl.kernels.threads import SCRATCH_GAP, scratch
+
+    out = scratch(3, shape, dtype)
+    assert out.dtype == dtype and out.flags.c_contiguous
+    assert out.shape[2:] == shape[1:] and out.shape[1] >= shape[0]
+    used = int(np.prod(shape)) * out.itemsize  # bytes of chunk j's rows 0 .. shape[0] - 1
+    assert out.strides[0] - used >= SCRATCH_GAP
+    assert not scratch(2, shape, dtype, zero=True).any()
+
+
+def test_run_chunks_visits_every_chunk_once():
+    from symctl.kernels.threads import run_chunks
+
+    seen = []
+
+    def kernel(j_lo, j_hi, n_chunks, tag):
+        seen.extend((j, n_chunks, tag) for j in range(j_lo, j_hi))
+
+    for n in (1, 2, 5):
+        seen.clear()
+        run_chunks(kernel, n, "t")
+        assert sorted(seen) == [(j, n, "t") for j in range(n)]
