@@ -334,3 +334,33 @@ def test_both_predecessor_lists_give_the_naive_fixed_point(
             _assert_same(safety_game(*args, first_sweeps=first), naive_safety_tables(*args))
     finally:
         corners.CORNER_WINDOW_MAX = old
+
+
+@settings(max_examples=examples(80), deadline=None)
+@given(seeded_tables(), st.booleans())
+def test_one_sweep_is_one_application_of_the_safety_operator(
+        case: tuple[Tables, np.ndarray], parallel: bool) -> None:
+    """A sweep of the game, and of the table synthesis, keeps exactly the cells of S with a
+    usable input whose box lies in S: the naive operator over explicit boxes, on one thread
+    or every thread."""
+    from symctl.kernels.digits import c_strides
+    from symctl.kernels.synthesis import summed_area_table, sweep_pass
+    from symctl.kernels.threads import threads_for
+    from symctl.kernels.worklist import _sweeps, prepared
+
+    from naive import _box_cells
+
+    args, safe = case
+    shape, tables = prepared(*args)
+    pairs = naive_table_pairs(*args)
+    want = np.array([bool(safe[c]) and any(
+        not out and box is not None and all(safe[r] for r in _box_cells(box, shape))
+        for (cc, _), (box, out) in pairs.items() if cc == c) for c in range(safe.size)],
+        dtype=np.bool_)
+    with threads_for(0, parallel):
+        got, sweeps, _ = _sweeps(shape, tables, safe, 1)
+        keep = np.empty_like(safe)
+        sweep_pass(shape, c_strides(shape), tables, safe, *summed_area_table(safe, shape), keep)
+    assert sweeps == 1
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(keep, want)
