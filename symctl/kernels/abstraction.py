@@ -51,7 +51,6 @@ from symctl.kernels.threads import (
     chunk_kernel,
     chunks,
     run_chunks,
-    run_split,
     scratch,
     split,
     threads_for,
@@ -170,23 +169,21 @@ def _fill_fixed(lo, hi, m, first, count, src_lo, src_hi):
             hi[(first + p) * m + i] = b
 
 
-@njit(cache=True)
-def _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, bnd_off, inv_w,
+@chunk_kernel
+def _row_chunk(ch, reach, rows, starts, dep_x, dep_u, radix, shape, bnd, bnd_off, inv_w,
                controlled, x_lo0, x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, size, t_lo,
-               t_hi, t_out):
+               t_hi, t_out, xlo, xhi, ulo, uhi, rlo, rhi, scratch, dig):
     """Entries ``ch * BATCH ...`` of the row tables of `rows` (whose f_k all read the digits
     dep_x, then dep_u, of mixed radix `radix`, C order): one reach call for the batch.
 
     The batch's boxes are laid out first: digits the rows do not read stay at cell 0 /
     value 0 (they cannot change these f_k), the other slots at their fixed range; the read
-    digits are stepped like an odometer (no division per entry)."""
+    digits are stepped like an odometer (no division per entry).  The batch's boxes
+    xlo .. rhi (BATCH entries of every slot), the reach function's `scratch` and the digits
+    `dig` are the caller's, so nothing is allocated."""
     d, q, nx, nu = shape.size, in_shape.size, x_lo0.size, u_lo0.size
     first = ch * BATCH
     m = min(BATCH, size - first)
-    xlo, xhi = np.empty(nx * m), np.empty(nx * m)
-    ulo, uhi = np.empty(max(nu, 1) * m), np.empty(max(nu, 1) * m)
-    rlo, rhi = np.empty(max(d, 1) * m), np.empty(max(d, 1) * m)
-    scratch = np.empty(max(work, 1) * m)
     for p in range(d):
         a, b = bnd[bnd_off[p]], bnd[bnd_off[p] + 1]
         for i in range(m):
@@ -200,7 +197,6 @@ def _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, b
             uhi[r * m + i] = a
     _fill_fixed(ulo, uhi, m, q, nu - q, u_lo0, u_hi0)
     nd = radix.size
-    dig = np.empty(nd, dtype=np.int64)
     rem = np.int64(first)
     for a in range(nd - 1, -1, -1):
         dig[a] = rem % radix[a]
@@ -235,11 +231,13 @@ def _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, b
             t_out[base + i] = o
 
 
-@njit(cache=True, nogil=True)
-def _row_tables_range(lo, hi, reach, work, rows, starts, dep_x, dep_u, radix, grid, t_lo, t_hi,
-                      t_out):
-    """Chunks lo .. hi - 1 of the row tables of `rows` (see `_row_chunk`), serially and
-    without the GIL: `symctl.kernels.threads.run_split` runs ranges of chunks in parallel."""
+@chunk_kernel
+def _row_tables_range(j_lo, j_hi, n_chunks, reach, rows, starts, dep_x, dep_u, radix, grid,
+                      t_lo, t_hi, t_out, boxes, scratch, digits):
+    """Chunks j_lo .. j_hi - 1 of n_chunks (`run_chunks`) of the batches of the row tables of
+    `rows` (see `_row_chunk`), with their rows of the scratch: ``boxes[j]`` the six boxes of
+    a batch (BATCH entries of up to max(nx, nu, d, 1) slots), ``scratch[j]`` the reach
+    function's, ``digits[j]`` the odometer's."""
     # The record is unpacked once here: the per-chunk call takes plain arrays (passing it
     # the record was measured 10-15% slower).
     shape, bnd, bnd_off, inv_w = grid.shape, grid.bounds, grid.bound_off, grid.inv_width
@@ -248,10 +246,15 @@ def _row_tables_range(lo, hi, reach, work, rows, starts, dep_x, dep_u, radix, gr
     size = np.int64(1)
     for a in range(radix.size):
         size *= radix[a]
-    for ch in range(lo, hi):
-        _row_chunk(ch, reach, work, rows, starts, dep_x, dep_u, radix, shape, bnd, bnd_off,
-                   inv_w, controlled, x_lo0, x_hi0, in_shape, vals, val_off, u_lo0, u_hi0, size,
-                   t_lo, t_hi, t_out)
+    n_batches = (size + BATCH - 1) // BATCH
+    for j in range(j_lo, j_hi):
+        xlo, xhi, ulo, uhi, rlo, rhi = (boxes[j, 0], boxes[j, 1], boxes[j, 2], boxes[j, 3],
+                                        boxes[j, 4], boxes[j, 5])
+        for ch in range(j * n_batches // n_chunks, (j + 1) * n_batches // n_chunks):
+            _row_chunk(ch, reach, rows, starts, dep_x, dep_u, radix, shape, bnd, bnd_off,
+                       inv_w, controlled, x_lo0, x_hi0, in_shape, vals, val_off, u_lo0, u_hi0,
+                       size, t_lo, t_hi, t_out, xlo, xhi, ulo, uhi, rlo, rhi, scratch[j],
+                       digits[j])
 
 
 def flat_grid(boundaries: Sequence[np.ndarray], controlled: Sequence[bool],
@@ -370,11 +373,15 @@ def row_tables(reach: Any, grid: Grid, reads: Sequence[Reads], *, dtype: npt.DTy
     for r, rows in groups.items():
         radix = np.array([grid.shape[p] for p in r.states] + [grid.in_shape[j] for j in r.inputs],
                          dtype=np.int64)
-        chunks = (sizes[rows[0]] + BATCH - 1) // BATCH
-        run_split(_row_tables_range, split(chunks, parallel, work=sizes[rows[0]]), reach, work,
-                  np.array(rows, dtype=np.int64), tab_off[rows],
-                  np.array(r.states, dtype=np.int64), np.array(r.inputs, dtype=np.int64), radix,
-                  grid, t_lo, t_hi, t_out)
+        batches = (sizes[rows[0]] + BATCH - 1) // BATCH
+        n_chunks = len(split(batches, parallel, work=sizes[rows[0]]))
+        slots = max(grid.x_lo.size, grid.u_lo.size, d, 1)
+        run_chunks(_row_tables_range, n_chunks, reach, np.array(rows, dtype=np.int64),
+                   tab_off[rows], np.array(r.states, dtype=np.int64),
+                   np.array(r.inputs, dtype=np.int64), radix, grid, t_lo, t_hi, t_out,
+                   scratch(n_chunks, (6, slots * BATCH), np.float64),
+                   scratch(n_chunks, (max(work, 1) * BATCH,), np.float64),
+                   scratch(n_chunks, (radix.size,), np.int64))
     n_inputs = int(np.prod(grid.in_shape, dtype=np.int64))
     digits = np.stack(np.unravel_index(np.arange(n_inputs), tuple(grid.in_shape)), axis=1) \
         if q else np.zeros((n_inputs, 0), dtype=np.int64)
