@@ -329,7 +329,7 @@ class _Levels:
             self._hull = _hull_boxes(shape, tables, self._offsets[0], self._offsets[1], self.cand)
             self._large = large_boxes(shape, tables)
         (uoff, n_uoff, vidx), cstr, large = self._offsets, c_strides(shape), self._large
-        n_chunks, d, width = 8 * chunks(), shape.size, uoff.shape[1]  # candidates cluster
+        n_chunks, d, width = 2 * chunks(), shape.size, uoff.shape[1]  # candidates cluster
         rows = scratch(n_chunks, (4, d), np.int64)
         cache = scratch(n_chunks, (3, d, width), np.int64)
         cache_ok = scratch(n_chunks, (d, width), np.bool_)

@@ -21,6 +21,7 @@ worker can cost a scheduler time slice (milliseconds), more than the work itself
 
 from __future__ import annotations
 
+import itertools
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -99,8 +100,23 @@ def chunk_kernel(fn: F) -> F:
     return kernel
 
 
+CHUNKS_PER_THREAD = 4
+"""Chunks per thread of `chunks`, which the threads take from a shared counter until none
+is left.  The cost of a cell is uneven (on SCOTS's DC-DC grid at eta/4 the middle eighths
+of the seeded alive pass took twice as long as the outer ones), and a thread can lose its
+core to another process: with a busy loop on one core, that pass took 0.58 s with four
+chunks per thread against 0.65 s with one."""
+
+
 def chunks() -> int:
-    """How many chunks `run_chunks` cuts work into: one per thread `threads_for` allows."""
+    """How many chunks `run_chunks` cuts work into: `CHUNKS_PER_THREAD` per thread that
+    `threads_for` allows, one on one thread."""
+    n = threads()
+    return 1 if n == 1 else n * CHUNKS_PER_THREAD
+
+
+def threads() -> int:
+    """The threads `threads_for` allows now."""
     return int(numba.get_num_threads())
 
 
@@ -122,7 +138,20 @@ def scratch(n_chunks: int, shape: tuple[int, ...], dtype: npt.DTypeLike,
 
 
 def run_chunks(kernel: Callable[..., None], n_chunks: int, *args: object) -> None:
-    """``kernel(j_lo, j_hi, n_chunks, *args)`` over the chunks 0 .. n_chunks - 1, one Python
-    thread per range of them (`run_split`); chunk j of n items is items
-    ``j * n // n_chunks`` up to ``(j + 1) * n // n_chunks``, and row j of each scratch."""
-    run_split(kernel, split(n_chunks, True), n_chunks, *args)
+    """``kernel(j, j + 1, n_chunks, *args)`` for every chunk j of 0 .. n_chunks - 1, the
+    threads `threads_for` allows each taking the next chunk left (one thread: one call over
+    them all); chunk j of n items is items ``j * n // n_chunks`` up to
+    ``(j + 1) * n // n_chunks``, and row j of each scratch, so the result does not depend
+    on which thread ran it."""
+    n_threads = min(n_chunks, threads())
+    if n_threads <= 1:
+        if n_chunks > 0:
+            kernel(0, n_chunks, n_chunks, *args)
+        return
+    taken = itertools.count()  # next() on it is atomic under the GIL
+
+    def take(_lo: int, _hi: int) -> None:
+        while (j := next(taken)) < n_chunks:
+            kernel(j, j + 1, n_chunks, *args)
+
+    run_split(take, [(t, t + 1) for t in range(n_threads)])

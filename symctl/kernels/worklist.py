@@ -60,7 +60,14 @@ from symctl.kernels.synthesis import (
     summed_area_table,
     sweep_pass,
 )
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
+from symctl.kernels.threads import (
+    chunk_kernel,
+    chunks,
+    run_chunks,
+    scratch,
+    threads,
+    threads_for,
+)
 
 INT32_MAX = np.iinfo(np.int32).max
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
@@ -403,7 +410,7 @@ def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Ma
     n_cells, n_inputs = alive.shape
     cstr = c_strides(shape)
     position = np.int64 if entries > INT32_MAX else np.int32
-    n_chunks = chunks()
+    n_chunks = threads()  # a cursor row of n_cells per chunk: no more chunks than threads
     rows = np.zeros((n_chunks, n_cells), dtype=position)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
     start = np.empty(n_cells + 1, dtype=position)
