@@ -79,6 +79,7 @@ more cost deep ones ~13 ms each."""
 Mask = npt.NDArray[np.bool_]
 Values = npt.NDArray[np.int32]
 Index = npt.NDArray[np.int64]
+Counts = npt.NDArray[np.int32]
 
 
 class ReachInfo(NamedTuple):
@@ -92,7 +93,7 @@ class ReachInfo(NamedTuple):
 
 @chunk_kernel
 def _counters(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index,
-              tables: RowTables, alive: Mask, count: Index, win: Mask, counter: np.ndarray,
+              tables: RowTables, alive: Mask, count: Counts, win: Mask, counter: np.ndarray,
               entries: Index, scratch: Index) -> None:
     """counter[c * n_inputs + v] = the cells of an alive pair's box not in W = `win` (the
     ones it waits for), -1 for the other pairs (never 0, so they never fire; they are in no
@@ -130,7 +131,7 @@ def _counters(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index,
 
 
 @njit(cache=True)
-def _attract(start: Index, pre: np.ndarray, counter: np.ndarray, count: Index, value: Values,
+def _attract(start: Index, pre: np.ndarray, counter: np.ndarray, count: Counts, value: Values,
              allowed: Mask, level0: int, horizon: int) -> None:
     """The FIFO work list from W_K (the cells with a value, all <= K = `level0` < `horizon`):
     completes value[c] (NOT_REACHED on the others) and allowed (flat; False on their rows).
@@ -261,14 +262,14 @@ def _level(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index, table
 def attractor_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
     """Peak extra memory of the work list of `reach_game` beyond its result: the CSR (int32
     entries while n_cells * n_inputs fits, else int64), its starts, the per-thread cursors,
-    counts, volumes and queue, a counter (int32 while n_cells fits) and an alive flag per
+    int32 counts, the int64 queue, a counter (int32 while n_cells fits) and an alive flag per
     pair; the starts and cursors are int32 while the entries fit (`predecessor_lists`)."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     counter = 4 if n_cells <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8
     return (entries * item + n_cells * n_inputs * (counter + 1)
-            + position * n_cells * (threads + 1) + 8 * n_cells * 3)
+            + position * n_cells * (threads + 1) + (4 + 8) * n_cells)
 
 
 def _offsets(tables: RowTables) -> tuple[Index, Index, Index]:
@@ -353,7 +354,7 @@ class _Levels:
             self.frontier = new
             self.done = self.level >= self.horizon or not self.cand.any()
 
-    def counters(self, alive: Mask, count: Index) -> tuple[np.ndarray, int]:
+    def counters(self, alive: Mask, count: Counts) -> tuple[np.ndarray, int]:
         """(counter per pair, CSR entries) of the work list from W_level over the `alive`
         pairs (`alive_pairs` of the candidates, count[c] at cell c): their box cells not in
         W_level."""
@@ -365,7 +366,7 @@ class _Levels:
                    scratch(n_chunks, (4, self.shape.size), np.int64))
         return counter, int(per_cell.sum())
 
-    def finish_by_worklist(self, alive: Mask, count: Index, counter: np.ndarray,
+    def finish_by_worklist(self, alive: Mask, count: Counts, counter: np.ndarray,
                            entries: int) -> None:
         """The work list from W_level, with `counters`' results."""
         start, pre = predecessor_lists(self.shape, self.tables, alive, count, entries, ~self.win)

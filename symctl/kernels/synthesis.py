@@ -20,7 +20,7 @@ is the same over the seven arrays of the row tables).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -40,19 +40,28 @@ class FixedPoint(NamedTuple):
     sweeps: int                           # applications of the safety operator
 
 
-@njit(cache=True)
-def summed_area_table(mask, shape):
-    """(sat, strides): prefix sums of `mask` over the grid padded by one zero layer per axis,
-    filled by an odometer and summed axis by axis in contiguous runs (no division per
-    element).  The box test reads 2^d of its entries; every sweep and attractor level
-    builds one."""
-    d = shape.size
+def summed_area_table(mask: npt.NDArray[np.bool_], shape: npt.NDArray[np.int64]
+                      ) -> tuple[npt.NDArray[np.integer[Any]], npt.NDArray[np.int64]]:
+    """(sat, strides): prefix sums of `mask` over the grid `shape` padded by one zero layer
+    per axis, and the padded grid's strides.  The box test reads 2^d of its entries; every
+    sweep and attractor level builds one.  int32 while the grid's cells fit (a count is at
+    most their number): half the memory and traffic of int64."""
     pshape = shape + 1
     strides = c_strides(pshape)
-    total = np.int64(1)
-    for k in range(d):
-        total *= pshape[k]
-    sat = np.zeros(total, dtype=np.int64)
+    total = int(np.prod(pshape, dtype=np.int64))
+    sat: npt.NDArray[np.integer[Any]] = np.zeros(
+        total, dtype=np.int32 if mask.size <= np.iinfo(np.int32).max else np.int64)
+    _fill_summed_area(mask, shape, strides, sat)
+    return sat, strides
+
+
+@njit(cache=True)
+def _fill_summed_area(mask, shape, strides, sat):
+    """`summed_area_table` into the zeroed `sat`: filled by an odometer and summed axis by
+    axis in contiguous runs (no division per element)."""
+    d = shape.size
+    pshape = shape + 1
+    total = sat.size
     idx = np.zeros(d, dtype=np.int64)
     flat = np.int64(0)
     for k in range(d):
@@ -75,7 +84,6 @@ def summed_area_table(mask, shape):
         for base in range(0, total, block):
             for i in range(base + s, base + block):
                 sat[i] += sat[i - s]
-    return sat, strides
 
 
 @njit(cache=True, inline="always")
@@ -197,7 +205,7 @@ def _allowed_chunks(j_lo, j_hi, n_chunks, shape, cstr, tables, safe, sat, stride
 
 
 def sweep_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables: RowTables,
-               safe: npt.NDArray[np.bool_], sat: npt.NDArray[np.int64],
+               safe: npt.NDArray[np.bool_], sat: npt.NDArray[np.integer[Any]],
                strides: npt.NDArray[np.int64], keep: npt.NDArray[np.bool_]) -> None:
     """keep[c]: cell c is safe and keeps a good input (one application of the operator),
     on the threads `threads_for` allows."""
@@ -207,7 +215,7 @@ def sweep_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables
 
 
 def allowed_pass(shape: npt.NDArray[np.int64], cstr: npt.NDArray[np.int64], tables: RowTables,
-                 safe: npt.NDArray[np.bool_], sat: npt.NDArray[np.int64],
+                 safe: npt.NDArray[np.bool_], sat: npt.NDArray[np.integer[Any]],
                  strides: npt.NDArray[np.int64], allowed: npt.NDArray[np.bool_]) -> None:
     """allowed[c, v]: the allowed table w.r.t. the safe set `safe` (rows of unsafe cells
     False), on the threads `threads_for` allows."""

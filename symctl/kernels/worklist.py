@@ -43,7 +43,7 @@ The CSR builder (`alive_pairs`, `predecessor_lists`) also serves the reach attra
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -156,10 +156,12 @@ def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok, hu
 
 @chunk_kernel
 def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat, strides,
-                  alive, count, volume, off_vals, off_n, which, scratch, e_lo_s, e_hi_s, e_ok_s):
+                  alive, count, volumes, off_vals, off_n, which, scratch, e_lo_s, e_hi_s,
+                  e_ok_s):
     """alive[c, v]: c is in `owner` (every cell if empty), the pair is structurally usable
     and its box lies in `inside` (anywhere if empty; `sat`, `strides` its summed-area
-    table); count[c] = alive inputs of c, volume[c] = sum of their box volumes.  Chunks
+    table); count[c] = alive inputs of c, volumes[j, 0] = the sum of their box volumes over
+    chunk j's cells (a sum per chunk, not an int64 per cell: 80 MB less at eta/4).  Chunks
     j_lo .. j_hi - 1 of n_chunks (`run_chunks`), with their rows of the scratch arrays:
     ``scratch[j]`` six vectors of d, and ``e_lo_s[j]``, ``e_hi_s[j]``, ``e_ok_s[j]`` the
     (d, m) entry caches.
@@ -174,8 +176,9 @@ def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat,
         coff, lo, hi = scratch[j, 0], scratch[j, 1], scratch[j, 2]
         pos, hull_lo, hull_hi = scratch[j, 3], scratch[j, 4], scratch[j, 5]
         e_lo, e_hi, e_ok = e_lo_s[j], e_hi_s[j], e_ok_s[j]
+        total = np.int64(0)
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
-            n, total = 0, np.int64(0)
+            n = 0
             if owner.size == 0 or owner[c]:
                 cell_offsets(c, shape, x_stride, tab_off, coff)
                 hull = _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok,
@@ -210,7 +213,7 @@ def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat,
                 for v in range(n_inputs):
                     alive[c, v] = False
             count[c] = n
-            volume[c] = total
+        volumes[j, 0] = total
 
 
 def input_offsets(in_off: npt.NDArray[np.int64]
@@ -331,15 +334,12 @@ ALL_CELLS: Mask = np.zeros(0, dtype=np.bool_)
 
 
 def summed_area(mask: Mask, shape: npt.NDArray[np.int64],
-                needed: bool = True) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+                needed: bool = True) -> tuple[npt.NDArray[np.integer[Any]], npt.NDArray[np.int64]]:
     """The summed-area table of `mask` for the box tests (`summed_area_table`), or a dummy
     one when not `needed` (no box has more than 2^d cells: they are all scanned)."""
     if not needed:
-        return np.zeros(1, dtype=np.int64), np.zeros(shape.size, dtype=np.int64)
-    sat: npt.NDArray[np.int64]
-    strides: npt.NDArray[np.int64]
-    sat, strides = summed_area_table(mask, shape)
-    return sat, strides
+        return np.zeros(1, dtype=np.int32), np.zeros(shape.size, dtype=np.int64)
+    return summed_area_table(mask, shape)
 
 
 @njit(cache=True)
@@ -378,27 +378,27 @@ def longest_ranges(shape: npt.NDArray[np.int64], tables: RowTables) -> npt.NDArr
 
 def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
                  inside: Mask, width: npt.NDArray[np.int64] | None = None
-                 ) -> tuple[Mask, npt.NDArray[np.int64], int]:
+                 ) -> tuple[Mask, npt.NDArray[np.int32], int]:
     """(alive[c, v], count[c], CSR entries): the structurally usable pairs of the cells of
     `owner` whose box lies in `inside` (empty masks: every cell), their number per cell, and
     the sum of their box volumes."""
     n_cells = int(np.prod(shape))
     alive = np.empty((n_cells, tables.in_off.shape[0]), dtype=np.bool_)
-    count = np.empty(n_cells, dtype=np.int64)
-    volume = np.empty(n_cells, dtype=np.int64)
+    count = np.empty(n_cells, dtype=np.int32)  # inputs per cell
     sat, strides = summed_area(inside, shape,
                                inside.size > 0 and large_boxes(shape, tables, width))
     off_vals, off_n, which = input_offsets(tables.in_off)
     n_chunks, d, m = chunks(), shape.size, off_vals.shape[1]
+    volumes = scratch(n_chunks, (1,), np.int64)
     run_chunks(_alive_kernel, n_chunks, shape, c_strides(shape), tables, owner, inside, sat,
-               strides, alive, count, volume, off_vals, off_n, which,
+               strides, alive, count, volumes, off_vals, off_n, which,
                scratch(n_chunks, (6, d), np.int64), scratch(n_chunks, (d, m), np.int64),
                scratch(n_chunks, (d, m), np.int64), scratch(n_chunks, (d, m), np.bool_))
-    return alive, count, int(volume.sum())
+    return alive, count, int(volumes[:, 0].sum())
 
 
 def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
-                  count: npt.NDArray[np.int64], entries: int,
+                  count: npt.NDArray[np.integer[Any]], entries: int,
                   cells: Mask = ALL_CELLS, by_corner: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
     cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
@@ -454,7 +454,7 @@ def _allowed(shape: npt.NDArray[np.int64], tables: RowTables, safe: Mask,
 
 
 def _work_list(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
-               count: npt.NDArray[np.int64], entries: int, seed: Mask,
+               count: npt.NDArray[np.integer[Any]], entries: int, seed: Mask,
                width: npt.NDArray[np.int64]) -> tuple[Mask, int]:
     """(domain, pops) of the work list from the alive pairs (killed in place): over
     predecessor lists by corner while every box is small (`symctl.kernels.corners`; one
@@ -489,11 +489,11 @@ def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
 def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
     """Peak extra memory of `safety_worklist` beyond its result: the CSR (int32 entries while
     n_cells * n_inputs fits, else int64), its starts and the per-thread cursors (int32 while
-    the entries fit, else int64), counts, volumes, stack."""
+    the entries fit, else int64), the int32 counts, the stack (int64) and the safe flags."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8
-    return entries * item + position * n_cells * (threads + 1) + 8 * n_cells * 3
+    return entries * item + position * n_cells * (threads + 1) + (4 + 8 + 1) * n_cells
 
 
 def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
