@@ -499,8 +499,8 @@ def main() -> None:
 
 def _leave(code: object) -> None:
     """End the process with `code` now, if nothing but the exit handlers is left to run:
-    one thread, an integer code, and standard streams that flush.  Otherwise return, and
-    the caller exits normally."""
+    no other thread but the kernels' idle workers (`symctl.kernels.threads.worker_threads`),
+    an integer code, and standard streams that flush.  Otherwise return, and the caller exits normally."""
     import atexit
     import os
     import sys
@@ -508,7 +508,10 @@ def _leave(code: object) -> None:
 
     if code is None:
         code = 0
-    if not isinstance(code, int) or threading.active_count() != 1:
+    threads = sys.modules.get("symctl.kernels.threads")  # not imported: no workers
+    workers = threads.worker_threads() if threads is not None else []
+    others = [t for t in threading.enumerate() if t is not threading.current_thread()]
+    if not isinstance(code, int) or any(t not in workers for t in others):
         return
     try:
         sys.stdout.flush()

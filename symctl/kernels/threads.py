@@ -22,6 +22,8 @@ worker can cost a scheduler time slice (milliseconds), more than the work itself
 from __future__ import annotations
 
 import itertools
+import os
+import queue
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -66,7 +68,8 @@ def split(n: int, parallel: bool | None = None, min_work: int = PARALLEL_MIN_WOR
 def run_split(kernel: Callable[..., None], ranges: list[tuple[int, int]],
               *args: object) -> None:
     """``kernel(lo, hi, *args)`` for every range, on one Python thread each (the first on
-    this one): `kernel` is a serial ``nogil`` Numba kernel, so the ranges run in parallel.
+    this one, the others on waiting workers, `_workers`): `kernel` is a serial ``nogil``
+    Numba kernel, so the ranges run in parallel.
 
     This is how the kernels use every core without a `prange` loop, which Numba compiles
     twice over (see the module's docstring); a serial kernel compiles once."""
@@ -75,6 +78,7 @@ def run_split(kernel: Callable[..., None], ranges: list[tuple[int, int]],
             kernel(lo, hi, *args)
         return
     errors: list[BaseException] = []
+    done: queue.SimpleQueue[None] = queue.SimpleQueue()
 
     def one(lo: int, hi: int) -> None:
         try:
@@ -82,14 +86,80 @@ def run_split(kernel: Callable[..., None], ranges: list[tuple[int, int]],
         except BaseException as exc:  # re-raised in the caller's thread
             errors.append(exc)
 
-    threads = [threading.Thread(target=one, args=r) for r in ranges[1:]]
-    for t in threads:
-        t.start()
+    def task(lo: int, hi: int) -> None:
+        try:
+            one(lo, hi)
+        finally:
+            done.put(None)
+
+    for worker, (lo, hi) in zip(_workers(len(ranges) - 1), ranges[1:], strict=True):
+        worker.put((task, lo, hi))
     one(*ranges[0])
-    for t in threads:
-        t.join()
+    for _ in ranges[1:]:
+        done.get()
     if errors:
         raise errors[0]
+
+
+Task = tuple[Callable[[int, int], None], int, int]
+
+
+class _Workers:
+    """The task queues of the worker threads (`_workers`), and the lock that guards them."""
+
+    def __init__(self) -> None:
+        self.queues: list[queue.SimpleQueue[Task]] = []
+        self.threads: list[threading.Thread] = []
+        self.lock = threading.Lock()
+
+    def reset(self) -> None:
+        """No workers, a fresh lock."""
+        self.queues, self.threads = [], []
+        self.lock = threading.Lock()
+
+
+_POOL = _Workers()
+
+
+def _workers(n: int) -> list[queue.SimpleQueue[Task]]:
+    """The task queues of `n` worker threads, started on first use and then kept waiting.
+
+    A thread started per call begins on its parent's core and shares it until the scheduler
+    moves it: the predecessor lists at eta/4 took 0.42-0.58 s so, against 0.39-0.41 s with
+    waiting threads, which are woken on an idle core.  They are daemon threads, idle
+    between calls, so nothing of theirs is lost when the process ends; a forked child starts
+    its own (`_forget_workers`)."""
+    with _POOL.lock:
+        while len(_POOL.queues) < n:
+            tasks: queue.SimpleQueue[Task] = queue.SimpleQueue()
+            thread = threading.Thread(target=_serve, args=(tasks,), daemon=True,
+                                      name=f"symctl-worker-{len(_POOL.queues) + 1}")
+            thread.start()
+            _POOL.queues.append(tasks)
+            _POOL.threads.append(thread)
+        return _POOL.queues[:n]
+
+
+def worker_threads() -> list[threading.Thread]:
+    """The worker threads started so far: idle whenever no kernel runs, so a finished
+    command may end the process without waiting for them (`symctl.cli.app.main`)."""
+    with _POOL.lock:
+        return list(_POOL.threads)
+
+
+def _serve(tasks: queue.SimpleQueue[Task]) -> None:
+    while True:
+        fn, lo, hi = tasks.get()
+        fn(lo, hi)  # never raises: `run_split` hands its exceptions back to the caller
+
+
+def _forget_workers() -> None:
+    """In a forked child the workers' threads do not exist (and the lock may be held by
+    one): start afresh."""
+    _POOL.reset()
+
+
+os.register_at_fork(after_in_child=_forget_workers)
 
 
 def chunk_kernel(fn: F) -> F:

@@ -1,7 +1,8 @@
 """The console entry point's exit (`symctl.cli.app.main`): a finished command ends the
 process without the interpreter's teardown, and loses nothing by it. It keeps the exit
 code, the whole standard output, the files written, and the exit handlers. With another
-thread still running, it exits the normal way, which waits for that thread.
+thread still running, it exits the normal way, which waits for that thread; only the
+kernels' idle workers (daemon threads) do not stop it.
 
 Each case is one child process, because the fast exit ends the process it runs in."""
 
@@ -25,6 +26,16 @@ if sys.argv[2] == "thread":
         time.sleep(0.3)
         marks.write_text(marks.read_text() + "thread\\n")
     threading.Thread(target=late).start()
+if sys.argv[2] == "workers":  # the kernels' workers, started and idle
+    from symctl.kernels.threads import run_split
+    run_split(lambda lo, hi: None, [(0, 1), (1, 2), (2, 3)])
+if sys.argv[2] == "daemon":  # a daemon thread of someone else's
+    threading.Thread(target=time.sleep, args=(60,), daemon=True).start()
+shutdown = threading._shutdown  # the normal exit's first step
+def noted():
+    marks.write_text(marks.read_text() + "teardown\\n")
+    shutdown()
+threading._shutdown = noted
 sys.argv = ["symctl", *sys.argv[3:]]
 from symctl.cli.app import main
 main()
@@ -71,4 +82,21 @@ def test_bad_input_keeps_exit_code_2_and_its_message(tmp_path):
 def test_with_another_thread_running_the_exit_waits_for_it(tmp_path):
     done, marks = _child(tmp_path, "thread", "--version")
     assert done.returncode == 0, done.stderr
-    assert marks == ["thread", "handler"]
+    assert marks == ["teardown", "thread", "handler"]
+
+
+def test_the_kernels_idle_workers_do_not_stop_the_fast_exit(tmp_path):
+    problem = tmp_path / "ring3.yaml"
+    problem.write_text(RING3)
+    done, marks = _child(tmp_path, "workers", "compare", str(problem), "--no-checks", "--json")
+    assert done.returncode == 0, done.stderr
+    assert len(json.loads(done.stdout)["decompositions"]) == 4
+    assert marks == ["handler"]  # no "teardown": the interpreter's exit never began
+
+
+def test_anyone_elses_thread_takes_the_normal_exit(tmp_path):
+    """A daemon thread of the caller's (pytest's workers have some) may belong to a process
+    that goes on after `main` (it ran in-process): the exit is left to the interpreter."""
+    done, marks = _child(tmp_path, "daemon", "--version")
+    assert done.returncode == 0, done.stderr
+    assert marks == ["teardown", "handler"]

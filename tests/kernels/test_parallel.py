@@ -81,3 +81,44 @@ def test_run_chunks_visits_every_chunk_once():
         seen.clear()
         run_chunks(kernel, n, "t")
         assert sorted(seen) == [(j, n, "t") for j in range(n)]
+
+
+FORK_CHILD = """
+import os, sys
+from symctl.kernels.threads import run_split
+seen = []
+run_split(lambda lo, hi: seen.append(lo), [(0, 1), (1, 2), (2, 3)])  # starts two workers
+pid = os.fork()
+if pid == 0:  # the workers' threads do not exist here: new ones must be started
+    again = []
+    run_split(lambda lo, hi: again.append(lo), [(0, 1), (1, 2), (2, 3)])
+    os._exit(0 if sorted(again) == [0, 1, 2] else 3)
+_, status = os.waitpid(pid, 0)
+print(sorted(seen), os.waitstatus_to_exitcode(status))
+"""
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_workers_are_started_again_in_a_forked_child():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", FORK_CHILD], capture_output=True, text=True,
+                          timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("]")[-1].strip() == "0" and done.stdout.startswith("[0, 1, 2]")
+
+
+def test_kernel_errors_reach_the_caller_and_the_workers_survive():
+    from symctl.kernels.threads import run_split
+
+    def kernel(lo, hi):
+        if lo == 2:
+            raise ValueError("boom")
+
+    for _ in range(2):  # the worker that raised serves the next call
+        with pytest.raises(ValueError, match="boom"):
+            run_split(kernel, [(0, 1), (1, 2), (2, 3)])
+    seen = []
+    run_split(lambda lo, hi: seen.append(lo), [(0, 1), (1, 2), (2, 3)])
+    assert sorted(seen) == [0, 1, 2]
