@@ -132,7 +132,7 @@ def _counters(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index,
 
 @njit(cache=True)
 def _attract(start: Index, pre: np.ndarray, counter: np.ndarray, count: Counts, value: Values,
-             allowed: Mask, level0: int, horizon: int) -> None:
+             allowed: Mask, level0: int, horizon: int, queue: Index) -> None:
     """The FIFO work list from W_K (the cells with a value, all <= K = `level0` < `horizon`):
     completes value[c] (NOT_REACHED on the others) and allowed (flat; False on their rows).
     The pairs waiting for no cell have their box in W_K and fire at once, at level K + 1.
@@ -141,8 +141,7 @@ def _attract(start: Index, pre: np.ndarray, counter: np.ndarray, count: Counts, 
     value[r] + 1, if the cell had none).  Popping stops at the first cell of value
     `horizon`: its predecessors would enter beyond it.  count[c] = alive pairs of c."""
     n_cells = value.size
-    n_inputs = allowed.size // n_cells
-    queue = np.empty(n_cells, np.int64)
+    n_inputs = allowed.size // n_cells  # queue: one per cell, the caller's (no allocation)
     tail = 0
     for c in range(n_cells):
         if count[c] == 0:
@@ -371,7 +370,7 @@ class _Levels:
         """The work list from W_level, with `counters`' results."""
         start, pre = predecessor_lists(self.shape, self.tables, alive, count, entries, ~self.win)
         _attract(start, pre, counter, count, self.value, self.allowed.reshape(-1), self.level,
-                 self.horizon)
+                 self.horizon, np.empty(self.value.size, np.int64))
         self.done = True
 
 

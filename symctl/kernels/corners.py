@@ -29,19 +29,18 @@ visits at most this many corner lists (SCOTS's DC-DC grids: 2 x 3 to 3 x 3)."""
 
 
 @njit(cache=True)
-def work_list_start(count, seed):
-    """(safe, stack, top) where both work lists start: safe[c] = cell c has an alive pair
-    (count[c] > 0), and stack[:top] holds the cells of `seed` (every cell if empty)
-    without one, removed from the start."""
-    n_cells = count.size
-    safe = count > 0
-    stack = np.empty(n_cells, np.int64)
+def work_list_start(count, seed, safe, stack):
+    """top, where both work lists start: safe[c] = cell c has an alive pair (count[c] > 0),
+    and stack[:top] holds the cells of `seed` (every cell if empty) without one, removed
+    from the start.  `safe` and `stack` (one per cell) are the caller's: no kernel of a
+    warm run allocates (see `symctl.kernels.digits`)."""
     top = 0
-    for c in range(n_cells):
+    for c in range(count.size):
+        safe[c] = count[c] > 0
         if not safe[c] and (seed.size == 0 or seed[c]):
             stack[top] = c
             top += 1
-    return safe, stack, top
+    return top
 
 
 @njit(cache=True, inline="always")
@@ -58,18 +57,19 @@ def kill_pair(p, c, alive, count, safe, stack, top):
 
 
 @njit(cache=True)
-def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width):
-    """The work list of `symctl.kernels.worklist._solve` over corner lists: returns
-    (safe[c], pops) and kills the pairs of `alive` (flat) in place.  ``pre[start[q]:
+def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width, safe, stack,
+                     scratch):
+    """The work list of `symctl.kernels.worklist._solve` over corner lists: returns pops,
+    fills safe[c] and kills the pairs of `alive` (flat) in place.  ``pre[start[q]:
     start[q + 1]]`` are the alive pairs whose box's lowest corner is cell q; ``width[k]``
-    (at least 1: the window holds r) bounds every alive box's extent along axis k."""
+    (at least 1: the window holds r) bounds every alive box's extent along axis k.
+    `stack` (one per cell) and `scratch` (four vectors of d) are the caller's."""
     x_stride, in_off, tab_off, t_hi = tables.x_stride, tables.in_off, tables.tab_off, tables.t_hi
     n_cells, d = count.size, shape.size
     n_inputs = alive.size // n_cells
-    safe, stack, top = work_list_start(count, seed)
+    top = work_list_start(count, seed, safe, stack)
     pops = top
-    digit, wlo, pos, coff = (np.empty(d, np.int64), np.empty(d, np.int64),
-                             np.empty(d, np.int64), np.empty(d, np.int64))
+    digit, wlo, pos, coff = scratch[0], scratch[1], scratch[2], scratch[3]
     while top > 0:  # each cell is pushed and popped at most once
         top -= 1
         rem = stack[top]
@@ -94,4 +94,4 @@ def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width)
                         pops += pushed - top
                         top = pushed
             q = box_next(cstr, d, wlo, digit, pos, q)
-    return safe, pops
+    return pops

@@ -6,8 +6,9 @@ Inputs are numbered the same way over their grid of values.  A factored row
 table (`symctl.kernels.abstraction.RowTables`) is indexed by such a sum over the
 digits its row reads, which `cell_offsets` forms for every row at once.
 
-Every function here is a Numba kernel, callable from Python too; `box_first` and `box_next`
-are the one odometer over a successor box that the fixed-point kernels share.
+Every function here but `c_strides` is a Numba kernel, callable from Python too;
+`box_first` and `box_next` are the one odometer over a successor box that the fixed-point
+kernels share.
 """
 
 from __future__ import annotations
@@ -17,13 +18,13 @@ import numpy.typing as npt
 from numba import njit
 
 
-@njit(cache=True)
 def c_strides(shape: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
-    """Strides, in elements, of a C-order array of `shape` (a 1-D integer array)."""
-    d = shape.size
-    out = np.ones(d, dtype=np.int64)
-    for k in range(d - 2, -1, -1):
-        out[k] = out[k + 1] * shape[k + 1]
+    """Strides, in elements, of a C-order array of `shape` (a 1-D integer array).
+
+    Plain numpy, for the wrappers (no kernel calls it): a kernel that allocates makes every
+    warm process import Numba's array implementations (about 30 ms) to read it."""
+    out = np.ones(np.asarray(shape).size, dtype=np.int64)
+    out[:-1] = np.cumprod(np.asarray(shape, dtype=np.int64)[:0:-1])[::-1]
     return out
 
 

@@ -51,18 +51,16 @@ def summed_area_table(mask: npt.NDArray[np.bool_], shape: npt.NDArray[np.int64]
     total = int(np.prod(pshape, dtype=np.int64))
     sat: npt.NDArray[np.integer[Any]] = np.zeros(
         total, dtype=np.int32 if mask.size <= np.iinfo(np.int32).max else np.int64)
-    _fill_summed_area(mask, shape, strides, sat)
+    _fill_summed_area(mask, shape, pshape, strides, sat, np.zeros(shape.size, np.int64))
     return sat, strides
 
 
 @njit(cache=True)
-def _fill_summed_area(mask, shape, strides, sat):
-    """`summed_area_table` into the zeroed `sat`: filled by an odometer and summed axis by
-    axis in contiguous runs (no division per element)."""
+def _fill_summed_area(mask, shape, pshape, strides, sat, idx):
+    """`summed_area_table` into the zeroed `sat` (`idx`: zeros, the odometer's): filled by an
+    odometer and summed axis by axis in contiguous runs (no division per element)."""
     d = shape.size
-    pshape = shape + 1
     total = sat.size
-    idx = np.zeros(d, dtype=np.int64)
     flat = np.int64(0)
     for k in range(d):
         flat += strides[k]

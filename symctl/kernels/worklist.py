@@ -284,13 +284,14 @@ def _prefix(rows, start):
 
 
 @njit(cache=True)
-def _solve(start, pre, alive, count, seed):
-    """The work list: returns (safe[c], pops); kills the pairs of `alive` (flat) in place.
+def _solve(start, pre, alive, count, seed, safe, stack):
+    """The work list: returns pops, fills safe[c] and kills the pairs of `alive` (flat) in
+    place (`stack`: one per cell, the caller's).
     The cells of `seed` (every cell if empty) without alive pair start it; cells outside
     the seed are unsafe from the start and are never popped (no alive pair's box holds
     them, so their predecessor lists are empty)."""
     n_inputs = alive.size // count.size
-    safe, stack, top = corners.work_list_start(count, seed)
+    top = corners.work_list_start(count, seed, safe, stack)
     pops = top
     while top > 0:  # each cell is pushed and popped at most once
         top -= 1
@@ -301,7 +302,7 @@ def _solve(start, pre, alive, count, seed):
                 pushed = corners.kill_pair(p, p // n_inputs, alive, count, safe, stack, top)
                 pops += pushed - top
                 top = pushed
-    return safe, pops
+    return pops
 
 
 def prepared(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
@@ -343,10 +344,10 @@ def summed_area(mask: Mask, shape: npt.NDArray[np.int64],
 
 
 @njit(cache=True)
-def _longest_usable(t_lo, t_hi, t_out, first, last):
+def _longest_usable(t_lo, t_hi, t_out, first, last, longest):
     """longest[k]: the most cells of a usable range (no Out, nonempty) among entries
-    first[k]..last[k] of the tables, 0 if none; one pass, no temporary arrays."""
-    longest = np.zeros(first.size, np.int64)
+    first[k]..last[k] of the tables, 0 if none; one pass, no temporary arrays (`longest`
+    is the caller's: no kernel of a warm run allocates, see `symctl.kernels.digits`)."""
     for k in range(first.size):
         best = np.int64(0)
         for t in range(first[k], last[k] + 1):
@@ -354,7 +355,6 @@ def _longest_usable(t_lo, t_hi, t_out, first, last):
             if not t_out[t] and a <= b and b - a + 1 > best:
                 best = b - a + 1
         longest[k] = best
-    return longest
 
 
 def large_boxes(shape: npt.NDArray[np.int64], tables: RowTables,
@@ -371,8 +371,8 @@ def longest_ranges(shape: npt.NDArray[np.int64], tables: RowTables) -> npt.NDArr
     """Per axis k, the most cells of a usable range of row table k (the entries the grid's
     cells read): it bounds the extent along k of every usable pair's box."""
     top = tables.tab_off + tables.x_stride @ (shape - 1) + tables.in_off.max(axis=0)
-    longest: npt.NDArray[np.int64] = _longest_usable(tables.t_lo, tables.t_hi, tables.t_out,
-                                                     tables.tab_off, top)
+    longest = np.zeros(top.size, np.int64)
+    _longest_usable(tables.t_lo, tables.t_hi, tables.t_out, tables.tab_off, top, longest)
     return longest
 
 
@@ -460,15 +460,19 @@ def _work_list(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
     predecessor lists by corner while every box is small (`symctl.kernels.corners`; one
     entry per pair, instead of `entries`, one per transition), else by cell; `width` is
     `longest_ranges`."""
+    n_cells = count.size
+    domain = np.empty(n_cells, dtype=np.bool_)
+    stack = np.empty(n_cells, dtype=np.int32 if n_cells <= INT32_MAX else np.int64)
     if int(np.prod(width)) <= corners.CORNER_WINDOW_MAX:
         start, pre = predecessor_lists(shape, tables, alive, count, int(count.sum()),
                                        by_corner=True)
-        domain, pops = corners.solve_by_corners(start, pre, alive.reshape(-1), count, seed,
-                                                shape, c_strides(shape), tables,
-                                                np.maximum(width, 1))  # 0: no usable pair
+        pops = corners.solve_by_corners(start, pre, alive.reshape(-1), count, seed, shape,
+                                        c_strides(shape), tables,
+                                        np.maximum(width, 1),  # 0: no usable pair
+                                        domain, stack, np.empty((4, shape.size), np.int64))
     else:
         start, pre = predecessor_lists(shape, tables, alive, count, entries)
-        domain, pops = _solve(start, pre, alive.reshape(-1), count, seed)
+        pops = _solve(start, pre, alive.reshape(-1), count, seed, domain, stack)
     return domain, int(pops)
 
 
@@ -489,11 +493,13 @@ def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
 def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
     """Peak extra memory of `safety_worklist` beyond its result: the CSR (int32 entries while
     n_cells * n_inputs fits, else int64), its starts and the per-thread cursors (int32 while
-    the entries fit, else int64), the int32 counts, the stack (int64) and the safe flags."""
+    the entries fit, else int64), the int32 counts, the stack (int32 while the cells fit)
+    and the safe flags."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8
-    return entries * item + position * n_cells * (threads + 1) + (4 + 8 + 1) * n_cells
+    stack = 4 if n_cells <= INT32_MAX else 8
+    return entries * item + position * n_cells * (threads + 1) + (4 + stack + 1) * n_cells
 
 
 def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,

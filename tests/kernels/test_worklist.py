@@ -306,7 +306,8 @@ def test_longest_usable_range_is_the_naive_twin_s(args: Tables) -> None:
 
     shape, t = prepared(*args)
     top = t.tab_off + t.x_stride @ (shape - 1) + t.in_off.max(axis=0)
-    got = _longest_usable(t.t_lo, t.t_hi, t.t_out, t.tab_off, top)
+    got = np.full(top.size, -1, np.int64)
+    _longest_usable(t.t_lo, t.t_hi, t.t_out, t.tab_off, top, got)
     assert got.tolist() == naive_longest_usable(t.t_lo, t.t_hi, t.t_out, t.tab_off, top)
 
 

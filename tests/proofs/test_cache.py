@@ -90,7 +90,10 @@ for name in sys.argv[1:]:
     run_decomposition(p, next(iter(p.decompositions)))
     after = set(os.listdir(sources)) if os.path.isdir(sources) else set()
     print("sources", os.path.basename(name), len([f for f in after - before if f.endswith(".py")]))
-HEAVY = ("sympy", "h5py", "matplotlib", "mpmath", "numba.np.arraymath")  # the last: a refresh
+# numba.np.arraymath: Numba's refresh; numba.np.arrayobj and npyimpl: a cached kernel that
+# allocates or evaluates an array expression (about 30 ms of imports to read it)
+HEAVY = ("sympy", "h5py", "matplotlib", "mpmath", "numba.np.arraymath", "numba.np.arrayobj",
+         "numba.np.npyimpl")
 print(" ".join(sorted(m for m in HEAVY if m in sys.modules)))
 """
 WARM_FILES = ("paper_case1.yaml", "dcdc_boost.yaml", "traffic3.yaml", "pendulum_pair.yaml")
