@@ -436,3 +436,17 @@ def test_ring_wide_factor_against_numpy_enumeration() -> None:
 def test_validation_errors(sizes: list, factors: list, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         count_domain(sizes, factors)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_one_factor_is_its_cells_times_the_free_components(seed: int) -> None:
+    """A centralized controller (one factor, or several over one scope, intersected) counts
+    by a sum, without the elimination: the same as brute force, free components included."""
+    rng = np.random.default_rng(seed)
+    sizes = [int(s) for s in rng.integers(1, 5, 4)]
+    scope = tuple(sorted(rng.choice(4, size=int(rng.integers(1, 5)), replace=False).tolist()))
+    shape = tuple(sizes[u] for u in scope)
+    factors = [(scope, rng.random(shape) < 0.7) for _ in range(int(rng.integers(1, 3)))]
+    with mock.patch.object(count_mod, "_Elimination", side_effect=AssertionError("used")):
+        got = count_domain(sizes, factors)
+    assert got == _count_bruteforce(sizes, factors)
