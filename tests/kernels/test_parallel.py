@@ -122,3 +122,30 @@ def test_kernel_errors_reach_the_caller_and_the_workers_survive():
     seen = []
     run_split(lambda lo, hi: seen.append(lo), [(0, 1), (1, 2), (2, 3)])
     assert sorted(seen) == [0, 1, 2]
+
+
+def test_two_callers_share_the_workers_without_mixing_their_work():
+    """Callers on two threads (a dask worker runs tasks so) queue on the same workers;
+    each gets its own chunks done, exactly once."""
+    import threading
+
+    from symctl.kernels.threads import run_split
+
+    results: dict[str, list[int]] = {"a": [], "b": []}
+    lock = threading.Lock()
+
+    def kernel(lo, hi, tag):
+        with lock:
+            results[tag].extend(range(lo, hi))
+
+    def caller(tag):
+        for _ in range(50):
+            run_split(kernel, [(0, 3), (3, 5), (5, 9)], tag)
+
+    threads = [threading.Thread(target=caller, args=(t,)) for t in "ab"]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert not any(t.is_alive() for t in threads)
+    assert sorted(results["a"]) == sorted(results["b"]) == sorted(list(range(9)) * 50)
