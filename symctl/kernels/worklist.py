@@ -129,10 +129,11 @@ def box_inside(mask, sat, strides, cstr, d, lo, hi, pos, volume):
 
 
 @njit(cache=True, inline="always")
-def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok, hull_lo, hull_hi):
+def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_w, hull_lo, hull_hi):
     """The distinct table entries a cell reads (row table k at its j-th input offset) into
-    e_lo, e_hi, e_ok (usable: no Out, nonempty), and the hull of the usable ones per row;
-    returns the hull's volume, 0 if some row has no usable entry (then no pair is usable)."""
+    e_lo, e_hi and e_w (the range's cells if usable: no Out, nonempty; else 0), and the hull
+    of the usable ones per row; returns the hull's volume, 0 if some row has no usable
+    entry (then no pair is usable)."""
     volume = np.int64(1)
     for k in range(coff.size):
         hl, hh = np.int64(-1), np.int64(-1)
@@ -142,7 +143,7 @@ def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok, hu
             ok = not t_out[t] and a <= b
             e_lo[k, j] = a
             e_hi[k, j] = b
-            e_ok[k, j] = ok
+            e_w[k, j] = b - a + 1 if ok else 0
             if ok:
                 hl = a if hl < 0 or a < hl else hl
                 hh = b if b > hh else hh
@@ -157,13 +158,13 @@ def _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok, hu
 @chunk_kernel
 def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat, strides,
                   alive, count, volumes, off_vals, off_n, which, scratch, e_lo_s, e_hi_s,
-                  e_ok_s):
+                  e_w_s):
     """alive[c, v]: c is in `owner` (every cell if empty), the pair is structurally usable
     and its box lies in `inside` (anywhere if empty; `sat`, `strides` its summed-area
     table); count[c] = alive inputs of c, volumes[j, 0] = the sum of their box volumes over
     chunk j's cells (a sum per chunk, not an int64 per cell: 80 MB less at eta/4).  Chunks
     j_lo .. j_hi - 1 of n_chunks (`run_chunks`), with their rows of the scratch arrays:
-    ``scratch[j]`` six vectors of d, and ``e_lo_s[j]``, ``e_hi_s[j]``, ``e_ok_s[j]`` the
+    ``scratch[j]`` six vectors of d, and ``e_lo_s[j]``, ``e_hi_s[j]``, ``e_w_s[j]`` the
     (d, m) entry caches.
 
     A cell reads few distinct entries of each row table (`input_offsets`); when the hull of
@@ -175,13 +176,13 @@ def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat,
     for j in range(j_lo, j_hi):
         coff, lo, hi = scratch[j, 0], scratch[j, 1], scratch[j, 2]
         pos, hull_lo, hull_hi = scratch[j, 3], scratch[j, 4], scratch[j, 5]
-        e_lo, e_hi, e_ok = e_lo_s[j], e_hi_s[j], e_ok_s[j]
+        e_lo, e_hi, e_w = e_lo_s[j], e_hi_s[j], e_w_s[j]
         total = np.int64(0)
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
             n = 0
             if owner.size == 0 or owner[c]:
                 cell_offsets(c, shape, x_stride, tab_off, coff)
-                hull = _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_ok,
+                hull = _cell_entries(coff, off_vals, off_n, t_lo, t_hi, t_out, e_lo, e_hi, e_w,
                                      hull_lo, hull_hi)
                 if hull == 0:
                     hull_in = False
@@ -193,17 +194,14 @@ def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat,
                     hull_in = box_inside(inside, sat, strides, cstr, d, hull_lo, hull_hi, pos,
                                          hull)
                 for v in range(n_inputs):
-                    ok = hull > 0
-                    w = np.int64(1)
+                    w = np.int64(1)  # the box's cells, 0 if the pair is not usable
                     for k in range(d):
-                        i = which[v, k]
-                        if not e_ok[k, i]:
-                            ok = False
-                            break
-                        lo[k] = e_lo[k, i]
-                        hi[k] = e_hi[k, i]
-                        w *= hi[k] - lo[k] + 1
+                        w *= e_w[k, which[v, k]]
+                    ok = hull > 0 and w > 0
                     if ok and not hull_in:
+                        for k in range(d):
+                            lo[k] = e_lo[k, which[v, k]]
+                            hi[k] = e_hi[k, which[v, k]]
                         ok = box_inside(inside, sat, strides, cstr, d, lo, hi, pos, w)
                     alive[c, v] = ok
                     if ok:
@@ -393,7 +391,7 @@ def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
     run_chunks(_alive_kernel, n_chunks, shape, c_strides(shape), tables, owner, inside, sat,
                strides, alive, count, volumes, off_vals, off_n, which,
                scratch(n_chunks, (6, d), np.int64), scratch(n_chunks, (d, m), np.int64),
-               scratch(n_chunks, (d, m), np.int64), scratch(n_chunks, (d, m), np.bool_))
+               scratch(n_chunks, (d, m), np.int64), scratch(n_chunks, (d, m), np.int64))
     return alive, count, int(volumes[:, 0].sum())
 
 
