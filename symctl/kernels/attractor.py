@@ -44,13 +44,19 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
 from symctl.kernels.synthesis import box_safe_count
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
+from symctl.kernels.threads import (
+    chunk_kernel,
+    chunks,
+    run_chunks,
+    runtime_free,
+    scratch,
+    threads_for,
+)
 from symctl.kernels.worklist import (
     ALL_CELLS,
     INT32_MAX,
@@ -130,7 +136,7 @@ def _counters(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index,
             entries[c] = total
 
 
-@njit(cache=True)
+@runtime_free
 def _attract(start: Index, pre: np.ndarray, counter: np.ndarray, count: Counts, value: Values,
              allowed: Mask, level0: int, horizon: int, queue: Index) -> None:
     """The FIFO work list from W_K (the cells with a value, all <= K = `level0` < `horizon`):

@@ -22,13 +22,14 @@ import numpy as np
 from numba import njit
 
 from symctl.kernels.digits import box_first, box_next, cell_offsets
+from symctl.kernels.threads import runtime_free
 
 CORNER_WINDOW_MAX = 16
 """Largest window (cells) for which the work list lists pairs by corner: each pop then
 visits at most this many corner lists (SCOTS's DC-DC grids: 2 x 3 to 3 x 3)."""
 
 
-@njit(cache=True)
+@runtime_free
 def work_list_start(count, seed, safe, stack):
     """top, where both work lists start: safe[c] = cell c has an alive pair (count[c] > 0),
     and stack[:top] holds the cells of `seed` (every cell if empty) without one, removed
@@ -56,7 +57,7 @@ def kill_pair(p, c, alive, count, safe, stack, top):
     return top
 
 
-@njit(cache=True)
+@runtime_free
 def solve_by_corners(start, pre, alive, count, seed, shape, cstr, tables, width, safe, stack,
                      scratch):
     """The work list of `symctl.kernels.worklist._solve` over corner lists: returns pops,

@@ -29,7 +29,14 @@ from numba import njit
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
-from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
+from symctl.kernels.threads import (
+    chunk_kernel,
+    chunks,
+    run_chunks,
+    runtime_free,
+    scratch,
+    threads_for,
+)
 
 
 class FixedPoint(NamedTuple):
@@ -55,7 +62,7 @@ def summed_area_table(mask: npt.NDArray[np.bool_], shape: npt.NDArray[np.int64]
     return sat, strides
 
 
-@njit(cache=True)
+@runtime_free
 def _fill_summed_area(mask, shape, pshape, strides, sat, idx):
     """`summed_area_table` into the zeroed `sat` (`idx`: zeros, the odometer's): filled by an
     odometer and summed axis by axis in contiguous runs (no division per element)."""

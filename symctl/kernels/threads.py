@@ -38,6 +38,9 @@ F = TypeVar("F", bound=Callable[..., object])
 CHUNK_OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "_nrt": False}
 """Numba's options for a chunk kernel (`chunk_kernel`); ``_nrt`` is not in its stubs."""
 
+RUNTIME_FREE_OPTIONS: dict[str, Any] = {"cache": True, "_nrt": False}
+"""Numba's options for a serial kernel without the runtime (`runtime_free`)."""
+
 PARALLEL_MIN_WORK = 1 << 15
 """Loop iterations from which a kernel uses every thread."""
 
@@ -176,6 +179,14 @@ is left.  The cost of a cell is uneven (on SCOTS's DC-DC grid at eta/4 the middl
 of the seeded alive pass took twice as long as the outer ones), and a thread can lose its
 core to another process: with a busy loop on one core, that pass took 0.58 s with four
 chunks per thread against 0.65 s with one."""
+
+
+def runtime_free(fn: F) -> F:
+    """Compile serial `fn` cached and without Numba's runtime, as `chunk_kernel` does: it
+    allocates nothing, and its cached code references no runtime function, so a warm run
+    whose kernels are all such needs no runtime start (`symctl.kernels.loading`)."""
+    kernel: F = numba.njit(**RUNTIME_FREE_OPTIONS)(fn)
+    return kernel
 
 
 def chunks() -> int:

@@ -64,6 +64,7 @@ from symctl.kernels.threads import (
     chunk_kernel,
     chunks,
     run_chunks,
+    runtime_free,
     scratch,
     threads,
     threads_for,
@@ -268,7 +269,7 @@ def _scatter(j_lo, j_hi, n_chunks, shape, cstr, tables, alive, count, cells, row
                     flat = box_next(cstr, d, lo, hi, pos, flat)
 
 
-@njit(cache=True)
+@runtime_free
 def _prefix(rows, start):
     """start[r] = first entry of pre[r]; rows[j, r] becomes chunk j's cursor into it."""
     acc = np.int64(0)
@@ -281,7 +282,7 @@ def _prefix(rows, start):
     start[rows.shape[1]] = acc
 
 
-@njit(cache=True)
+@runtime_free
 def _solve(start, pre, alive, count, seed, safe, stack):
     """The work list: returns pops, fills safe[c] and kills the pairs of `alive` (flat) in
     place (`stack`: one per cell, the caller's).
@@ -341,7 +342,7 @@ def summed_area(mask: Mask, shape: npt.NDArray[np.int64],
     return summed_area_table(mask, shape)
 
 
-@njit(cache=True)
+@runtime_free
 def _longest_usable(t_lo, t_hi, t_out, first, last, longest):
     """longest[k]: the most cells of a usable range (no Out, nonempty) among entries
     first[k]..last[k] of the tables, 0 if none; one pass, no temporary arrays (`longest`
