@@ -1,8 +1,9 @@
 """How many threads a kernel runs on.
 
-Every parallel kernel is a serial ``nogil`` Numba kernel over a range of work items,
-run on contiguous ranges from Python threads (`split`, `run_split`; `run_chunks` for
-kernels over chunks of cells, one chunk per thread).  Numba's `prange` was the other way,
+Every parallel kernel is a serial ``nogil`` Numba kernel over a range of work items, run
+on contiguous ranges by waiting worker threads (`split`, `run_split`), or over chunks of
+cells that the threads take in turn, `CHUNKS_PER_THREAD` each (`run_chunks`).  Numba's
+`prange` was the other way,
 and it cost most of a first run: a `prange` loop is compiled twice over (the loop and the
 gufunc of its body), through passes whose time grows with the body, about 2-7 s per
 kernel.  Serial kernels had been measured 2-3x slower per thread than the same `prange`
