@@ -2,19 +2,18 @@
 
 Every parallel kernel is a serial ``nogil`` Numba kernel over a range of work items, run
 on contiguous ranges by waiting worker threads (`split`, `run_split`), or over chunks of
-cells that the threads take in turn, `CHUNKS_PER_THREAD` each (`run_chunks`).  Numba's
-`prange` was the other way,
-and it cost most of a first run: a `prange` loop is compiled twice over (the loop and the
-gufunc of its body), through passes whose time grows with the body, about 2-7 s per
-kernel.  Serial kernels had been measured 2-3x slower per thread than the same `prange`
-loop on one thread; the cause was reference counting.  A `prange` body receives its
-arrays as bare pointers, with no reference count, while an ordinary Numba function
-increfs and decrefs an array each time one is bound to a name, which the inlined helpers
-do for every pair; on an array shared by two threads each of those atomic operations
-contends for one cache line.  So the chunk kernels are compiled without Numba's runtime
-(`chunk_kernel`): no reference counts at all, and no allocation inside; their scratch
-arrays, one row per chunk, come from the caller.  They then run as fast per thread as the
-`prange` loops did.
+cells that the threads take in turn, `CHUNKS_PER_THREAD` each (`run_chunks`). Numba's
+`prange` was the other way, and it cost most of a first run: a `prange` loop is compiled
+twice over (the loop and the gufunc of its body), through passes whose time grows with the
+body, about 2-7 s per kernel. Serial kernels had been measured 2-3x slower per thread than
+the same `prange` loop on one thread; the cause was reference counting. A `prange` body
+receives its arrays as bare pointers, with no reference count, while an ordinary Numba
+function increfs and decrefs an array each time one is bound to a name, which the inlined
+helpers do for every pair; on an array shared by two threads each of those atomic
+operations contends for one cache line. So the chunk kernels are compiled without Numba's
+runtime (`chunk_kernel`): no reference counts at all, and no allocation inside; their
+scratch arrays, one row per chunk, come from the caller. They then run as fast per thread
+as the `prange` loops did.
 
 Either way, small work runs on one thread: on a loaded machine, waiting for the second
 worker can cost a scheduler time slice (milliseconds), more than the work itself.
@@ -174,20 +173,20 @@ def chunk_kernel(fn: F) -> F:
     return kernel
 
 
-CHUNKS_PER_THREAD = 4
-"""Chunks per thread of `chunks`, which the threads take from a shared counter until none
-is left.  The cost of a cell is uneven (on SCOTS's DC-DC grid at eta/4 the middle eighths
-of the seeded alive pass took twice as long as the outer ones), and a thread can lose its
-core to another process: with a busy loop on one core, that pass took 0.58 s with four
-chunks per thread against 0.65 s with one."""
-
-
 def runtime_free(fn: F) -> F:
     """Compile serial `fn` cached and without Numba's runtime, as `chunk_kernel` does: it
     allocates nothing, and its cached code references no runtime function, so a warm run
     whose kernels are all such needs no runtime start (`symctl.kernels.loading`)."""
     kernel: F = numba.njit(**RUNTIME_FREE_OPTIONS)(fn)
     return kernel
+
+
+CHUNKS_PER_THREAD = 4
+"""Chunks per thread of `chunks`, which the threads take from a shared counter until none
+is left.  The cost of a cell is uneven (on SCOTS's DC-DC grid at eta/4 the middle eighths
+of the seeded alive pass took twice as long as the outer ones), and a thread can lose its
+core to another process: with a busy loop on one core, that pass took 0.58 s with four
+chunks per thread against 0.65 s with one."""
 
 
 def chunks() -> int:

@@ -198,7 +198,7 @@ def _alive_kernel(j_lo, j_hi, n_chunks, shape, cstr, tables, owner, inside, sat,
                     w = np.int64(1)  # the box's cells, 0 if the pair is not usable
                     for k in range(d):
                         w *= e_w[k, which[v, k]]
-                    ok = hull > 0 and w > 0
+                    ok = w > 0  # (hull 0: some row has no usable entry, so w is 0)
                     if ok and not hull_in:
                         for k in range(d):
                             lo[k] = e_lo[k, which[v, k]]
@@ -237,7 +237,7 @@ def _scatter(j_lo, j_hi, n_chunks, shape, cstr, tables, alive, count, cells, row
     """For every alive pair p and cell r of its box in `cells` (every cell if empty), or
     only its lowest corner r if `by_corner` (`symctl.kernels.corners`):
     rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
-    the chunk of cells, one per thread (`run_chunks`; ``scratch[j]`` its three vectors of
+    the chunk of cells, one per thread (`run_chunks`; ``scratch[j]`` its four vectors of
     d).  count[c] = alive pairs of c: cells with none are skipped at once (a seeded work
     list has few cells left)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
