@@ -15,6 +15,12 @@ machine code is complete, and only a compile reads the registrations. So
 * on a miss, refreshes before returning. The miss is followed by a compile, and the compile
   refreshes its contexts again anyway.
 
+`parse_bitcode_when_linked` defers the other large cost of a load. A cached kernel holds its
+machine code and the LLVM bitcode of the same module, and Numba parses the bitcode at once
+(about 2 ms a kernel): to list the symbols the kernel defines, and to keep a module that a
+later compile can link in. The list is read from the machine code's symbol table instead
+(`symctl.kernels.elf`), and the bitcode is parsed only when a compile links the kernel.
+
 The dispatcher types a call's arguments before it looks in the cache. The one type
 registration among the refreshed modules that a kernel argument needs is the one for
 compiled C callbacks (the generated reach functions are passed as arguments). So
@@ -33,9 +39,16 @@ import pickle
 from typing import Any
 
 import numba.core.caching as _caching
+import numba.core.codegen as _codegen
+from llvmlite import binding as _llvm
+
+from symctl.kernels.elf import defined_symbols
 
 _ORIGINAL = _caching.Cache.load_overload
 _ORIGINAL_DATA = _caching.IndexDataCacheFile._load_data
+_ORIGINAL_UNSERIALIZE: Any = _codegen.CPUCodeLibrary.__dict__["_unserialize"].__func__
+_ORIGINAL_LINKING: Any = _codegen.CPUCodeLibrary._get_module_for_linking
+_PENDING = "_symctl_bitcode"
 
 RUNTIME_SYMBOLS = (b"NRT_", b"nrt_")
 """What every symbol of Numba's runtime begins with (its C helpers ``NRT_...`` and
@@ -85,4 +98,48 @@ def read_cached_first() -> bool:
         return False
     _caching.IndexDataCacheFile._load_data = _load_data  # type: ignore[method-assign]
     _caching.Cache.load_overload = _load_overload  # type: ignore[method-assign]
+    return True
+
+
+def _unserialize(cls: Any, codegen: Any, state: tuple[str, str, Any]) -> Any:
+    """`numba.core.codegen.CPUCodeLibrary._unserialize` of a cached kernel without parsing
+    its bitcode: the defined symbols come from the machine code, the bitcode waits (`_PENDING`)
+    for `_module_for_linking`. Anything but ELF object code goes Numba's own way."""
+    name, kind, data = state
+    symbols = defined_symbols(data[0]) if kind == "object" else None
+    known = getattr(getattr(codegen, "_engine", None), "_defined_symbols", None)
+    if symbols is None or not isinstance(known, set):
+        return _ORIGINAL_UNSERIALIZE(cls, codegen, state)
+    library = codegen.create_library(name)
+    library.enable_object_caching()
+    library._set_compiled_object(data[0])
+    setattr(library, _PENDING, data[1])
+    library._finalize_final_module()
+    known |= symbols
+    return library
+
+
+def _module_for_linking(self: Any) -> Any:
+    """`CPUCodeLibrary._get_module_for_linking`, parsing a pending bitcode first."""
+    bitcode = self.__dict__.pop(_PENDING, None)
+    if bitcode is not None:
+        self._shared_module = _llvm.parse_bitcode(bitcode)
+    return _ORIGINAL_LINKING(self)
+
+
+def parse_bitcode_when_linked() -> bool:
+    """Install the load that defers the bitcode; True if it is installed (now or before)."""
+    library = _codegen.CPUCodeLibrary
+    if library._get_module_for_linking is _module_for_linking:
+        return True
+    names = set(getattr(getattr(_ORIGINAL_UNSERIALIZE, "__code__", None), "co_names", ()))
+    if not {"create_library", "enable_object_caching", "_set_compiled_object",
+            "parse_bitcode", "_shared_module", "_finalize_final_module",
+            "_load_defined_symbols"} <= names:
+        return False
+    linking = set(getattr(getattr(_ORIGINAL_LINKING, "__code__", None), "co_names", ()))
+    if not {"_ensure_finalized", "_shared_module"} <= linking:
+        return False
+    library._unserialize = classmethod(_unserialize)  # type: ignore[assignment]
+    library._get_module_for_linking = _module_for_linking  # type: ignore[method-assign]
     return True

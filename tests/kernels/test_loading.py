@@ -1,18 +1,24 @@
 """`symctl.kernels.loading`: a warm process reads cached kernels without Numba's full
 refresh, and gets the same results. That includes a kernel that takes a compiled C callback
 as an argument, as the abstraction kernel takes a reach function. A miss still compiles.
+A cached kernel's bitcode is parsed only when a compile links it (`symctl.kernels.elf`
+reads the symbols it defines from its machine code).
 
 Each run is a child process with its own Numba cache, since a refresh cannot be undone."""
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
 
-from numba.core import caching
+import numpy as np
+from llvmlite import binding as llvm
+from numba import cfunc, njit, types
+from numba.core import caching, codegen
 
-from symctl.kernels import loading
+from symctl.kernels import elf, loading
 
 KERNELS = """
 import sys
@@ -125,3 +131,126 @@ def test_it_is_not_installed_over_another_data_read(monkeypatch):
     monkeypatch.setattr(loading, "_ORIGINAL_DATA", other)
     assert not loading.read_cached_first()
     assert caching.Cache.load_overload is loading._ORIGINAL
+
+
+LINKED = """
+import sys
+import numpy as np
+from llvmlite import binding
+from numba import njit
+
+parsed = []
+original = binding.parse_bitcode
+binding.parse_bitcode = lambda data: parsed.append(1) or original(data)
+from numba.core import codegen
+from symctl.kernels import loading  # installs the deferred bitcode
+if sys.argv[1] == "numba":  # Numba's own load, for comparison
+    codegen.CPUCodeLibrary._unserialize = classmethod(loading._ORIGINAL_UNSERIALIZE)
+    codegen.CPUCodeLibrary._get_module_for_linking = loading._ORIGINAL_LINKING
+
+@njit(cache=True)
+def inner(x):
+    return x * 3.0 + 1.0
+
+@njit(cache=True)
+def outer(xs):
+    acc = 0.0
+    for x in xs:
+        acc += inner(x)
+    return acc
+
+xs = np.arange(4.0)
+loaded = (inner(2.0), outer(xs))
+before = len(parsed)
+if sys.argv[1] == "link":
+    @njit
+    def fresh(xs):  # not cached: its compile links the cached `inner` in
+        return inner(xs[0]) + inner(xs[1])
+    loaded += (fresh(xs),)
+print(*loaded, before, len(parsed))
+"""
+
+
+def test_cached_kernels_load_without_their_bitcode_until_a_compile_links_them(tmp_path):
+    """A warm run parses no bitcode (Numba's own load parses one per kernel); a compile that
+    calls a cached kernel parses the bitcode it links, and the linked code is right."""
+    (tmp_path / "linked.py").write_text(LINKED)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run(mode):
+        return subprocess.run([sys.executable, "linked.py", mode], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, check=True).stdout.split()
+
+    run("load")  # cold: compiles and caches inner and outer
+    assert run("load") == ["7.0", "22.0", "0", "0"]
+    assert run("numba") == ["7.0", "22.0", "2", "2"]
+    values = run("link")
+    assert values[:4] == ["7.0", "22.0", "5.0", "0"] and int(values[4]) >= 1
+
+
+def _listed_in_bitcode(bitcode):
+    module = llvm.parse_bitcode(bitcode)
+    return {gv.name for group in (module.functions, module.global_variables)
+            for gv in group if not gv.is_declaration}
+
+
+@njit
+def _clipped_sum(xs, limit):
+    acc = 0.0
+    for x in xs:
+        if x > limit:
+            raise ValueError("over the limit")  # a constant string: a defined variable
+        acc += math.sqrt(x)
+    return acc
+
+
+@cfunc(types.float64(types.float64))
+def _halved(x):
+    return x / 2.0
+
+
+def test_the_symbol_table_lists_what_the_bitcode_defines():
+    """The machine code's symbols are the names Numba's own load would list from the
+    bitcode, here for a kernel, a C callback and two of symctl's kernels compiled afresh."""
+    from symctl.kernels.synthesis import _fill_summed_area
+    from symctl.kernels.worklist import _prefix
+
+    _clipped_sum(np.arange(3.0), 10.0)
+    libraries = [next(iter(_clipped_sum.overloads.values())).library, _halved._library]
+    shape = np.array([2, 3])
+    for kernel, args in (
+            (_prefix, (np.ones((2, 4), np.int64), np.empty(5, np.int64))),
+            (_fill_summed_area, (np.ones(6, np.bool_), shape, shape + 1, np.array([4, 1]),
+                                 np.zeros(12, np.int32), np.zeros(2, np.int64)))):
+        fresh = njit(kernel.py_func)  # compiled here, not read from the cache
+        fresh(*args)
+        libraries.append(next(iter(fresh.overloads.values())).library)
+    for library in libraries:
+        _, kind, (object_code, bitcode) = library.serialize_using_object_code()
+        assert kind == "object"
+        listed = _listed_in_bitcode(bitcode)
+        assert listed and elf.defined_symbols(object_code) == listed
+
+
+def test_anything_but_whole_elf_object_code_is_left_to_numba():
+    _clipped_sum(np.arange(3.0), 10.0)
+    library = next(iter(_clipped_sum.overloads.values())).library
+    _, _, (object_code, _) = library.serialize_using_object_code()
+    assert elf.defined_symbols(object_code)
+    for bad in (b"", b"MZ\x90\x00" + object_code[4:], object_code[:4] + b"\x01" + object_code[5:],
+                object_code[:200], object_code[:0x40]):
+        assert elf.defined_symbols(bad) is None
+
+
+def test_the_deferred_bitcode_is_installed_only_over_the_load_it_was_written_for(monkeypatch):
+    assert loading.parse_bitcode_when_linked()
+
+    def other(cls, codegen_, state):
+        return None
+
+    monkeypatch.setattr(codegen.CPUCodeLibrary, "_unserialize", classmethod(other))
+    monkeypatch.setattr(codegen.CPUCodeLibrary, "_get_module_for_linking",
+                        loading._ORIGINAL_LINKING)
+    monkeypatch.setattr(loading, "_ORIGINAL_UNSERIALIZE", other)
+    assert not loading.parse_bitcode_when_linked()
+    assert codegen.CPUCodeLibrary._get_module_for_linking is loading._ORIGINAL_LINKING
