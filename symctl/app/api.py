@@ -22,11 +22,10 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from symctl.app.batch import BatchReport, run_batch
 from symctl.errors import BadInput, Issue, ProblemError
 from symctl.files import read_head
 from symctl.model.grid import count_of
@@ -40,9 +39,11 @@ from symctl.spec.expand import load_problem as _load_flat
 from symctl.spec.expand import load_problem_data
 from symctl.use.controller import HDF5_SIGNATURE, Controller, load_controller
 from symctl.use.export import export
-from symctl.use.plant import Plant, PlantDynamics, load_plant
-from symctl.use.simulate import SimulationResult, check_simulation, initial_states
-from symctl.use.simulate import simulate as _simulate
+
+if TYPE_CHECKING:  # imported by the functions that use them: `compare` needs neither
+    from symctl.app.batch import BatchReport
+    from symctl.use.plant import Plant
+    from symctl.use.simulate import SimulationResult
 
 __all__ = [
     "BatchReport",
@@ -330,6 +331,10 @@ def simulate(controller: Controller, x0: Any = None, *, runs: int | None = None,
     -------
     SimulationResult: states, inputs, per run ``fail_step`` (-1 if it stayed) and ``reason``.
     """
+    from symctl.use.plant import PlantDynamics, load_plant
+    from symctl.use.simulate import check_simulation, initial_states
+    from symctl.use.simulate import simulate as _simulate
+
     mode = check_simulation(controller, steps, policy, disturbance)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     if x0 is not None and runs is not None:
@@ -365,4 +370,15 @@ def plot(source: Controller | str | Path, out: str | Path, *, subsystem: int = 0
 
 def batch(paths: Sequence[str | Path], jobs: int = 1) -> BatchReport:
     """`compare` on every problem file and check its `expect:` block (`symctl batch`)."""
+    from symctl.app.batch import run_batch
+
     return run_batch([str(p) for p in paths], jobs)
+
+
+def __getattr__(name: str) -> Any:
+    """`BatchReport`, named in ``__all__``, from its module when asked for."""
+    if name == "BatchReport":
+        from symctl.app.batch import BatchReport
+
+        return BatchReport
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,9 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from symctl.app import api
 from symctl.app.api import CheckReport, CompareReport, Source, SubsystemSize, as_problem, select
-from symctl.app.batch import BatchReport, batch_json, batch_points, junit_xml, run_batch
 from symctl.app.cluster import SCHEDULER_ENV, choose_cluster
-from symctl.app.decompose import DecomposeReport, find_decompositions
 from symctl.bigint import unlimited_digits
 from symctl.errors import BadInput, FormatError, Issue, ProblemError
 from symctl.files import check_output, refuse_inputs, write_text
@@ -27,6 +25,8 @@ from symctl.model.problem import Problem
 from symctl.pipeline.run import DecompositionResult, Progress, composed_domain_size, no_progress
 
 if TYPE_CHECKING:  # the jobs import what they use when they run: start-up stays light
+    from symctl.app.batch import BatchReport
+    from symctl.app.decompose import DecomposeReport
     from symctl.io.hdf5 import StoredFile
     from symctl.use.export import Exported
     from symctl.use.plot import PlotInfo
@@ -356,6 +356,8 @@ def batch_job(problems: list[str | Path], *, json_out: str | Path | None = None,
         check_output(json_out, "--json")
     if junit is not None:
         check_output(junit, "--junit")
+    from symctl.app.batch import batch_json, batch_points, junit_xml, run_batch
+
     paths = [str(p) for p in problems]
     batch_points(paths, sweep)
     cluster = choose_cluster(scheduler, workers)
@@ -399,4 +401,6 @@ def init_job(name: str, output: str | Path | None = None, *, force: bool = False
 def decompose_job(source: Problem | str | Path, **options: Any) -> DecomposeReport:
     """`symctl decompose`: candidate decompositions, their cost and, with ``run=True``,
     their results (the options of `symctl.app.decompose.find_decompositions`)."""
+    from symctl.app.decompose import find_decompositions
+
     return find_decompositions(source, **options)

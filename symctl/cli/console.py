@@ -30,14 +30,14 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
-from symctl.app.batch import ERROR, FAIL, PASS, UNCHECKED, BatchReport
-from symctl.app.decompose import DecomposeReport
 from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written, json_text
 from symctl.bigint import short
 from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
 
-if TYPE_CHECKING:  # only for annotations: the use layer is imported by the jobs that need it
+if TYPE_CHECKING:  # only for annotations: what a command does not run is not imported
+    from symctl.app.batch import BatchReport
+    from symctl.app.decompose import DecomposeReport
     from symctl.use.export import Exported
     from symctl.use.plot import PlotInfo
 
@@ -372,6 +372,8 @@ def show_plot(info: PlotInfo) -> None:
 
 def show_batch(report: BatchReport) -> None:
     """One row per problem x decomposition, then a readable diff for each failure."""
+    from symctl.app.batch import ERROR, FAIL, PASS, UNCHECKED
+
     t = _table(f"symctl batch: {len(report.files)} problem files")
     for col in ("problem", "decomposition", "|dom C_c|", "seconds", "result"):
         t.add_column(col, justify="right" if col in ("|dom C_c|", "seconds") else "left",

@@ -157,7 +157,7 @@ def test_batch_jobs_must_be_positive(ring3_file, monkeypatch):
 
 def test_batch_outputs_are_checked_first_and_written_whole(ring3_file, tmp_path, monkeypatch):
     with monkeypatch.context() as m:
-        m.setattr("symctl.app.jobs.run_batch", _never("run_batch"))
+        m.setattr("symctl.app.batch.run_batch", _never("run_batch"))
         for option, kwargs in (("--json", {"json_out": tmp_path}), ("--junit", {"junit": tmp_path})):
             with pytest.raises(BadInput, match=re.escape(f"{option} {tmp_path}: is a directory")):
                 jobs.batch_job([ring3_file], **kwargs)

@@ -68,7 +68,7 @@ def test_a_cluster_and_jobs_exclude_each_other(monkeypatch):
         jobs.batch_job([CASE1], jobs=2, workers=2)
     monkeypatch.setenv(SCHEDULER_ENV, "tcp://127.0.0.1:1")    # the variable is only a default
     seen = []
-    monkeypatch.setattr(jobs, "run_batch", lambda paths, n, **kw: seen.append(n) or "ran")
+    monkeypatch.setattr("symctl.app.batch.run_batch", lambda paths, n, **kw: seen.append(n) or "ran")
     assert jobs.batch_job([CASE1], jobs=2) == "ran" and seen == [2]
 
 

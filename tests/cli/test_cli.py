@@ -179,12 +179,16 @@ def test_help_has_an_example(command):
 
 
 def test_python_dash_m_symctl(monkeypatch, capsys):
-    """`python -m symctl` (symctl/__main__.py), run in-process."""
+    """`python -m symctl` (symctl/__main__.py), run in-process. Its fast exit would end the
+    test process whenever no foreign thread runs (`tests/cli/test_exit.py` tests it), so it
+    is recorded instead."""
+    left = []
+    monkeypatch.setattr("symctl.cli.app._leave", left.append)
     monkeypatch.setattr(sys, "argv", ["symctl", "--help"])
     with pytest.raises(SystemExit) as exc:
         runpy.run_module("symctl", run_name="__main__")
     out = capsys.readouterr().out
-    assert exc.value.code in (0, None), out
+    assert exc.value.code in (0, None) and left == [exc.value.code], out
     assert "Example:" in out
     assert all(c in out for c in COMMANDS)
 
