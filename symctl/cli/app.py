@@ -83,32 +83,38 @@ WorkersOpt = Annotated[int | None, typer.Option(
     "symctl[distributed]).")]
 
 
+def _console() -> Any:
+    """`symctl.cli.console`, imported when there is something to render: a run that prints
+    JSON or nothing does without rich."""
+    from symctl.cli import console
+
+    return console
+
+
 def _guard(fn: F) -> F:
     """Turn user errors into a clear message and exit 2; anything else into exit 1."""
 
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        from symctl.cli import console
-
         try:
             return fn(*args, **kwargs)
         except ProblemError as exc:
-            console.show_problem_error(exc)
+            _console().show_problem_error(exc)
             raise typer.Exit(2) from None
         except (BadInput, FormatError, ResourceError) as exc:
-            console.show_error(str(exc))
+            _console().show_error(str(exc))
             raise typer.Exit(2) from None
         except typer.Exit:
             raise
         except KeyboardInterrupt:
-            console.show_error("interrupted; no output file was written (outputs are renamed "
-                               "into place only when complete)")
+            _console().show_error("interrupted; no output file was written (outputs are "
+                                  "renamed into place only when complete)")
             raise typer.Exit(130) from None
         except Exception as exc:
             if os.environ.get("SYMCTL_DEBUG"):
                 raise
-            console.show_error(f"internal error: {type(exc).__name__}: {exc} "
-                               "(set SYMCTL_DEBUG=1 for a traceback; please report it)")
+            _console().show_error(f"internal error: {type(exc).__name__}: {exc} "
+                                  "(set SYMCTL_DEBUG=1 for a traceback; please report it)")
             raise typer.Exit(1) from None
 
     return cast(F, wrapper)
@@ -156,9 +162,9 @@ def abstract(problem: ProblemArg, decomposition: DecompOpt = None,
     Example: symctl abstract problems/paper_case1.yaml -d overlapping -o case1.abs.h5
     """
     from symctl.app.jobs import abstract_job
-    from symctl.cli import console
+    from symctl.cli import console, plain
 
-    with console.progress_bars(quiet) as bar:
+    with plain.progress_bars(quiet) as bar:
         written = abstract_job(problem, decomposition, output, cells=cells, values=values,
                                progress=bar, force=force)
     console.show_written(written)
@@ -184,9 +190,9 @@ def synthesize(source: Annotated[Path, typer.Argument(
     Example: symctl synthesize problems/paper_case1.yaml -d overlapping -o case1.ctl.h5
     """
     from symctl.app.jobs import synthesize_job
-    from symctl.cli import console
+    from symctl.cli import console, plain
 
-    with console.progress_bars(quiet) as bar:
+    with plain.progress_bars(quiet) as bar:
         written = synthesize_job(source, decomposition, output, cells=cells, values=values,
                                  progress=bar, force=force, scheduler=scheduler,
                                  workers=workers)
@@ -211,15 +217,17 @@ def compare(problem: ProblemArg, decomposition: DecompOpt = None, cells: CellsOp
     Example: symctl compare problems/paper_case1_matrix_order.yaml --cells 20 --values 4
     """
     from symctl.app.jobs import compare_job, compare_json
-    from symctl.cli import console
+    from symctl.cli import plain
 
-    with console.progress_bars(quiet or as_json) as bar:
+    with plain.progress_bars(quiet or as_json) as bar:
         report = compare_job(problem, decomposition, cells=cells, values=values, progress=bar,
                              force=force, checks=not no_checks, scheduler=scheduler,
                              workers=workers)
     if as_json:
-        console.show_json(compare_json(report))
+        plain.show_json(compare_json(report))
     else:
+        from symctl.cli import console
+
         console.show_compare(report)
 
 
@@ -267,17 +275,19 @@ def decompose(
     """
     from symctl.app.decompose import decompose_json
     from symctl.app.jobs import decompose_job
-    from symctl.cli import console
+    from symctl.cli import plain
 
-    with console.progress_bars(quiet or as_json) as bar:
+    with plain.progress_bars(quiet or as_json) as bar:
         report = decompose_job(problem, overlap=overlap, budget=budget, group=group,
                                shared_inputs=shared_inputs, run=run_, jobs=jobs, output=output,
                                pick=pick, show_graph=graph, graph_picture=graph_png,
                                cells=cells, values=values, force=force, progress=bar,
                                scheduler=scheduler, workers=workers)
     if as_json:
-        console.show_json(decompose_json(report))
+        plain.show_json(decompose_json(report))
     else:
+        from symctl.cli import console
+
         console.show_decompose(report)
 
 
@@ -401,15 +411,17 @@ def batch_cmd(
     """
     from symctl.app.batch import batch_json
     from symctl.app.jobs import STDOUT, batch_job
-    from symctl.cli import console
+    from symctl.cli import plain
 
     to_stdout = json_out is not None and str(json_out) == STDOUT
-    with console.progress_bars(quiet or to_stdout) as bar:
+    with plain.progress_bars(quiet or to_stdout) as bar:
         report = batch_job(list(problems), json_out=json_out, junit=junit, jobs=jobs,
                            sweep=sweep, scheduler=scheduler, workers=workers, progress=bar)
     if to_stdout:
-        console.show_json(batch_json(report))
+        plain.show_json(batch_json(report))
     else:
+        from symctl.cli import console
+
         console.show_batch(report)
     if not report.ok:
         raise typer.Exit(1)
@@ -459,9 +471,9 @@ def schema_cmd() -> None:
     Example: symctl schema > symctl.schema.json
     """
     from symctl.app.jobs import schema_job
-    from symctl.cli import console
+    from symctl.cli import plain
 
-    console.show_json(schema_job(), indent=True)
+    plain.show_json(schema_job(), indent=True)
 
 
 @app.command("init", cls=_Command, short_help=SUMMARY["init"])

@@ -1,6 +1,7 @@
-"""Rendering with rich: tables for every command's result, errors, JSON, progress bars.
+"""Rendering with rich: tables for every command's result, errors, progress bars.
 
-This is the one module that prints (`symctl.cli.app` renders through it).  Progress
+This is the one module that renders (`symctl.cli.app` prints through it; JSON, and the
+choice whether to draw bars, go through `symctl.cli.plain`, which imports no rich).  Progress
 goes to stderr and only when stdout is a terminal (and not --quiet), so piped output
 stays clean.  Every user string (names, labels, paths, messages) is printed as plain text:
 either with ``markup=False`` or through `rich.markup.escape`, so that ``[/]`` cannot crash
@@ -30,7 +31,7 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
-from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written, json_text
+from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written
 from symctl.bigint import short
 from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
@@ -61,32 +62,20 @@ def show_error(message: str) -> None:
     err.print(message, markup=False)
 
 
-def show_json(data: object, indent: bool = False) -> None:
-    """JSON on stdout, nothing else (for pipes): one line, or indented (`indent`)."""
-    if indent:
-        import json
-
-        sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
-    else:
-        sys.stdout.write(json_text(data))
-
-
 @contextmanager
-def progress_bars(quiet: bool) -> Iterator[Callable[[str, int, int], None]]:
-    """A progress callback (step, done, total) drawing one bar per step."""
-    if quiet or not sys.stdout.isatty():
-        yield lambda step, done, total: None
-        return
-    bars = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TimeElapsedColumn(), console=err, transient=True)
+def bars() -> Iterator[Callable[[str, int, int], None]]:
+    """A progress callback (step, done, total) drawing one bar per step on stderr (through
+    `symctl.cli.plain.progress_bars`, which decides whether to draw any)."""
+    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TimeElapsedColumn(), console=err, transient=True)
     tasks: dict[str, TaskID] = {}
 
     def update(step: str, done: int, total: int) -> None:
         if step not in tasks:
-            tasks[step] = bars.add_task(escape(step), total=total)
-        bars.update(tasks[step], completed=done)
+            tasks[step] = progress.add_task(escape(step), total=total)
+        progress.update(tasks[step], completed=done)
 
-    with bars:
+    with progress:
         yield update
 
 

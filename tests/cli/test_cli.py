@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import runpy
+import subprocess
 import sys
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from typer.testing import CliRunner
 from symctl.cli.app import app
 from symctl.errors import BadInput
 
-from conftest import DECREASING2, PROBLEMS, RING3
+from conftest import DECREASING2, PROBLEMS, RING3, ROOT
 
 runner = CliRunner()
 CASE1 = PROBLEMS / "paper_case1.yaml"
@@ -160,6 +161,26 @@ def test_compare_json_with_chosen_decompositions(tiny):
     assert r.exit_code == 0, r.output
     data = json.loads(r.stdout)
     assert [d["name"] for d in data["decompositions"]] == ["overlapping", "centralized"]
+
+
+NOT_RUN = ("rich", "symctl.app.batch", "symctl.app.decompose", "symctl.use.simulate", "h5py")
+
+
+@pytest.mark.parametrize("as_json", [True, False])
+def test_compare_imports_only_what_it_runs(as_json, tiny):
+    """A JSON `compare` imports neither rich nor the modules of the commands it does not
+    run (a table needs rich, and nothing else of them). Read from ``-X importtime``: the
+    fast exit leaves no teardown to inspect."""
+    args = ["compare", str(tiny["ring3"]), "--no-checks", *(["--json"] if as_json else [])]
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "symctl", *args],
+                          cwd=ROOT, capture_output=True, text=True, check=True)
+    imported = {line.rsplit("|", 1)[1].strip() for line in done.stderr.splitlines()
+                if line.startswith("import time:")}
+    assert {m for m in NOT_RUN if m in imported} == (set() if as_json else {"rich"})
+    if as_json:  # the same result as in-process
+        inside = json.loads(run(*args).stdout)["decompositions"]
+        assert [d["domain"] for d in json.loads(done.stdout)["decompositions"]] == [
+            d["domain"] for d in inside]
 
 
 # --- help ---------------------------------------------------------------------------------------
