@@ -23,6 +23,7 @@ reference figures measured for the issues.
 from __future__ import annotations
 
 import argparse
+import compileall
 import contextlib
 import json
 import os
@@ -402,6 +403,10 @@ def main() -> None:
     ap.add_argument("--paper", action="store_true", help="also the paper's Table 3 rows")
     ap.add_argument("--out", default=str(ROOT / "bench" / "scots.json"))
     args = ap.parse_args()
+    # bytecode for every module, as an installed package has it: where the environment sets
+    # PYTHONDONTWRITEBYTECODE, each measured process would compile the modules of an editable
+    # checkout from source (this machine's sandbox sets it)
+    compileall.compile_dir(ROOT / "symctl", quiet=1)
     rows = []
     for name, fn in cases(args.quick):
         if args.only not in name:
