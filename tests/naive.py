@@ -200,6 +200,14 @@ def naive_longest_usable(t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
             for a, b in zip(first, last, strict=True)]
 
 
+def naive_any_outside(t_lo: np.ndarray, t_hi: np.ndarray, first: int, stop: int,
+                      n: int) -> bool:
+    """Some t in first..stop-1 has a nonempty range not inside 0..n-1
+    (`symctl.kernels.abstraction._any_outside`)."""
+    return any(int(t_lo[t]) <= int(t_hi[t]) and (int(t_lo[t]) < 0 or int(t_hi[t]) >= n)
+               for t in range(first, stop))
+
+
 def _box_cells(box: Box, shape: np.ndarray) -> list[int]:
     """The flat (C-order) cells of a box."""
     return [flat_index(s, [int(n) for n in shape])

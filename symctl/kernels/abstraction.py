@@ -51,6 +51,7 @@ from symctl.kernels.threads import (
     chunk_kernel,
     chunks,
     run_chunks,
+    runtime_free,
     scratch,
     split,
     threads_for,
@@ -420,10 +421,21 @@ def check_tables(shape: Shape, tables: RowTables) -> tuple[npt.NDArray[np.int64]
     if d and top.max() >= t_lo.size:
         raise ValueError(f"row tables of {t_lo.size} entries are read up to index {top.max()}")
     for k in range(d):
-        lo, hi = t_lo[tab_off[k]:top[k] + 1], t_hi[tab_off[k]:top[k] + 1]
-        if not ((lo > hi) | ((lo >= 0) & (hi < shape[k]))).all():
+        if _any_outside(t_lo, t_hi, tab_off[k], top[k] + 1, shape[k]):
             raise ValueError(f"row table {k} has a successor range outside 0..{shape[k] - 1}")
     return shape, RowTables(t_lo, t_hi, t_out, tab_off, x_stride, in_off)
+
+
+@runtime_free
+def _any_outside(t_lo, t_hi, first, stop, n):
+    """Some range t_lo[t] .. t_hi[t], t in first .. stop - 1, is nonempty and not inside
+    0 .. n - 1: one branch-free pass (about 1 ns an entry), where numpy's test made five
+    passes and four temporaries of the table's size (every game checks its tables)."""
+    bad = False
+    for t in range(first, stop):
+        lo, hi = np.int64(t_lo[t]), np.int64(t_hi[t])
+        bad |= (lo <= hi) & ((lo < 0) | (hi >= n))
+    return bad
 
 
 @njit(cache=True, inline="always")

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from symctl.kernels.abstraction import (
     Boxes,
     Grid,
     Reads,
     RowTables,
+    _any_outside,
     check_tables,
     flat_grid,
     materialize,
@@ -22,7 +25,8 @@ from symctl.pipeline.abstract import abstract_subsystem
 from symctl.pipeline.compare import pack
 from symctl.pipeline.run import run_decomposition
 
-from conftest import RING3, compile_text
+from conftest import RING3, compile_text, examples
+from naive import naive_any_outside
 
 
 @pytest.fixture(scope="module")
@@ -151,3 +155,22 @@ def test_compare_wrappers_refuse(ring3_centralized):
     with pytest.raises(ValueError, match="beyond"):
         count_violations(problem.cells, problem.values, packed,
                          packed._replace(allowed_width=packed.allowed_width + 1))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.uint32, np.uint64, np.int16, np.int32,
+                                   np.int64])
+@settings(max_examples=examples(50), deadline=None)
+@given(data=st.data())
+def test_the_range_check_finds_a_range_outside_as_the_naive_twin(dtype, data):
+    """`check_tables`'s one-pass kernel over every index dtype of the tables, signed ones
+    with negative bounds too, against the naive twin."""
+    info = np.iinfo(dtype)
+    size = data.draw(st.integers(0, 40))
+    bound = st.integers(max(info.min, -3), min(info.max, 12))
+    t_lo = np.array(data.draw(st.lists(bound, min_size=size, max_size=size)), dtype=dtype)
+    t_hi = np.array(data.draw(st.lists(bound, min_size=size, max_size=size)), dtype=dtype)
+    first = data.draw(st.integers(0, size))
+    stop = data.draw(st.integers(first, size))
+    n = data.draw(st.integers(1, 12))
+    assert _any_outside(t_lo, t_hi, first, stop, n) is naive_any_outside(
+        t_lo, t_hi, first, stop, n)
