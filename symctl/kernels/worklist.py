@@ -35,7 +35,8 @@ only ~1% smaller: its sweeps remove thin layers).  When even that CSR does not f
 While every usable box is small, the lists hold each pair once, at its box's lowest
 corner, instead of at every cell of its box (`symctl.kernels.corners`): a third of the
 entries on SCOTS's DC-DC grids.  `worklist_bytes` counts the per-cell lists, which bounds
-both.
+both.  Such a CSR costs about two passes over the pairs, so then `safety_game` runs no
+plain sweep first and goes to the unseeded work list (`SWEEPS_FIRST`).
 
 The CSR builder (`alive_pairs`, `predecessor_lists`) also serves the reach attractor
 (`symctl.kernels.attractor`).
@@ -77,12 +78,24 @@ Mask = npt.NDArray[np.bool_]
 
 SWEEPS_FIRST = 1
 """Plain sweeps `safety_game` runs before its full pass (which is the next application of
-the safety operator), see there.  Measured on one thread: paper case 1 (lambda_T = 20, 30)
-converges in 2 applications, so 1 sweep + the full pass finishes it without a CSR (1.0 s
-and 5.5 s, as the sweeps; the unseeded work list takes 5.2 s and 57 s, with a 0.9 GB and
-a 5 GB CSR); SCOTS's DC-DC grid (58 sweeps, 1.4 s) then finishes on the seeded work list
-in 0.16 s (the unseeded one: 0.11 s).  0 plain sweeps would send case 1 to its full CSR;
-each further sweep costs DC-DC ~25 ms and saves it ~1% of the CSR."""
+the safety operator) when some usable box is large, see there.  Measured on one thread:
+paper case 1 (lambda_T = 20, 30) converges in 2 applications, so 1 sweep + the full pass
+finishes it without a CSR (1.0 s and 5.5 s, as the sweeps; the unseeded work list takes
+5.2 s and 57 s, with a 0.9 GB and a 5 GB CSR).  0 plain sweeps would send case 1 to its
+full CSR.
+
+While every usable box is small, the lists hold one entry per pair (`by_corner`), so the
+unseeded CSR costs at most about two passes over the pairs, and the default is no plain
+sweep: on SCOTS's DC-DC grid (58 sweeps) the game took 0.10-0.12 s instead of 0.17-0.29 s
+at eta, 1.8-2.4 s instead of 2.9-4.0 s at eta/4 (both threads, the same minutes; the
+unseeded alive pass tests no box, and no summed-area table is built).  A problem that
+converges at once pays for that CSR instead (roomtemp3: 11 ms instead of 8 ms)."""
+
+
+def by_corner(width: npt.NDArray[np.int64]) -> bool:
+    """Every usable box spans at most `corners.CORNER_WINDOW_MAX` cells (`width` from
+    `longest_ranges`): the predecessor lists then hold each pair once, at its lowest corner."""
+    return int(np.prod(width)) <= corners.CORNER_WINDOW_MAX
 
 
 class GameInfo(NamedTuple):
@@ -462,7 +475,7 @@ def _work_list(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
     n_cells = count.size
     domain = np.empty(n_cells, dtype=np.bool_)
     stack = np.empty(n_cells, dtype=np.int32 if n_cells <= INT32_MAX else np.int64)
-    if int(np.prod(width)) <= corners.CORNER_WINDOW_MAX:
+    if by_corner(width):
         start, pre = predecessor_lists(shape, tables, alive, count, int(count.sum()),
                                        by_corner=True)
         pops = corners.solve_by_corners(start, pre, alive.reshape(-1), count, seed, shape,
@@ -539,12 +552,13 @@ def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
 def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
                 t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
                 parallel: bool | None = None, max_bytes: int | None = None, *,
-                first_sweeps: int = SWEEPS_FIRST) -> tuple[Mask, Mask, GameInfo]:
+                first_sweeps: int | None = None) -> tuple[Mask, Mask, GameInfo]:
     """(allowed[c, v], domain[c], info): C*_sigma and dom(C*_sigma), exactly as
     `safety_fixed_point`, by the fastest of its two methods that fits in memory.
 
-    1. Up to `first_sweeps` plain sweeps (`SWEEPS_FIRST`, measured); if they converge,
-       the allowed table by one pass, as `safety_fixed_point`.
+    1. Up to `first_sweeps` plain sweeps (None: `SWEEPS_FIRST` if some usable box is large,
+       else none; measured, see there); if they converge, the allowed table by one pass,
+       as `safety_fixed_point`.
     2. Else one *full* pass over the pairs of the swept safe set S (every input of every
        cell, with box inside S: `alive_pairs` seeded with S).  It is the next application
        of the safety operator (the cells of S keeping an alive pair) and, at once, the
@@ -558,13 +572,15 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     `sweeps` counts the full pass as one, so with method "sweeps" it is exactly
     `safety_fixed_point`'s count, and `removed` counts the cells of S not in the result.
     """
-    first_sweeps = int(count_arg("first_sweeps", first_sweeps, False) or 0)
+    chosen = count_arg("first_sweeps", first_sweeps, True)
     max_bytes = count_arg("max_bytes", max_bytes, True)
     shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
     entries = 0
     with threads_for(n_cells * n_inputs, parallel):
         width = longest_ranges(shape, tables)
+        default = 0 if by_corner(width) else SWEEPS_FIRST
+        first_sweeps = default if chosen is None else chosen
         safe, sweeps, converged = _sweeps(shape, tables, np.ones(n_cells, dtype=np.bool_),
                                           first_sweeps, width)
         if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):

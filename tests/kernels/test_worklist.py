@@ -22,7 +22,10 @@ from symctl.kernels.worklist import (
     SWEEPS_FIRST,
     GameInfo,
     Tables,
+    by_corner,
+    longest_ranges,
     predecessor_entries,
+    prepared,
     safety_game,
     safety_worklist,
     worklist_bytes,
@@ -110,7 +113,9 @@ def _check_game(args: Tables, want: Result) -> None:
             refused = safety_game(*args, parallel=False, max_bytes=bound, first_sweeps=first)
             _assert_same(refused, want)
             assert refused[2] == GameInfo("sweeps", sweeps, 0, info.entries)
-    assert safety_game(*args)[2].method in {"sweeps", "sweeps+worklist"}
+    shape, tables = prepared(*args)
+    default = 0 if by_corner(longest_ranges(shape, tables)) else SWEEPS_FIRST
+    assert safety_game(*args)[2] == safety_game(*args, first_sweeps=default)[2]
 
 
 @pytest.mark.parametrize("args", _problem_tables())
@@ -127,26 +132,34 @@ def test_worklist_and_game_equal_sweeps_on_problems(args: Tables) -> None:
         _assert_same(safety_game(*args, parallel=False, first_sweeps=1), want)
 
 
-def test_dcdc_takes_the_seeded_worklist() -> None:
-    """SCOTS's DC-DC grid needs many sweeps: the default switches to the work list, seeded, on a
-    smaller CSR, and with too little memory for it sweeps on."""
+def test_dcdc_takes_the_worklist() -> None:
+    """SCOTS's DC-DC grid needs many sweeps and all its boxes are small: the default goes to
+    the work list without a plain sweep (lists by corner); after a sweep it is seeded, on a
+    smaller CSR; with too little memory for that it sweeps on."""
     from symctl.pipeline.abstract import abstract_subsystem
 
     from conftest import bundled
 
     problem = bundled("dcdc_boost.yaml")
     args = _tables(abstract_subsystem(problem, problem.decompositions["centralized"][0]))
+    shape, tables = prepared(*args)
+    assert by_corner(longest_ranges(shape, tables))
     want = _sweeps(args)
     assert want[2] > SWEEPS_FIRST
     got = safety_game(*args)
+    _assert_same(got, want)
+    assert got[2] == GameInfo("worklist", 1, int(want[1].size - want[1].sum()),
+                              predecessor_entries(*args))
+    got = safety_game(*args, first_sweeps=SWEEPS_FIRST)
     _assert_same(got, want)
     info = got[2]
     assert info.method == "sweeps+worklist"
     assert 0 < info.entries < predecessor_entries(*args)
     n_cells, n_inputs = want[0].shape
     need = worklist_bytes(n_cells, n_inputs, info.entries, threads=1)  # cursor rows per thread
-    assert safety_game(*args, parallel=False, max_bytes=need)[2].method == "sweeps+worklist"
-    refused = safety_game(*args, parallel=False, max_bytes=need - 1)
+    assert safety_game(*args, parallel=False, max_bytes=need,
+                       first_sweeps=SWEEPS_FIRST)[2].method == "sweeps+worklist"
+    refused = safety_game(*args, parallel=False, max_bytes=need - 1, first_sweeps=SWEEPS_FIRST)
     _assert_same(refused, want)
     assert refused[2] == GameInfo("sweeps", want[2], 0, info.entries)
     assert info.sweeps == SWEEPS_FIRST + 1
