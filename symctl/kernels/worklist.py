@@ -245,19 +245,20 @@ def input_offsets(in_off: npt.NDArray[np.int64]
 
 
 @chunk_kernel
-def _scatter(j_lo, j_hi, n_chunks, shape, cstr, tables, alive, count, cells, rows, pre, fill,
-             by_corner, scratch):
+def _scatter(j_lo, j_hi, n_chunks, shape, cstr, tables, alive, count, cells, rows, last, pre,
+             fill, by_corner, scratch):
     """For every alive pair p and cell r of its box in `cells` (every cell if empty), or
     only its lowest corner r if `by_corner` (`symctl.kernels.corners`):
-    rows[j, r] += 1 (count pass, fill False) or also pre[rows[j, r]] = p (fill pass); j is
-    the chunk of cells, one per thread (`run_chunks`; ``scratch[j]`` its four vectors of
-    d).  count[c] = alive pairs of c: cells with none are skipped at once (a seeded work
-    list has few cells left)."""
+    row[r] += 1 (count pass, fill False) or also pre[row[r]] = p (fill pass), where row is
+    chunk j's cursor row, rows[j] or, for the last chunk, `last`; j is the chunk of cells,
+    one per thread (`run_chunks`; ``scratch[j]`` its four vectors of d).  count[c] = alive
+    pairs of c: cells with none are skipped at once (a seeded work list has few cells
+    left)."""
     x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
     t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
     d, (n_cells, n_inputs) = shape.size, alive.shape
     for j in range(j_lo, j_hi):
-        row = rows[j]
+        row = rows[j] if j < rows.shape[0] else last
         coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
         for c in range(j * n_cells // n_chunks, (j + 1) * n_cells // n_chunks):
             if count[c] == 0:
@@ -283,16 +284,19 @@ def _scatter(j_lo, j_hi, n_chunks, shape, cstr, tables, alive, count, cells, row
 
 
 @runtime_free
-def _prefix(rows, start):
-    """start[r] = first entry of pre[r]; rows[j, r] becomes chunk j's cursor into it."""
+def _prefix(rows, last):
+    """The count pass's counts rows[j, r] and last[r] (the last chunk's) become each chunk's
+    cursor into pre[r]: its first entry there.  The last chunk's segment ends pre[r], so
+    its cursor ends the fill pass at the first entry of pre[r + 1]."""
     acc = np.int64(0)
-    for r in range(rows.shape[1]):
-        start[r] = acc
+    for r in range(last.size):
         for j in range(rows.shape[0]):
             k = rows[j, r]
             rows[j, r] = acc
             acc += k
-    start[rows.shape[1]] = acc
+        k = last[r]
+        last[r] = acc
+        acc += k
 
 
 @runtime_free
@@ -414,7 +418,8 @@ def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Ma
                   cells: Mask = ALL_CELLS, by_corner: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """The CSR (start, pre) of the alive pairs (count[c] of them at cell c), listed at the
     cells of their boxes that are in `cells` (`entries` of them; every cell if empty):
-    count pass, prefix sum, fill pass.  `pre` is int32 while the pair numbers fit, else
+    count pass, prefix sum, fill pass; the last chunk's cursors are `start` itself (one
+    cursor row less: 41 MB at eta/4).  `pre` is int32 while the pair numbers fit, else
     int64 (as `worklist_bytes` counts), and so are `start` and the cursors while the
     entries fit (on SCOTS's DC-DC grid at eta/4 the int64 ones held 123 MB more).  With
     `by_corner`, each pair is listed once, at its box's lowest corner (`entries` is then the
@@ -423,15 +428,16 @@ def predecessor_lists(shape: npt.NDArray[np.int64], tables: RowTables, alive: Ma
     cstr = c_strides(shape)
     position = np.int64 if entries > INT32_MAX else np.int32
     n_chunks = threads()  # a cursor row of n_cells per chunk: no more chunks than threads
-    rows = np.zeros((n_chunks, n_cells), dtype=position)
+    start = np.zeros(n_cells + 1, dtype=position)
+    last = start[1:]  # the last chunk's cursors end the fill at start[r + 1] (`_prefix`)
+    rows = np.zeros((n_chunks - 1, n_cells), dtype=position)
     pre = np.empty(entries, dtype=np.int64 if n_cells * n_inputs > INT32_MAX else np.int32)
-    start = np.empty(n_cells + 1, dtype=position)
     vectors = scratch(n_chunks, (4, shape.size), np.int64)
     for fill in (False, True):  # count pass, prefix sum, fill pass
-        run_chunks(_scatter, n_chunks, shape, cstr, tables, alive, count, cells, rows, pre,
-                   fill, by_corner, vectors)
+        run_chunks(_scatter, n_chunks, shape, cstr, tables, alive, count, cells, rows, last,
+                   pre, fill, by_corner, vectors)
         if not fill:
-            _prefix(rows, start)
+            _prefix(rows, last)
     return start, pre
 
 
@@ -471,21 +477,28 @@ def _work_list(shape: npt.NDArray[np.int64], tables: RowTables, alive: Mask,
     """(domain, pops) of the work list from the alive pairs (killed in place): over
     predecessor lists by corner while every box is small (`symctl.kernels.corners`; one
     entry per pair, instead of `entries`, one per transition), else by cell; `width` is
-    `longest_ranges`."""
+    `longest_ranges`.  The result and the stack are allocated once the lists are built:
+    the builder's cursor rows are freed by then (51 MB less at the peak at eta/4)."""
     n_cells = count.size
-    domain = np.empty(n_cells, dtype=np.bool_)
-    stack = np.empty(n_cells, dtype=np.int32 if n_cells <= INT32_MAX else np.int64)
     if by_corner(width):
         start, pre = predecessor_lists(shape, tables, alive, count, int(count.sum()),
                                        by_corner=True)
+        domain, stack = _solver_arrays(n_cells)
         pops = corners.solve_by_corners(start, pre, alive.reshape(-1), count, seed, shape,
                                         c_strides(shape), tables,
                                         np.maximum(width, 1),  # 0: no usable pair
                                         domain, stack, np.empty((4, shape.size), np.int64))
     else:
         start, pre = predecessor_lists(shape, tables, alive, count, entries)
+        domain, stack = _solver_arrays(n_cells)
         pops = _solve(start, pre, alive.reshape(-1), count, seed, domain, stack)
     return domain, int(pops)
+
+
+def _solver_arrays(n_cells: int) -> tuple[Mask, np.ndarray]:
+    """The work list's result (safe flags) and its stack of cells (int32 while they fit)."""
+    return (np.empty(n_cells, dtype=np.bool_),
+            np.empty(n_cells, dtype=np.int32 if n_cells <= INT32_MAX else np.int64))
 
 
 def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
@@ -504,14 +517,14 @@ def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
 
 def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
     """Peak extra memory of `safety_worklist` beyond its result: the CSR (int32 entries while
-    n_cells * n_inputs fits, else int64), its starts and the per-thread cursors (int32 while
-    the entries fit, else int64), the int32 counts, the stack (int32 while the cells fit)
-    and the safe flags."""
+    n_cells * n_inputs fits, else int64), its starts and the cursors of every thread but
+    the last, whose are the starts (int32 while the entries fit, else int64), the int32
+    counts, the stack (int32 while the cells fit) and the safe flags."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8
     stack = 4 if n_cells <= INT32_MAX else 8
-    return entries * item + position * n_cells * (threads + 1) + (4 + stack + 1) * n_cells
+    return entries * item + position * (n_cells * threads + 1) + (4 + stack + 1) * n_cells
 
 
 def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
@@ -581,8 +594,9 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
         width = longest_ranges(shape, tables)
         default = 0 if by_corner(width) else SWEEPS_FIRST
         first_sweeps = default if chosen is None else chosen
-        safe, sweeps, converged = _sweeps(shape, tables, np.ones(n_cells, dtype=np.bool_),
-                                          first_sweeps, width)
+        safe, sweeps, converged = np.ones(n_cells, dtype=np.bool_), 0, False
+        if first_sweeps:
+            safe, sweeps, converged = _sweeps(shape, tables, safe, first_sweeps, width)
         if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):
             seed = safe if sweeps else ALL_CELLS  # unseeded: every box lies in the grid, no test
             alive, count, entries = alive_pairs(shape, tables, seed, seed, width)

@@ -219,7 +219,7 @@ def test_the_symbol_table_lists_what_the_bitcode_defines():
     libraries = [next(iter(_clipped_sum.overloads.values())).library, _halved._library]
     shape = np.array([2, 3])
     for kernel, args in (
-            (_prefix, (np.ones((2, 4), np.int64), np.empty(5, np.int64))),
+            (_prefix, (np.ones((1, 4), np.int64), np.ones(4, np.int64))),
             (_fill_summed_area, (np.ones(6, np.bool_), shape, shape + 1, np.array([4, 1]),
                                  np.zeros(12, np.int32), np.zeros(2, np.int64)))):
         fresh = njit(kernel.py_func)  # compiled here, not read from the cache

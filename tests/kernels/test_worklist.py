@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from symctl.kernels.synthesis import safety_fixed_point
 from symctl.kernels.worklist import (
+    ALL_CELLS,
     SWEEPS_FIRST,
     GameInfo,
     Tables,
@@ -378,3 +379,35 @@ def test_one_sweep_is_one_application_of_the_safety_operator(
     assert sweeps == 1
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(keep, want)
+
+
+@pytest.mark.parametrize("parallel", [False, True], ids=["one-thread", "all-threads"])
+@pytest.mark.parametrize("corner", [False, True], ids=["by-cell", "by-corner"])
+@settings(max_examples=examples(60), deadline=None)
+@given(args=factored_tables())
+def test_the_predecessor_lists_are_the_naive_ones_sorted_by_pair(
+        args: Tables, corner: bool, parallel: bool) -> None:
+    """pre[start[r]:start[r + 1]] lists, in increasing order, the usable pairs whose box
+    holds cell r (or has its lowest corner at r): built naively from the explicit boxes,
+    whatever the number of threads (the last chunk's cursors are the starts themselves)."""
+    from symctl.kernels.threads import threads_for
+    from symctl.kernels.worklist import alive_pairs, predecessor_lists
+
+    from naive import _box_cells
+
+    shape, tables = prepared(*args)
+    n_cells = int(np.prod(shape))
+    lists: list[list[int]] = [[] for _ in range(n_cells)]
+    n_inputs = tables.in_off.shape[0]
+    for (c, v), (box, out) in sorted(naive_table_pairs(*args).items()):
+        if not out and box is not None:
+            cells = _box_cells(box, shape)
+            for r in cells[:1] if corner else cells:
+                lists[r].append(c * n_inputs + v)
+    with threads_for(0, parallel):
+        alive, count, entries = alive_pairs(shape, tables, ALL_CELLS, ALL_CELLS)
+        start, pre = predecessor_lists(shape, tables, alive, count,
+                                       int(count.sum()) if corner else entries,
+                                       by_corner=corner)
+    assert start.tolist() == np.cumsum([0] + [len(x) for x in lists]).tolist()
+    assert pre.tolist() == [p for x in lists for p in x]
