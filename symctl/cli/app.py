@@ -12,6 +12,7 @@ when it builds the command line, and string annotations cost it an ``eval`` each
 of every run, against 4 ms).
 """
 
+import gc
 import os
 import re
 from collections.abc import Callable
@@ -85,6 +86,27 @@ WorkersOpt = Annotated[int | None, typer.Option(
     "symctl[distributed]).")]
 
 
+_PAUSED: set[str] = set()
+"""Holds "start-up" while `main` keeps the garbage collector paused."""
+
+
+def _resume() -> None:
+    """Resume the collector paused by `main`, after moving every object now alive to its
+    permanent generation (`gc.freeze`): the imported modules' objects, which later
+    collections would otherwise traverse again."""
+    if _PAUSED:
+        _PAUSED.clear()
+        gc.freeze()
+        gc.enable()
+
+
+def _imported() -> None:
+    """Import the library every command runs (`symctl.app.jobs`), then `_resume`."""
+    import symctl.app.jobs  # noqa: F401
+
+    _resume()
+
+
 def _console() -> Any:
     """`symctl.cli.console`, imported when there is something to render: a run that prints
     JSON or nothing does without rich."""
@@ -99,6 +121,7 @@ def _guard(fn: F) -> F:
     @wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
+            _imported()
             return fn(*args, **kwargs)
         except ProblemError as exc:
             _console().show_problem_error(exc)
@@ -503,12 +526,22 @@ def main() -> None:
     A finished command leaves without the interpreter's teardown (0.15-0.2 s after a run
     that loaded Numba): once the command has returned, its outputs are written, closed and
     renamed, so `_leave` flushes the standard streams, runs the exit handlers and ends the
-    process.  It falls back to the normal exit wherever that might lose something."""
+    process.  It falls back to the normal exit wherever that might lose something.
+
+    Python's cyclic garbage collector is paused until the library is imported (`_imported`):
+    importing it creates some 10^6 objects that live as long as the process, and the
+    collections their allocations trigger traversed them again and again, 160 collections
+    and 30-60 ms of a short run, finding nothing to free."""
+    if gc.isenabled():
+        gc.disable()
+        _PAUSED.add("start-up")
     try:
         app()
     except SystemExit as done:
         _leave(done.code)
         raise
+    finally:
+        _resume()
 
 
 def _leave(code: object) -> None:

@@ -6,6 +6,7 @@ Bad problem files are covered one by one in `test_spec.py`.
 
 from __future__ import annotations
 
+import gc
 import json
 import runpy
 import subprocess
@@ -210,6 +211,7 @@ def test_python_dash_m_symctl(monkeypatch, capsys):
         runpy.run_module("symctl", run_name="__main__")
     out = capsys.readouterr().out
     assert exc.value.code in (0, None) and left == [exc.value.code], out
+    assert gc.isenabled()  # paused by main for its start-up, and resumed on the way out
     assert "Example:" in out
     assert all(c in out for c in COMMANDS)
 

@@ -100,3 +100,40 @@ def test_anyone_elses_thread_takes_the_normal_exit(tmp_path):
     done, marks = _child(tmp_path, "daemon", "--version")
     assert done.returncode == 0, done.stderr
     assert marks == ["teardown", "handler"]
+
+
+COLLECTOR = """
+import atexit, gc, sys
+from pathlib import Path
+marks = Path(sys.argv[1])
+seen = {"before": 0, "importing": 0, "after": 0}
+phase = ["before"]
+def count(stage, info):
+    if stage == "start":
+        importing = phase[0] == "main" and "symctl.app.jobs" not in sys.modules
+        seen["importing" if importing else phase[0] if phase[0] != "main" else "after"] += 1
+gc.callbacks.append(count)
+atexit.register(lambda: marks.write_text(
+    f"{seen['importing']} {int(seen['after'] > 0)} {int(gc.isenabled())} "
+    f"{int(gc.get_freeze_count() > 0)}"))
+sys.argv = ["symctl", *sys.argv[2:]]
+from symctl.cli.app import main
+phase[0] = "main"
+main()
+"""
+
+
+def test_the_collector_is_paused_while_the_library_is_imported(tmp_path):
+    """No collection runs between the start of `main` and the import of the library (some
+    160 of them did, 30-60 ms); then the imported objects are frozen and it runs again."""
+    problem = tmp_path / "ring3.yaml"
+    problem.write_text(RING3)
+    marks = tmp_path / "marks.txt"
+    done = subprocess.run([sys.executable, "-c", COLLECTOR, str(marks), "compare", str(problem),
+                           "--no-checks", "--json"], capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["decompositions"]
+    importing, collected_after, enabled, frozen = map(int, marks.read_text().split())
+    assert importing == 0 and enabled and frozen
+    assert collected_after  # the collector did resume
