@@ -36,7 +36,7 @@ While every usable box is small, the lists hold each pair once, at its box's low
 corner, instead of at every cell of its box (`symctl.kernels.corners`): a third of the
 entries on SCOTS's DC-DC grids.  `worklist_bytes` counts the per-cell lists, which bounds
 both.  Such a CSR costs about two passes over the pairs, so then `safety_game` runs no
-plain sweep first and goes to the unseeded work list (`SWEEPS_FIRST`).
+plain sweep first on a large grid and goes to the unseeded work list (`SWEEPS_FIRST`).
 
 The CSR builder (`alive_pairs`, `predecessor_lists`) also serves the reach attractor
 (`symctl.kernels.attractor`).
@@ -85,11 +85,23 @@ finishes it without a CSR (1.0 s and 5.5 s, as the sweeps; the unseeded work lis
 full CSR.
 
 While every usable box is small, the lists hold one entry per pair (`by_corner`), so the
-unseeded CSR costs at most about two passes over the pairs, and the default is no plain
-sweep: on SCOTS's DC-DC grid (58 sweeps) the game took 0.10-0.12 s instead of 0.17-0.29 s
-at eta, 1.8-2.4 s instead of 2.9-4.0 s at eta/4 (both threads, the same minutes; the
-unseeded alive pass tests no box, and no summed-area table is built).  A problem that
-converges at once pays for that CSR instead (roomtemp3: 11 ms instead of 8 ms)."""
+unseeded CSR costs at most about two passes over the pairs, and on `WORKLIST_FIRST_PAIRS`
+pairs or more the default is no plain sweep: on SCOTS's DC-DC grid (58 sweeps) the game
+took 0.10-0.12 s instead of 0.17-0.29 s at eta, 1.8-2.4 s instead of 2.9-4.0 s at eta/4
+(both threads, the same minutes; the unseeded alive pass tests no box, and no summed-area
+table is built)."""
+
+WORKLIST_FIRST_PAIRS = 500_000
+"""Pairs from which `safety_game` skips the plain sweep while every box is small.  Below,
+a sweep costs little, and a problem converging in two applications never builds the CSR:
+roomtemp3 (288,000 pairs) takes 8 ms so against 11 ms without the sweep, and the small
+subsystems of paper case 1 never need the work list's kernels, which a first run would
+compile (0.8 s more on an empty cache)."""
+
+
+def many_pairs(n_cells: int, n_inputs: int) -> bool:
+    """Enough pairs to go to the work list without a plain sweep (`WORKLIST_FIRST_PAIRS`)."""
+    return n_cells * n_inputs >= WORKLIST_FIRST_PAIRS
 
 
 def by_corner(width: npt.NDArray[np.int64]) -> bool:
@@ -569,9 +581,9 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     """(allowed[c, v], domain[c], info): C*_sigma and dom(C*_sigma), exactly as
     `safety_fixed_point`, by the fastest of its two methods that fits in memory.
 
-    1. Up to `first_sweeps` plain sweeps (None: `SWEEPS_FIRST` if some usable box is large,
-       else none; measured, see there); if they converge, the allowed table by one pass,
-       as `safety_fixed_point`.
+    1. Up to `first_sweeps` plain sweeps (None: none if every usable box is small and there
+       are `WORKLIST_FIRST_PAIRS` pairs or more, else `SWEEPS_FIRST`; measured, see there);
+       if they converge, the allowed table by one pass, as `safety_fixed_point`.
     2. Else one *full* pass over the pairs of the swept safe set S (every input of every
        cell, with box inside S: `alive_pairs` seeded with S).  It is the next application
        of the safety operator (the cells of S keeping an alive pair) and, at once, the
@@ -592,7 +604,7 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
     entries = 0
     with threads_for(n_cells * n_inputs, parallel):
         width = longest_ranges(shape, tables)
-        default = 0 if by_corner(width) else SWEEPS_FIRST
+        default = 0 if by_corner(width) and many_pairs(n_cells, n_inputs) else SWEEPS_FIRST
         first_sweeps = default if chosen is None else chosen
         safe, sweeps, converged = np.ones(n_cells, dtype=np.bool_), 0, False
         if first_sweeps:

@@ -21,6 +21,7 @@ from symctl.kernels.synthesis import safety_fixed_point
 from symctl.kernels.worklist import (
     ALL_CELLS,
     SWEEPS_FIRST,
+    WORKLIST_FIRST_PAIRS,
     GameInfo,
     Tables,
     by_corner,
@@ -115,8 +116,10 @@ def _check_game(args: Tables, want: Result) -> None:
             _assert_same(refused, want)
             assert refused[2] == GameInfo("sweeps", sweeps, 0, info.entries)
     shape, tables = prepared(*args)
-    default = 0 if by_corner(longest_ranges(shape, tables)) else SWEEPS_FIRST
-    assert safety_game(*args)[2] == safety_game(*args, first_sweeps=default)[2]
+    pairs = int(np.prod(shape)) * tables.in_off.shape[0]
+    large = by_corner(longest_ranges(shape, tables)) and pairs >= WORKLIST_FIRST_PAIRS
+    assert safety_game(*args)[2] == safety_game(*args, first_sweeps=0 if large else
+                                                SWEEPS_FIRST)[2]
 
 
 @pytest.mark.parametrize("args", _problem_tables())
@@ -133,10 +136,12 @@ def test_worklist_and_game_equal_sweeps_on_problems(args: Tables) -> None:
         _assert_same(safety_game(*args, parallel=False, first_sweeps=1), want)
 
 
-def test_dcdc_takes_the_worklist() -> None:
-    """SCOTS's DC-DC grid needs many sweeps and all its boxes are small: the default goes to
-    the work list without a plain sweep (lists by corner); after a sweep it is seeded, on a
-    smaller CSR; with too little memory for that it sweeps on."""
+def test_dcdc_takes_the_worklist(monkeypatch) -> None:
+    """SCOTS's DC-DC grid needs many sweeps and all its boxes are small: on a large grid the
+    default goes to the work list without a plain sweep (lists by corner); on a small one,
+    as this, after a sweep, seeded, on a smaller CSR; with too little memory for that it
+    sweeps on."""
+    from symctl.kernels import worklist
     from symctl.pipeline.abstract import abstract_subsystem
 
     from conftest import bundled
@@ -147,10 +152,13 @@ def test_dcdc_takes_the_worklist() -> None:
     assert by_corner(longest_ranges(shape, tables))
     want = _sweeps(args)
     assert want[2] > SWEEPS_FIRST
+    assert safety_game(*args)[2].method == "sweeps+worklist"
+    monkeypatch.setattr(worklist, "WORKLIST_FIRST_PAIRS", want[0].size)  # as if large
     got = safety_game(*args)
     _assert_same(got, want)
     assert got[2] == GameInfo("worklist", 1, int(want[1].size - want[1].sum()),
                               predecessor_entries(*args))
+    monkeypatch.undo()
     got = safety_game(*args, first_sweeps=SWEEPS_FIRST)
     _assert_same(got, want)
     info = got[2]

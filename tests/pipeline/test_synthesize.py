@@ -47,12 +47,12 @@ def test_game_and_sweeps_give_the_same_controllers(name):
 
 
 def test_the_work_list_really_runs_on_scots_grid():
-    """SCOTS's converter needs dozens of sweeps and its boxes are small: the game runs the
-    work list at once (lists by corner, no plain sweep first)."""
+    """SCOTS's converter needs dozens of sweeps: the game finishes on the work list (seeded
+    by a sweep on this small grid, `symctl.kernels.worklist.WORKLIST_FIRST_PAIRS`)."""
     problem = bundled("dcdc_scots_grid.yaml", cells=120)
     a = abstract_subsystem(problem, problem.decompositions["centralized"][0])
     game, sweeps = synthesize_subsystem(a), synthesize_subsystem(a, method="sweeps")
-    assert game.method == "worklist" and sweeps.sweeps > 10
+    assert game.method == "sweeps+worklist" and sweeps.sweeps > 10
     np.testing.assert_array_equal(game.allowed, sweeps.allowed)
 
 
