@@ -39,7 +39,7 @@ Two methods, the same result, and `reach_game` chains them as `safety_game` does
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -64,6 +64,7 @@ from symctl.kernels.worklist import (
     box_inside,
     cell_mask,
     count_arg,
+    count_dtype,
     large_boxes,
     pair_box,
     predecessor_lists,
@@ -85,7 +86,7 @@ more cost deep ones ~13 ms each."""
 Mask = npt.NDArray[np.bool_]
 Values = npt.NDArray[np.int32]
 Index = npt.NDArray[np.int64]
-Counts = npt.NDArray[np.int32]
+Counts = npt.NDArray[np.integer[Any]]
 
 
 class ReachInfo(NamedTuple):
@@ -266,15 +267,17 @@ def _level(j_lo: int, j_hi: int, n_chunks: int, shape: Index, cstr: Index, table
 
 def attractor_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
     """Peak extra memory of the work list of `reach_game` beyond its result: the CSR (int32
-    entries while n_cells * n_inputs fits, else int64), its starts, the per-thread cursors,
-    int32 counts, the int64 queue, a counter (int32 while n_cells fits) and an alive flag per
-    pair; the starts and cursors are int32 while the entries fit (`predecessor_lists`)."""
+    entries while n_cells * n_inputs fits, else int64), its starts, the cursors of every
+    thread but the last (`predecessor_lists`), the counts (`count_dtype`), the int64 queue,
+    a counter (int32 while n_cells fits) and an alive flag per pair; the starts and cursors
+    are int32 while the entries fit."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     counter = 4 if n_cells <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8
+    count = np.dtype(count_dtype(n_inputs)).itemsize
     return (entries * item + n_cells * n_inputs * (counter + 1)
-            + position * n_cells * (threads + 1) + (4 + 8) * n_cells)
+            + position * (n_cells * threads + 1) + (count + 8) * n_cells)
 
 
 def _offsets(tables: RowTables) -> tuple[Index, Index, Index]:

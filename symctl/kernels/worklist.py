@@ -404,15 +404,21 @@ def longest_ranges(shape: npt.NDArray[np.int64], tables: RowTables) -> npt.NDArr
     return longest
 
 
+def count_dtype(n_inputs: int) -> type[np.integer[Any]]:
+    """The counts of alive inputs per cell: uint16 while the inputs fit (every bundled
+    problem: one compiled kernel each; 20 MB less than int32 at eta/4), else int32."""
+    return np.uint16 if n_inputs <= np.iinfo(np.uint16).max else np.int32
+
+
 def alive_pairs(shape: npt.NDArray[np.int64], tables: RowTables, owner: Mask,
                  inside: Mask, width: npt.NDArray[np.int64] | None = None
-                 ) -> tuple[Mask, npt.NDArray[np.int32], int]:
+                 ) -> tuple[Mask, npt.NDArray[np.integer[Any]], int]:
     """(alive[c, v], count[c], CSR entries): the structurally usable pairs of the cells of
-    `owner` whose box lies in `inside` (empty masks: every cell), their number per cell, and
-    the sum of their box volumes."""
-    n_cells = int(np.prod(shape))
-    alive = np.empty((n_cells, tables.in_off.shape[0]), dtype=np.bool_)
-    count = np.empty(n_cells, dtype=np.int32)  # inputs per cell
+    `owner` whose box lies in `inside` (empty masks: every cell), their number per cell
+    (`count_dtype`), and the sum of their box volumes."""
+    n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
+    alive = np.empty((n_cells, n_inputs), dtype=np.bool_)
+    count = np.empty(n_cells, dtype=count_dtype(n_inputs))  # inputs per cell
     sat, strides = summed_area(inside, shape,
                                inside.size > 0 and large_boxes(shape, tables, width))
     off_vals, off_n, which = input_offsets(tables.in_off)
@@ -530,13 +536,14 @@ def predecessor_entries(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
 def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | None = None) -> int:
     """Peak extra memory of `safety_worklist` beyond its result: the CSR (int32 entries while
     n_cells * n_inputs fits, else int64), its starts and the cursors of every thread but
-    the last, whose are the starts (int32 while the entries fit, else int64), the int32
-    counts, the stack (int32 while the cells fit) and the safe flags."""
+    the last, whose are the starts (int32 while the entries fit, else int64), the counts
+    (`count_dtype`), the stack (int32 while the cells fit) and the safe flags."""
     threads = numba.get_num_threads() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8
     stack = 4 if n_cells <= INT32_MAX else 8
-    return entries * item + position * (n_cells * threads + 1) + (4 + stack + 1) * n_cells
+    count = np.dtype(count_dtype(n_inputs)).itemsize
+    return entries * item + position * (n_cells * threads + 1) + (count + stack + 1) * n_cells
 
 
 def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,

@@ -419,3 +419,10 @@ def test_the_predecessor_lists_are_the_naive_ones_sorted_by_pair(
                                        by_corner=corner)
     assert start.tolist() == np.cumsum([0] + [len(x) for x in lists]).tolist()
     assert pre.tolist() == [p for x in lists for p in x]
+
+
+def test_counts_are_uint16_while_the_inputs_fit() -> None:
+    from symctl.kernels.worklist import count_dtype
+
+    assert [count_dtype(n) for n in (1, 2, 256, 65535, 65536)] == [
+        np.uint16, np.uint16, np.uint16, np.uint16, np.int32]
