@@ -194,7 +194,7 @@ def naive_table_pairs(shape: np.ndarray, x_stride: np.ndarray, in_off: np.ndarra
 def naive_longest_usable(t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
                          first: np.ndarray, last: np.ndarray) -> list[int]:
     """Per k, the most cells of a usable range (no Out, nonempty) among table entries
-    first[k]..last[k], 0 if none (`symctl.kernels.worklist._longest_usable`)."""
+    first[k]..last[k], 0 if none (`symctl.kernels.predecessors._longest_usable`)."""
     return [max((int(t_hi[t]) - int(t_lo[t]) + 1 for t in range(int(a), int(b) + 1)
                  if not t_out[t] and int(t_lo[t]) <= int(t_hi[t])), default=0)
             for a, b in zip(first, last, strict=True)]

@@ -48,6 +48,17 @@ import numpy.typing as npt
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
+from symctl.kernels.predecessors import (
+    ALL_CELLS,
+    INT32_MAX,
+    alive_pairs,
+    box_inside,
+    count_dtype,
+    large_boxes,
+    pair_box,
+    predecessor_lists,
+    summed_area,
+)
 from symctl.kernels.synthesis import box_safe_count
 from symctl.kernels.threads import (
     chunk_kernel,
@@ -57,20 +68,7 @@ from symctl.kernels.threads import (
     scratch,
     threads_for,
 )
-from symctl.kernels.worklist import (
-    ALL_CELLS,
-    INT32_MAX,
-    alive_pairs,
-    box_inside,
-    cell_mask,
-    count_arg,
-    count_dtype,
-    large_boxes,
-    pair_box,
-    predecessor_lists,
-    prepared,
-    summed_area,
-)
+from symctl.kernels.worklist import cell_mask, count_arg, prepared
 
 NOT_REACHED = -1
 """`value` of a cell outside the attractor (or beyond the horizon)."""

@@ -18,8 +18,8 @@ import numpy as np
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, integer_array
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
+from symctl.kernels.predecessors import pair_box
 from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
-from symctl.kernels.worklist import pair_box
 
 
 @chunk_kernel

@@ -212,8 +212,8 @@ def _halved(x):
 def test_the_symbol_table_lists_what_the_bitcode_defines():
     """The machine code's symbols are the names Numba's own load would list from the
     bitcode, here for a kernel, a C callback and two of symctl's kernels compiled afresh."""
+    from symctl.kernels.predecessors import _prefix
     from symctl.kernels.synthesis import _fill_summed_area
-    from symctl.kernels.worklist import _prefix
 
     _clipped_sum(np.arange(3.0), 10.0)
     libraries = [next(iter(_clipped_sum.overloads.values())).library, _halved._library]

@@ -17,15 +17,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from symctl.kernels.predecessors import ALL_CELLS, longest_ranges
 from symctl.kernels.synthesis import safety_fixed_point
 from symctl.kernels.worklist import (
-    ALL_CELLS,
     SWEEPS_FIRST,
     WORKLIST_FIRST_PAIRS,
     GameInfo,
     Tables,
     by_corner,
-    longest_ranges,
     predecessor_entries,
     prepared,
     safety_game,
@@ -294,7 +293,7 @@ def test_bad_arguments_are_refused() -> None:
 def test_summed_area_table_is_numpy_s(shape: list[int], seed: int) -> None:
     """The summed-area table of the sweeps equals numpy's cumulative sums over the grid
     padded by one zero layer per axis (an independent computation)."""
-    from symctl.kernels.worklist import summed_area
+    from symctl.kernels.predecessors import summed_area
 
     grid = np.array(shape, dtype=np.int64)
     mask = np.random.default_rng(seed).random(int(grid.prod())) < 0.6
@@ -311,7 +310,8 @@ def test_summed_area_table_is_numpy_s(shape: list[int], seed: int) -> None:
 def test_large_boxes_bounds_every_box(args: Tables) -> None:
     """When `large_boxes` says no, no usable pair has more than 2^d cells (so the sweeps may
     skip the summed-area table)."""
-    from symctl.kernels.worklist import large_boxes, prepared
+    from symctl.kernels.predecessors import large_boxes
+    from symctl.kernels.worklist import prepared
 
     shape, tables = prepared(*args)
     volumes = [int(np.prod([hi - lo + 1 for lo, hi in box]))
@@ -324,7 +324,8 @@ def test_large_boxes_bounds_every_box(args: Tables) -> None:
 @given(factored_tables())
 def test_longest_usable_range_is_the_naive_twin_s(args: Tables) -> None:
     """The kernel behind `large_boxes` reads the same entries as its pure-Python twin."""
-    from symctl.kernels.worklist import _longest_usable, prepared
+    from symctl.kernels.predecessors import _longest_usable
+    from symctl.kernels.worklist import prepared
 
     shape, t = prepared(*args)
     top = t.tab_off + t.x_stride @ (shape - 1) + t.in_off.max(axis=0)
@@ -398,8 +399,8 @@ def test_the_predecessor_lists_are_the_naive_ones_sorted_by_pair(
     """pre[start[r]:start[r + 1]] lists, in increasing order, the usable pairs whose box
     holds cell r (or has its lowest corner at r): built naively from the explicit boxes,
     whatever the number of threads (the last chunk's cursors are the starts themselves)."""
+    from symctl.kernels.predecessors import alive_pairs, predecessor_lists
     from symctl.kernels.threads import threads_for
-    from symctl.kernels.worklist import alive_pairs, predecessor_lists
 
     from naive import _box_cells
 
@@ -422,7 +423,7 @@ def test_the_predecessor_lists_are_the_naive_ones_sorted_by_pair(
 
 
 def test_counts_are_uint16_while_the_inputs_fit() -> None:
-    from symctl.kernels.worklist import count_dtype
+    from symctl.kernels.predecessors import count_dtype
 
     assert [count_dtype(n) for n in (1, 2, 256, 65535, 65536)] == [
         np.uint16, np.uint16, np.uint16, np.uint16, np.int32]
