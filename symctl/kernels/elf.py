@@ -5,8 +5,8 @@ loading it parses the bitcode only to list the module's defined functions and gl
 to keep it, in case a later compile links the kernel in). Parsing costs about 2 ms a kernel,
 a few tens of ms a run. The object code holds the same list in its symbol table, which a few
 `struct` reads give (`symctl.kernels.loading` then parses the bitcode only if a compile asks
-for it). The two lists are compared on every cached kernel of a run by
-``tests/kernels/test_loading.py``.
+for it). ``tests/kernels/test_loading.py`` compares the two lists on a kernel, a C
+callback and two of symctl's kernels.
 
 Only 64-bit little-endian ELF is read; anything else gives None and the caller keeps
 Numba's own path.

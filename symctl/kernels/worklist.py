@@ -73,7 +73,7 @@ Tables = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.nd
 
 SWEEPS_FIRST = 1
 """Plain sweeps `safety_game` runs before its full pass (which is the next application of
-the safety operator) when some usable box is large, see there.  Measured on one thread:
+the safety operator) when some usable box is large or the grid small, see there.  Measured on one thread:
 paper case 1 (lambda_T = 20, 30) converges in 2 applications, so 1 sweep + the full pass
 finishes it without a CSR (1.0 s and 5.5 s, as the sweeps; the unseeded work list takes
 5.2 s and 57 s, with a 0.9 GB and a 5 GB CSR).  0 plain sweeps would send case 1 to its
@@ -89,7 +89,7 @@ table is built)."""
 WORKLIST_FIRST_PAIRS = 500_000
 """Pairs from which `safety_game` skips the plain sweep while every box is small.  Below,
 a sweep costs little, and a problem converging in two applications never builds the CSR:
-roomtemp3 (288,000 pairs) takes 8 ms so against 11 ms without the sweep, and the small
+roomtemp3 (288,000 pairs) takes 8 ms with the sweep, 11 ms without, and the small
 subsystems of paper case 1 never need the work list's kernels, which a first run would
 compile (0.8 s more on an empty cache)."""
 
