@@ -106,12 +106,11 @@ COLLECTOR = """
 import atexit, gc, sys
 from pathlib import Path
 marks = Path(sys.argv[1])
-seen = {"before": 0, "importing": 0, "after": 0}
+seen = {"importing": 0, "after": 0}
 phase = ["before"]
-def count(stage, info):
-    if stage == "start":
-        importing = phase[0] == "main" and "symctl.app.jobs" not in sys.modules
-        seen["importing" if importing else phase[0] if phase[0] != "main" else "after"] += 1
+def count(stage, info):  # collections once main has started: before or after the library
+    if stage == "start" and phase[0] == "main":
+        seen["after" if "symctl.app.jobs" in sys.modules else "importing"] += 1
 gc.callbacks.append(count)
 atexit.register(lambda: marks.write_text(
     f"{seen['importing']} {int(seen['after'] > 0)} {int(gc.isenabled())} "
