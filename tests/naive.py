@@ -200,6 +200,35 @@ def naive_longest_usable(t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
             for a, b in zip(first, last, strict=True)]
 
 
+def naive_tile_dependents(shape: np.ndarray, x_stride: np.ndarray, in_off: np.ndarray,
+                          tab_off: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                          t_out: np.ndarray, side: Sequence[int]) -> tuple[list[bool], list[list[int]]]:
+    """(first, dependents) of `symctl.kernels.tiles` by definition: first[c] = cell c has a
+    usable pair; dependents[n] = the tiles (ascending) with a cell whose usable box under
+    some input reaches, along every axis, the tile digits of a window holding tile n: per
+    (tile, input), the window spans the lowest to the highest tile digit of those boxes."""
+    n_axes = len(shape)
+    tshape = [-(-int(n) // int(s)) for n, s in zip(shape, side, strict=True)]
+    pairs = naive_table_pairs(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
+    first = [False] * int(np.prod(shape))
+    windows: dict[tuple[int, int], list[list[int]]] = {}
+    for (c, v), (box, out) in pairs.items():
+        if box is None or out:
+            continue
+        first[c] = True
+        digits = np.unravel_index(c, tuple(int(n) for n in shape))
+        tile = flat_index([int(j) // int(s) for j, s in zip(digits, side, strict=True)], tshape)
+        w = windows.setdefault((tile, v), [[10**9] * n_axes, [-1] * n_axes])
+        for k, (lo, hi) in enumerate(box):
+            w[0][k] = min(w[0][k], lo // int(side[k]))
+            w[1][k] = max(w[1][k], hi // int(side[k]))
+    dependents: list[set[int]] = [set() for _ in range(int(np.prod(tshape)))]
+    for (tile, _v), (lo, hi) in windows.items():
+        for n in itertools.product(*[range(a, b + 1) for a, b in zip(lo, hi, strict=True)]):
+            dependents[flat_index(n, tshape)].add(tile)
+    return first, [sorted(d) for d in dependents]
+
+
 def naive_any_outside(t_lo: np.ndarray, t_hi: np.ndarray, first: int, stop: int,
                       n: int) -> bool:
     """Some t in first..stop-1 has a nonempty range not inside 0..n-1

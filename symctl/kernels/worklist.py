@@ -67,6 +67,7 @@ from symctl.kernels.predecessors import (
 )
 from symctl.kernels.synthesis import sweep_pass
 from symctl.kernels.threads import runtime_free, threads_for
+from symctl.kernels.tiles import in_place_safe_set
 
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
 Tables = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -108,8 +109,10 @@ def by_corner(width: npt.NDArray[np.int64]) -> bool:
 class GameInfo(NamedTuple):
     """How `safety_game` got its result."""
 
-    method: str       # "sweeps", "worklist" (no plain sweep first) or "sweeps+worklist"
-    sweeps: int       # applications of the operator by passes over the cells (the full one too)
+    method: str       # "tiles", "sweeps", "worklist" (no plain sweep first), "sweeps+worklist",
+                      # "tiles+worklist" or "tiles+sweeps" (the tiles' work budget ran out)
+    sweeps: int       # applications of the operator by passes over the cells (the full one
+                      # too), or by the tiles' rounds
     removed: int      # cells of the work list's seed not in the result (0 without work list)
     entries: int      # entries of the seeded CSR: built, or refused by max_bytes; 0 if never counted
 
@@ -286,13 +289,19 @@ def safety_worklist(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray,
 def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off: np.ndarray,
                 t_lo: np.ndarray, t_hi: np.ndarray, t_out: np.ndarray,
                 parallel: bool | None = None, max_bytes: int | None = None, *,
-                first_sweeps: int | None = None) -> tuple[Mask, Mask, GameInfo]:
+                first_sweeps: int | None = None,
+                tiles: bool | None = None) -> tuple[Mask, Mask, GameInfo]:
     """(allowed[c, v], domain[c], info): C*_sigma and dom(C*_sigma), exactly as
-    `safety_fixed_point`, by the fastest of its two methods that fits in memory.
+    `safety_fixed_point`, by the fastest of its methods that fits in memory.
 
-    1. Up to `first_sweeps` plain sweeps (None: none if every usable box is small and there
-       are `WORKLIST_FIRST_PAIRS` pairs or more, else `SWEEPS_FIRST`; measured, see there);
-       if they converge, the allowed table by one pass, as `safety_fixed_point`.
+    0. With `tiles` (None: if every usable box is small, there are `WORKLIST_FIRST_PAIRS`
+       pairs or more, and `first_sweeps` is not given), the fixed point in place over
+       tiles (`symctl.kernels.tiles`: no predecessor lists), then the allowed table by one
+       pass ("tiles").  If its work budget stops it first, steps 2-3 finish from the set
+       it reached, a superset of the fixed point ("tiles+worklist", or "tiles+sweeps").
+    1. Else up to `first_sweeps` plain sweeps (None: none if every usable box is small and
+       there are `WORKLIST_FIRST_PAIRS` pairs or more, else `SWEEPS_FIRST`; measured, see
+       there); if they converge, the allowed table by one pass, as `safety_fixed_point`.
     2. Else one *full* pass over the pairs of the swept safe set S (every input of every
        cell, with box inside S: `alive_pairs` seeded with S).  It is the next application
        of the safety operator (the cells of S keeping an alive pair) and, at once, the
@@ -302,21 +311,34 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
        work list finishes from S (`safety_worklist` with ``start=S``); else the sweeps go
        on until convergence (no extra memory).
 
-    Arguments as `safety_worklist`.  `info` says which way it went (`GameInfo`); its
-    `sweeps` counts the full pass as one, so with method "sweeps" it is exactly
-    `safety_fixed_point`'s count, and `removed` counts the cells of S not in the result.
+    Arguments as `safety_worklist`; `first_sweeps` and ``tiles=True`` exclude each other
+    (ValueError).  `info` says which way it went (`GameInfo`); its `sweeps` counts the full
+    pass as one, so with method "sweeps" it is exactly `safety_fixed_point`'s count (with
+    tiles it counts their rounds instead, see `symctl.kernels.tiles.TileInfo`), and
+    `removed` counts the cells of S not in the result.
     """
     chosen = count_arg("first_sweeps", first_sweeps, True)
     max_bytes = count_arg("max_bytes", max_bytes, True)
+    if tiles is not None and not isinstance(tiles, bool | np.bool_):
+        raise ValueError(f"tiles must be None, True or False, got {tiles!r}")
+    if tiles and chosen is not None:
+        raise ValueError("give first_sweeps or tiles=True, not both")
     shape, tables = prepared(shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out)
     n_cells, n_inputs = int(np.prod(shape)), tables.in_off.shape[0]
     entries = 0
     with threads_for(n_cells * n_inputs, parallel):
         width = longest_ranges(shape, tables)
-        default = 0 if by_corner(width) and many_pairs(n_cells, n_inputs) else SWEEPS_FIRST
-        first_sweeps = default if chosen is None else chosen
+        small = by_corner(width) and many_pairs(n_cells, n_inputs)
+        first_sweeps = (0 if small else SWEEPS_FIRST) if chosen is None else chosen
         safe, sweeps, converged = np.ones(n_cells, dtype=np.bool_), 0, False
-        if first_sweeps:
+        first = "sweeps" if first_sweeps else ""
+        if (small and chosen is None) if tiles is None else tiles:
+            safe, info = in_place_safe_set(shape, tables)
+            if info.finished:
+                return (_allowed(shape, tables, safe, width), safe,
+                        GameInfo("tiles", info.rounds, 0, 0))
+            sweeps, first = info.rounds, "tiles"
+        elif first_sweeps:
             safe, sweeps, converged = _sweeps(shape, tables, safe, first_sweeps, width)
         if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):
             seed = safe if sweeps else ALL_CELLS  # unseeded: every box lies in the grid, no test
@@ -324,14 +346,15 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
             sweeps += 1
             kept = count > 0
             if (kept == safe).all():
-                return alive, safe, GameInfo("sweeps", sweeps, 0, entries)
+                return alive, safe, GameInfo(first or "sweeps", sweeps, 0, entries)
             if max_bytes is None or worklist_bytes(n_cells, n_inputs, entries) <= max_bytes:
                 domain, pops = _work_list(shape, tables, alive, count, entries, seed, width)
-                method = "sweeps+worklist" if first_sweeps else "worklist"
+                method = f"{first}+worklist" if first else "worklist"
                 return alive, domain, GameInfo(method, sweeps, int(pops), entries)
             del alive, count
             safe, converged = kept, False
         if not converged:
             safe, more, _ = _sweeps(shape, tables, safe, None, width)
             sweeps += more
-        return _allowed(shape, tables, safe, width), safe, GameInfo("sweeps", sweeps, 0, entries)
+        method = "tiles+sweeps" if first == "tiles" else "sweeps"
+        return _allowed(shape, tables, safe, width), safe, GameInfo(method, sweeps, 0, entries)

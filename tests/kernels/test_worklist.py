@@ -11,12 +11,14 @@ Pipeline objects are imported inside the tests only.
 from __future__ import annotations
 
 from typing import Any
+from unittest import mock
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from symctl.kernels import tiles
 from symctl.kernels.predecessors import ALL_CELLS, longest_ranges
 from symctl.kernels.synthesis import safety_fixed_point
 from symctl.kernels.worklist import (
@@ -114,11 +116,18 @@ def _check_game(args: Tables, want: Result) -> None:
             refused = safety_game(*args, parallel=False, max_bytes=bound, first_sweeps=first)
             _assert_same(refused, want)
             assert refused[2] == GameInfo("sweeps", sweeps, 0, info.entries)
+    for budget in (tiles.WORK_BUDGET, 0):  # in place, then stopped at once and finished
+        with mock.patch.object(tiles, "WORK_BUDGET", budget):
+            for max_bytes in (None, 0):
+                got = safety_game(*args, tiles=True, max_bytes=max_bytes)
+                _assert_same(got, want)
+                assert got[2].method in ("tiles", "tiles+worklist", "tiles+sweeps")
+                assert got[2].method != "tiles+worklist" or max_bytes is None
     shape, tables = prepared(*args)
     pairs = int(np.prod(shape)) * tables.in_off.shape[0]
     large = by_corner(longest_ranges(shape, tables)) and pairs >= WORKLIST_FIRST_PAIRS
-    assert safety_game(*args)[2] == safety_game(*args, first_sweeps=0 if large else
-                                                SWEEPS_FIRST)[2]
+    assert safety_game(*args)[2] == (safety_game(*args, tiles=True) if large else
+                                     safety_game(*args, first_sweeps=SWEEPS_FIRST))[2]
 
 
 @pytest.mark.parametrize("args", _problem_tables())
@@ -137,7 +146,8 @@ def test_worklist_and_game_equal_sweeps_on_problems(args: Tables) -> None:
 
 def test_dcdc_takes_the_worklist(monkeypatch) -> None:
     """SCOTS's DC-DC grid needs many sweeps and all its boxes are small: on a large grid the
-    default goes to the work list without a plain sweep (lists by corner); on a small one,
+    default solves it in place over tiles (else the work list without a plain sweep, lists
+    by corner); on a small one,
     as this, after a sweep, seeded, on a smaller CSR; with too little memory for that it
     sweeps on."""
     from symctl.kernels import worklist
@@ -154,6 +164,9 @@ def test_dcdc_takes_the_worklist(monkeypatch) -> None:
     assert safety_game(*args)[2].method == "sweeps+worklist"
     monkeypatch.setattr(worklist, "WORKLIST_FIRST_PAIRS", want[0].size)  # as if large
     got = safety_game(*args)
+    _assert_same(got, want)
+    assert got[2].method == "tiles" and got[2].removed == got[2].entries == 0
+    got = safety_game(*args, tiles=False)
     _assert_same(got, want)
     assert got[2] == GameInfo("worklist", 1, int(want[1].size - want[1].sum()),
                               predecessor_entries(*args))

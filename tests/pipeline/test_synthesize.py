@@ -43,7 +43,8 @@ def test_game_and_sweeps_give_the_same_controllers(name):
             np.testing.assert_array_equal(game.domain, sweeps.domain, err_msg=f"{d} {sub}")
             methods.add(game.method)
         assert run_decomposition(problem, d).domain is not None
-    assert methods <= {"sweeps", "worklist", "sweeps+worklist"}
+    assert methods <= {"sweeps", "worklist", "sweeps+worklist", "tiles", "tiles+worklist",
+                       "tiles+sweeps"}
 
 
 def test_the_work_list_really_runs_on_scots_grid():
@@ -53,6 +54,17 @@ def test_the_work_list_really_runs_on_scots_grid():
     a = abstract_subsystem(problem, problem.decompositions["centralized"][0])
     game, sweeps = synthesize_subsystem(a), synthesize_subsystem(a, method="sweeps")
     assert game.method == "sweeps+worklist" and sweeps.sweeps > 10
+    np.testing.assert_array_equal(game.allowed, sweeps.allowed)
+
+
+def test_a_large_scots_grid_is_solved_in_place():
+    """From `WORKLIST_FIRST_PAIRS` pairs on, with every box small, the game solves SCOTS's
+    converter in place over tiles (`symctl.kernels.tiles`), with the sweeps' controller."""
+    problem = bundled("dcdc_scots_grid.yaml", cells=500)
+    a = abstract_subsystem(problem, problem.decompositions["centralized"][0])
+    game, sweeps = synthesize_subsystem(a), synthesize_subsystem(a, method="sweeps")
+    assert game.method == "tiles" and sweeps.sweeps > 10
+    np.testing.assert_array_equal(game.domain, sweeps.domain)
     np.testing.assert_array_equal(game.allowed, sweeps.allowed)
 
 

@@ -1,0 +1,121 @@
+"""The in-place safety fixed point over tiles (`symctl.kernels.tiles`) against naive twins.
+
+Its first pass and the tiles' dependents must be what their definitions give (a naive
+twin over every pair), its result the greatest fixed point of the safety operator (the
+naive safety solver), and, stopped by its work budget, a superset of it; `safety_game`
+then finishes with the work list or the sweeps, with the same result.
+"""
+
+from __future__ import annotations
+
+from unittest import mock
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from symctl.kernels import tiles
+from symctl.kernels.synthesis import safety_fixed_point
+from symctl.kernels.threads import threads_for
+from symctl.kernels.tiles import TILE_CELLS, first_pass, in_place_safe_set, tile_lists, tile_sides
+from symctl.kernels.worklist import Tables, prepared, safety_game
+
+from conftest import examples
+from naive import naive_safety_tables, naive_tile_dependents, random_row_tables
+
+factored_tables = st.composite(random_row_tables)
+
+
+@st.composite
+def tables_and_sides(draw: st.DrawFn) -> tuple[Tables, np.ndarray]:
+    args = draw(factored_tables())
+    side = [draw(st.integers(1, max(1, int(n)))) for n in args[0]]
+    return args, np.array(side, dtype=np.int64)
+
+
+@settings(max_examples=examples(150), deadline=None)
+@given(tables_and_sides(), st.booleans())
+def test_first_pass_and_dependents_equal_naive(drawn: tuple[Tables, np.ndarray],
+                                               parallel: bool) -> None:
+    args, side = drawn
+    shape, tables = prepared(*args)
+    with threads_for(0, parallel):
+        safe, windows, changed = first_pass(shape, tables, side)
+    want_first, want_dependents = naive_tile_dependents(*args, side=side)
+    np.testing.assert_array_equal(safe, want_first)
+    tshape = -(-shape // side)
+    start, pre = tile_lists(windows, tshape)
+    got = [pre[start[n]:start[n + 1]].tolist() for n in range(start.size - 1)]
+    assert got == want_dependents
+    cells = np.arange(safe.size)
+    tile_of = np.ravel_multi_index(tuple(np.unravel_index(cells, tuple(shape)) // side[:, None]),
+                                   tuple(tshape))
+    lost = np.zeros(changed.size, dtype=np.bool_)
+    np.logical_or.at(lost, tile_of, ~safe)
+    np.testing.assert_array_equal(changed, lost)
+
+
+@settings(max_examples=examples(150), deadline=None)
+@given(tables_and_sides())
+def test_in_place_equals_naive_fixed_point(drawn: tuple[Tables, np.ndarray]) -> None:
+    args, side = drawn
+    shape, tables = prepared(*args)
+    want = naive_safety_tables(*args)[1]
+    safe, info = in_place_safe_set(shape, tables, side)
+    assert info.finished and info.rounds >= 1
+    np.testing.assert_array_equal(safe, want)
+    with mock.patch.object(tiles, "WORK_BUDGET", 0):  # stopped at the first tile it visits
+        stopped, info = in_place_safe_set(shape, tables, side)
+    assert not (want & ~stopped).any()  # a superset of the fixed point
+    if not info.finished:
+        assert info.rounds == 2
+    else:
+        np.testing.assert_array_equal(stopped, want)
+
+
+def _chain(n: int) -> Tables:
+    """n cells in a row, one input: cell c's successor is c + 1, the last has Out; so every
+    cell goes, one per round of the tiles (each removal is seen by its predecessor only in
+    the next round)."""
+    t_lo = np.arange(1, n + 1, dtype=np.int64)
+    t_lo[-1] = 0
+    t_out = np.zeros(n, dtype=np.bool_)
+    t_out[-1] = True
+    return (np.array([n], dtype=np.int64), np.ones((1, 1), dtype=np.int64),
+            np.zeros((1, 1), dtype=np.int64), np.zeros(1, dtype=np.int64), t_lo, t_lo.copy(),
+            t_out)
+
+
+def test_a_chain_runs_out_of_budget_and_the_game_finishes_it() -> None:
+    args = _chain(3000)
+    want = safety_fixed_point(*args, None)
+    assert not want[1].any()
+    shape, tables = prepared(*args)
+    safe, info = in_place_safe_set(shape, tables)
+    assert not info.finished and safe.sum() > 0
+    got = safety_game(*args, tiles=True)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert got[2].method == "tiles+worklist" and got[2].sweeps == info.rounds + 1
+    assert got[2].removed == int(safe.sum())
+    got = safety_game(*args, tiles=True, max_bytes=0)
+    np.testing.assert_array_equal(got[1], want[1])
+    assert got[2].method == "tiles+sweeps"
+
+
+def test_the_game_refuses_tiles_with_first_sweeps() -> None:
+    args = _chain(10)
+    with pytest.raises(ValueError, match="not both"):
+        safety_game(*args, tiles=True, first_sweeps=1)
+    with pytest.raises(ValueError, match="tiles must be"):
+        safety_game(*args, tiles="yes")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("shape", [[1], [5], [1000], [3, 1000], [40, 40], [7, 7, 7],
+                                   [10, 10, 10, 10], [2] * 7])
+def test_tile_sides(shape: list[int]) -> None:
+    side = tile_sides(np.array(shape, dtype=np.int64))
+    assert (side >= 1).all() and (side <= np.array(shape)).all()
+    if all(n >= 8 for n in shape):  # not clipped: about TILE_CELLS cells
+        assert TILE_CELLS / 4 <= np.prod(side) <= TILE_CELLS * 4
