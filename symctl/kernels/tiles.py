@@ -194,8 +194,8 @@ def _rounds(shape, cstr, tables, side, tshape, changed, start, pre, safe, dirty,
             scratch):
     """Rounds over the tiles in order, re-examining in place the cells of the dirty ones
     (`dirty`, one per tile, the caller's; the dependents of the tiles `changed` start it)
-    until none is dirty or the work exceeds `budget` (see `WORK_BUDGET`).  Returns
-    (rounds, finished).  ``scratch`` holds seven vectors of d."""
+    until none is dirty or the work exceeds `budget` (see `WORK_BUDGET`); a tile that loses
+    a cell is then `changed` too.  Returns (rounds, finished).  ``scratch`` holds seven vectors of d."""
     n_tiles = changed.size
     for t in range(n_tiles):
         dirty[t] = False
@@ -215,10 +215,55 @@ def _rounds(shape, cstr, tables, side, tshape, changed, start, pre, safe, dirty,
             gone, tried = _reexamine(t, shape, cstr, tables, side, tshape, safe, scratch)
             work += tried
             if gone:
+                changed[t] = True  # from now: some cell of t is not safe (`_allowed_pass`)
                 n_dirty += _mark(t, start, pre, dirty)
             if work > budget:
                 return rounds, False
     return rounds, True
+
+
+@chunk_kernel
+def _allowed_pass(j_lo, j_hi, n_chunks, shape, cstr, tables, side, tshape, tstr, safe,
+                  windows, lost, allowed, clean_s, scratch):
+    """C*_sigma w.r.t. the fixed point `safe`: allowed[c, v] = c is safe, (c, v) is usable
+    and its box lies in `safe`; over chunks j_lo .. j_hi - 1 of n_chunks of the tiles
+    (``scratch[j]`` ten vectors of d, ``clean_s[j]`` one flag per input).  Where no tile of
+    the window of (tile, v) is `lost` (has a cell not safe), the boxes of input v from the
+    tile's cells lie in `safe` with no test: so only the pairs near the removed cells scan
+    their box (no summed-area table, no counts)."""
+    x_stride, in_off, tab_off = tables.x_stride, tables.in_off, tables.tab_off
+    t_lo, t_hi, t_out = tables.t_lo, tables.t_hi, tables.t_out
+    d, n_inputs, n_tiles = shape.size, in_off.shape[0], lost.size
+    for j in range(j_lo, j_hi):
+        coff, lo, hi, pos = scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3]
+        clo, chi, cpos = scratch[j, 4], scratch[j, 5], scratch[j, 6]
+        wlo, whi, wpos = scratch[j, 7], scratch[j, 8], scratch[j, 9]
+        clean = clean_s[j]
+        for tile in range(j * n_tiles // n_chunks, (j + 1) * n_tiles // n_chunks):
+            for v in range(n_inputs):
+                clean[v] = True
+                if windows[tile, v, 1, 0] < windows[tile, v, 0, 0]:
+                    continue  # no usable pair of input v here
+                for k in range(d):
+                    wlo[k] = windows[tile, v, 0, k]
+                    whi[k] = windows[tile, v, 1, k]
+                n = box_first(tstr, d, wlo, wpos)
+                while n >= 0 and clean[v]:
+                    clean[v] = not lost[n]
+                    n = box_next(tstr, d, wlo, whi, wpos, n)
+            _tile_box(tile, tshape, side, shape, clo, chi)
+            c = box_first(cstr, d, clo, cpos)
+            while c >= 0:
+                if safe[c]:
+                    cell_offsets(c, shape, x_stride, tab_off, coff)
+                    for v in range(n_inputs):
+                        allowed[c, v] = (
+                            pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) > 0
+                            and (clean[v] or box_scanned_safe(safe, cstr, d, lo, hi, pos)))
+                else:
+                    for v in range(n_inputs):
+                        allowed[c, v] = False
+                c = box_next(cstr, d, clo, chi, cpos, c)
 
 
 def first_pass(shape: npt.NDArray[np.int64], tables: RowTables, side: npt.NDArray[np.int64]
@@ -238,23 +283,33 @@ def first_pass(shape: npt.NDArray[np.int64], tables: RowTables, side: npt.NDArra
 
 
 def in_place_safe_set(shape: npt.NDArray[np.int64], tables: RowTables,
-                      side: npt.NDArray[np.int64] | None = None) -> tuple[Mask, TileInfo]:
-    """(safe, info): the greatest fixed point of F from every cell if ``info.finished``,
-    else a superset of it, where the work budget stopped the rounds.  Arguments as the
-    kernels read them (`symctl.kernels.worklist.prepared`), `side` the tiles' (default
-    `tile_sides`); the first pass runs on the threads `threads_for` allows, the rounds on
-    one."""
+                      side: npt.NDArray[np.int64] | None = None
+                      ) -> tuple[Mask, TileInfo, Mask | None]:
+    """(safe, info, allowed): the greatest fixed point of F from every cell and C*_sigma
+    w.r.t. it (`_allowed_pass`) if ``info.finished``; else a superset of it, where the work
+    budget stopped the rounds, and None.  Arguments as the kernels read them
+    (`symctl.kernels.worklist.prepared`), `side` the tiles' (default `tile_sides`); the
+    passes over the pairs run on the threads `threads_for` allows, the rounds on one."""
     d, n_inputs = shape.size, tables.in_off.shape[0]
     side = tile_sides(shape) if side is None else np.asarray(side, dtype=np.int64)
-    safe, windows, changed = first_pass(shape, tables, side)
+    safe, windows, lost = first_pass(shape, tables, side)
     tshape = -(-shape // side)
     start, pre = tile_lists(windows, tshape)
-    del windows
-    rounds, finished = _rounds(shape, c_strides(shape), tables, side, tshape, changed, start,
-                               pre, safe, np.empty(changed.size, dtype=np.bool_),
+    cstr = c_strides(shape)
+    rounds, finished = _rounds(shape, cstr, tables, side, tshape, lost, start, pre, safe,
+                               np.empty(lost.size, dtype=np.bool_),
                                np.int64(WORK_BUDGET) * safe.size * n_inputs,
                                np.empty((7, d), dtype=np.int64))
-    return safe, TileInfo(int(rounds), bool(finished), changed.size)
+    del start, pre
+    info = TileInfo(int(rounds), bool(finished), lost.size)
+    if not finished:
+        return safe, info, None
+    allowed = np.empty((safe.size, n_inputs), dtype=np.bool_)
+    n_chunks = chunks()
+    run_chunks(_allowed_pass, n_chunks, shape, cstr, tables, side, tshape, c_strides(tshape),
+               safe, windows, lost, allowed, scratch(n_chunks, (n_inputs,), np.bool_),
+               scratch(n_chunks, (10, d), np.int64))
+    return safe, info, allowed
 
 
 def tile_lists(windows: npt.NDArray[np.int32],

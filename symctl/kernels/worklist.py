@@ -333,10 +333,9 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
         safe, sweeps, converged = np.ones(n_cells, dtype=np.bool_), 0, False
         first = "sweeps" if first_sweeps else ""
         if (small and chosen is None) if tiles is None else tiles:
-            safe, info = in_place_safe_set(shape, tables)
-            if info.finished:
-                return (_allowed(shape, tables, safe, width), safe,
-                        GameInfo("tiles", info.rounds, 0, 0))
+            safe, info, allowed = in_place_safe_set(shape, tables)
+            if allowed is not None:
+                return allowed, safe, GameInfo("tiles", info.rounds, 0, 0)
             sweeps, first = info.rounds, "tiles"
         elif first_sweeps:
             safe, sweeps, converged = _sweeps(shape, tables, safe, first_sweeps, width)

@@ -73,6 +73,8 @@ def synthesize_for(problem: Problem, sub: Subsystem, abstraction: Abstraction,
     problem's specification (see the module docstring); `masks` are its
     `subsystem_masks` if already computed."""
     spec = problem.specification
+    if masks is None and not spec.is_reach and not spec.obstacles:
+        return synthesize_subsystem(abstraction, parallel)  # X^0_sigma is all safe: no masks
     safe, target = masks if masks is not None else subsystem_masks(problem, sub)
     if not spec.is_reach:
         if safe.all():

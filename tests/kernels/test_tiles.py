@@ -61,17 +61,19 @@ def test_first_pass_and_dependents_equal_naive(drawn: tuple[Tables, np.ndarray],
 def test_in_place_equals_naive_fixed_point(drawn: tuple[Tables, np.ndarray]) -> None:
     args, side = drawn
     shape, tables = prepared(*args)
-    want = naive_safety_tables(*args)[1]
-    safe, info = in_place_safe_set(shape, tables, side)
+    allowed, want = naive_safety_tables(*args)[:2]
+    safe, info, got = in_place_safe_set(shape, tables, side)
     assert info.finished and info.rounds >= 1
     np.testing.assert_array_equal(safe, want)
+    np.testing.assert_array_equal(got, allowed)
     with mock.patch.object(tiles, "WORK_BUDGET", 0):  # stopped at the first tile it visits
-        stopped, info = in_place_safe_set(shape, tables, side)
+        stopped, info, got = in_place_safe_set(shape, tables, side)
     assert not (want & ~stopped).any()  # a superset of the fixed point
     if not info.finished:
-        assert info.rounds == 2
+        assert info.rounds == 2 and got is None
     else:
         np.testing.assert_array_equal(stopped, want)
+        np.testing.assert_array_equal(got, allowed)
 
 
 def _chain(n: int) -> Tables:
@@ -92,8 +94,8 @@ def test_a_chain_runs_out_of_budget_and_the_game_finishes_it() -> None:
     want = safety_fixed_point(*args, None)
     assert not want[1].any()
     shape, tables = prepared(*args)
-    safe, info = in_place_safe_set(shape, tables)
-    assert not info.finished and safe.sum() > 0
+    safe, info, allowed = in_place_safe_set(shape, tables)
+    assert not info.finished and safe.sum() > 0 and allowed is None
     got = safety_game(*args, tiles=True)
     np.testing.assert_array_equal(got[0], want[0])
     np.testing.assert_array_equal(got[1], want[1])
