@@ -76,6 +76,31 @@ def test_in_place_equals_naive_fixed_point(drawn: tuple[Tables, np.ndarray]) -> 
         np.testing.assert_array_equal(got, allowed)
 
 
+@pytest.mark.parametrize("side", [None, [1, 1], [2, 3], [8, 1], [100, 100]])
+def test_in_place_equals_sweeps_on_the_converter(side: list[int] | None) -> None:
+    """The bundled DC-DC converter (many sweeps, small boxes), for tiles of several sides."""
+    from symctl.pipeline.abstract import abstract_subsystem
+
+    from conftest import bundled
+
+    problem = bundled("dcdc_boost.yaml")
+    a = abstract_subsystem(problem, problem.decompositions["centralized"][0])
+    t = a.tables
+    args = (np.array(a.shape, dtype=np.int64), t.x_stride, t.in_off, t.tab_off, t.t_lo,
+            t.t_hi, t.t_out)
+    want = safety_fixed_point(*args, None)
+    assert want[2] > 10 and 0 < want[1].sum() < want[1].size
+    shape, tables = prepared(*args)
+    safe, info, allowed = in_place_safe_set(
+        shape, tables, None if side is None else np.minimum(side, shape))
+    if side == [100, 100]:  # one tile: each round re-examines every cell, out of budget
+        assert not info.finished and allowed is None and not (want[1] & ~safe).any()
+        return
+    assert info.finished
+    np.testing.assert_array_equal(safe, want[1])
+    np.testing.assert_array_equal(allowed, want[0])
+
+
 def _chain(n: int) -> Tables:
     """n cells in a row, one input: cell c's successor is c + 1, the last has Out; so every
     cell goes, one per round of the tiles (each removal is seen by its predecessor only in
