@@ -22,8 +22,9 @@ something changed:
 
 The extra memory is the windows and the CSR over the tiles (a few bytes per pair), not the
 predecessor lists of the work list (`symctl.kernels.worklist`, one entry per pair or
-transition).  On SCOTS's DC-DC grid at eta/4 it takes 9 rounds and re-examines 650,000 of
-the 10.2 million cells.  A problem whose removals creep against the order of the tiles
+transition).  On SCOTS's DC-DC grid at eta/4 the first pass and 9 rounds (58 Jacobi sweeps)
+re-examine 650,000 of the 10.2 million cells.  A last pass over the tiles gives C*_sigma
+(`_allowed_pass`), testing only the boxes near a removed cell.  A problem whose removals creep against the order of the tiles
 (a chain) could take one round per cell: `_rounds` stops when its work exceeds a budget,
 and `symctl.kernels.worklist.safety_game` finishes from the set reached (a superset of the
 fixed point) with its work list.
@@ -46,12 +47,13 @@ from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, runtime_fre
 TILE_CELLS = 64
 """Cells of a tile (about: the side is the d-th root, rounded): on SCOTS's DC-DC grid at
 eta/4 the rounds took 0.05 s with 8 x 8 tiles, 0.07 s with 16 x 16 and 0.08 s with 32 x 32
-(the larger the tile, the more settled cells a dirty one re-examines)."""
+(one thread, a prototype of the same rounds: the larger the tile, the more settled cells a
+dirty one re-examines)."""
 
 WORK_BUDGET = 4
 """`_rounds` stops after this many units of work per state-input pair (a tile visited in a
 round, or an input tried on a re-examined cell, is one unit); SCOTS's DC-DC grid at eta/4
-needs 0.2 per pair."""
+needs about 0.13 per pair (9 rounds over 160,000 tiles, 650,000 cells of 2 inputs)."""
 
 
 class TileInfo(NamedTuple):

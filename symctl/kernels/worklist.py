@@ -38,6 +38,13 @@ entries on SCOTS's DC-DC grids.  `worklist_bytes` counts the per-cell lists, whi
 both.  Such a CSR costs about two passes over the pairs, so then `safety_game` runs no
 plain sweep first on a large grid and goes to the unseeded work list (`SWEEPS_FIRST`).
 
+Even one entry per pair is most of the memory on a large grid: 160 MB of lists beside
+SCOTS's DC-DC tables of 205 MB at eta/4.  So on such a grid (every box small,
+`WORKLIST_FIRST_PAIRS` pairs or more) `safety_game` now solves in place over tiles
+(`symctl.kernels.tiles`), with no predecessor lists: at eta/4 the game took 0.7 s instead
+of 1.0 s and the process 357 MB instead of 537 MB.  A problem on which that runs out of its
+work budget goes on with the work list from the set it reached.
+
 The CSR builder (`symctl.kernels.predecessors`) also serves the reach attractor
 (`symctl.kernels.attractor`).
 """

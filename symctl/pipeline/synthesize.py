@@ -28,7 +28,8 @@ class SubsystemController:
 
     ``sweeps`` counts the iterations of the fixed point (full sweeps of the safety operator,
     work-list pops, or attractor levels) and ``method`` says how it was reached
-    (`symctl.kernels.worklist.GameInfo`: "sweeps", "worklist" or "sweeps+worklist";
+    (`symctl.kernels.worklist.GameInfo`: "sweeps", "worklist", "sweeps+worklist", "tiles",
+    "tiles+worklist" or "tiles+sweeps";
     "attractor" for a reach specification, `symctl.pipeline.attract`).
     For a reach specification also ``value[c]``, the steps within which the controller
     forces the target from cell c (-1 outside the domain, 0 at the cells where the target is
@@ -64,7 +65,8 @@ def synthesize_subsystem(abstraction: Abstraction, parallel: bool | None = None,
     """Greatest fixed point of the safety operator on S_sigma with safe set X^0_sigma.
 
     By default by `safety_game` (a sweep, then SCOTS's work list seeded with the swept
-    set when its predecessor lists fit in `worklist_budget`, else more sweeps): the same
+    set when its predecessor lists fit in `worklist_budget`, else more sweeps; on a large
+    grid of small boxes, in place over tiles, `symctl.kernels.tiles`): the same
     controller as the plain sweeps (``method="sweeps"``, `safety_controller`), which the
     tests check on every bundled problem.  `parallel=None` uses every thread when there
     are enough state-input pairs."""
