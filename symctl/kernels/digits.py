@@ -45,6 +45,19 @@ def cell_offsets(c: int, shape: npt.NDArray[np.int64], x_stride: npt.NDArray[np.
 
 
 @njit(cache=True, inline="always")
+def digit_offsets(pos: npt.NDArray[np.int64], x_stride: npt.NDArray[np.int64],
+                  tab_off: npt.NDArray[np.int64], coff: npt.NDArray[np.int64]) -> None:
+    """`cell_offsets` from the cell's digits `pos` (an odometer's, `box_first`): d * d
+    multiply-adds and no division, where the flat index costs 2 d divisions."""
+    d = pos.size
+    for k in range(d):
+        acc = tab_off[k]
+        for p in range(d):
+            acc += pos[p] * x_stride[k, p]
+        coff[k] = acc
+
+
+@njit(cache=True, inline="always")
 def box_first(cstr: npt.NDArray[np.int64], d: int, lo: npt.NDArray[np.int64],
               pos: npt.NDArray[np.int64]) -> int:
     """Start an odometer over the box lo..hi of a C-order grid with strides `cstr`: `pos`

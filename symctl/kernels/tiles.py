@@ -41,7 +41,7 @@ import numpy.typing as npt
 from numba import njit
 
 from symctl.kernels.abstraction import RowTables
-from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
+from symctl.kernels.digits import box_first, box_next, c_strides, digit_offsets
 from symctl.kernels.predecessors import Mask, pair_box
 from symctl.kernels.synthesis import box_scanned_safe
 from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, runtime_free, scratch
@@ -107,7 +107,7 @@ def _first_pass(j_lo, j_hi, n_chunks, shape, cstr, tables, side, tshape, safe, w
             gone = False
             c = box_first(cstr, d, clo, cpos)
             while c >= 0:
-                cell_offsets(c, shape, x_stride, tab_off, coff)
+                digit_offsets(cpos, x_stride, tab_off, coff)
                 usable = False
                 for v in range(n_inputs):
                     if pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) > 0:
@@ -179,7 +179,7 @@ def _reexamine(t, shape, cstr, tables, side, tshape, safe, scratch):
     while c >= 0:
         if safe[c]:
             work += n_inputs
-            cell_offsets(c, shape, x_stride, tab_off, coff)
+            digit_offsets(cpos, x_stride, tab_off, coff)
             keep = False
             for v in range(n_inputs):
                 if (pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) > 0
@@ -259,7 +259,7 @@ def _allowed_pass(j_lo, j_hi, n_chunks, shape, cstr, tables, side, tshape, tstr,
             c = box_first(cstr, d, clo, cpos)
             while c >= 0:
                 if safe[c]:
-                    cell_offsets(c, shape, x_stride, tab_off, coff)
+                    digit_offsets(cpos, x_stride, tab_off, coff)
                     for v in range(n_inputs):
                         allowed[c, v] = (
                             pair_box(v, coff, in_off, t_lo, t_hi, t_out, d, lo, hi) > 0
