@@ -146,3 +146,18 @@ def test_tile_sides(shape: list[int]) -> None:
     assert (side >= 1).all() and (side <= np.array(shape)).all()
     if all(n >= 8 for n in shape):  # not clipped: about TILE_CELLS cells
         assert TILE_CELLS / 4 <= np.prod(side) <= TILE_CELLS * 4
+
+
+@settings(max_examples=examples(100), deadline=None)
+@given(factored_tables())
+def test_digit_offsets_equal_cell_offsets(args: Tables) -> None:
+    """The tiles' offsets from an odometer's digits are the flat index's (`cell_offsets`)."""
+    from symctl.kernels.digits import cell_offsets, digit_offsets
+
+    shape, tables = prepared(*args)
+    got, want = np.empty(shape.size, np.int64), np.empty(shape.size, np.int64)
+    for c in range(int(np.prod(shape))):
+        digits = np.array(np.unravel_index(c, tuple(shape)), dtype=np.int64)
+        digit_offsets(digits, tables.x_stride, tables.tab_off, got)
+        cell_offsets(c, shape, tables.x_stride, tables.tab_off, want)
+        np.testing.assert_array_equal(got, want)
