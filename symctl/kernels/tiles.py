@@ -22,13 +22,13 @@ something changed:
 
 The extra memory is the windows and the CSR over the tiles (a few bytes per pair), not the
 predecessor lists of the work list (`symctl.kernels.worklist`, one entry per pair or
-transition).  On SCOTS's DC-DC grid at eta/4 the first pass and 9 rounds (58 Jacobi sweeps)
-re-examine 650,000 of the 10.2 million cells.  A last pass over the tiles gives C*_sigma
+transition).  On SCOTS's DC-DC grid at eta/4 the first pass and 9 rounds (instead of 58
+Jacobi sweeps) re-examine 650,000 of the 10.2 million cells.  A last pass over the tiles gives C*_sigma
 (`_allowed_pass`), testing only the boxes near a removed cell.
 
 A problem whose removals creep against the order of the tiles (a chain) could take one
-round per cell: `_rounds` stops when its work exceeds a budget,
-and `symctl.kernels.worklist.safety_game` finishes from the set reached (a superset of the
+round per cell: `_rounds` stops when its work exceeds a budget, and
+`symctl.kernels.worklist.safety_game` finishes from the set reached (a superset of the
 fixed point) with its work list.
 """
 
