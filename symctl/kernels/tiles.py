@@ -316,9 +316,8 @@ def in_place_safe_set(shape: npt.NDArray[np.int64], tables: RowTables,
     return safe, info, allowed
 
 
-def tile_lists(windows: npt.NDArray[np.int32],
-                tshape: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64],
-                                                        npt.NDArray[np.int64]]:
+def tile_lists(windows: npt.NDArray[np.int32], tshape: npt.NDArray[np.int64]
+               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
     """The CSR (start, pre) of `_dependents`: count pass, prefix sum, fill pass."""
     n_tiles, d = windows.shape[0], tshape.size
     tstr = c_strides(tshape)

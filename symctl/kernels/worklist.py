@@ -339,7 +339,8 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
         first_sweeps = (0 if small else SWEEPS_FIRST) if chosen is None else chosen
         safe, sweeps, converged = np.ones(n_cells, dtype=np.bool_), 0, False
         first = "sweeps" if first_sweeps else ""
-        if (small and chosen is None) if tiles is None else tiles:
+        in_place = small and chosen is None if tiles is None else tiles
+        if in_place:
             safe, info, allowed = in_place_safe_set(shape, tables)
             if allowed is not None:
                 return allowed, safe, GameInfo("tiles", info.rounds, 0, 0)
