@@ -1,12 +1,14 @@
-"""The pipeline's default synthesis (`safety_game`: sweeps, then a seeded work list) gives
-exactly the controllers of the plain sweeps, on every bundled problem (at a grid that keeps
-the test quick) and every distinct subsystem, whichever way the game went."""
+"""The pipeline's default synthesis (`safety_game`: sweeps, then a seeded work list, or in
+place over tiles) gives exactly the controllers of the plain sweeps, on every bundled
+problem (at a grid that keeps the test quick) and every distinct subsystem, whichever way
+the game went; so does the in-place path forced on each."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from symctl.kernels.worklist import safety_game
 from symctl.pipeline.abstract import abstract_subsystem
 from symctl.pipeline.run import run_decomposition
 from symctl.pipeline.synthesize import synthesize_subsystem
@@ -41,6 +43,12 @@ def test_game_and_sweeps_give_the_same_controllers(name):
             sweeps = synthesize_subsystem(a, method="sweeps")
             np.testing.assert_array_equal(game.allowed, sweeps.allowed, err_msg=f"{d} {sub}")
             np.testing.assert_array_equal(game.domain, sweeps.domain, err_msg=f"{d} {sub}")
+            t = a.tables  # the in-place path over tiles, wherever the default goes
+            allowed, domain, _ = safety_game(np.array(a.shape, dtype=np.int64), t.x_stride,
+                                             t.in_off, t.tab_off, t.t_lo, t.t_hi, t.t_out,
+                                             tiles=True)
+            np.testing.assert_array_equal(allowed, sweeps.allowed, err_msg=f"{d} {sub}")
+            np.testing.assert_array_equal(domain, sweeps.domain, err_msg=f"{d} {sub}")
             methods.add(game.method)
         assert run_decomposition(problem, d).domain is not None
     assert methods <= {"sweeps", "worklist", "sweeps+worklist", "tiles", "tiles+worklist",
