@@ -126,6 +126,18 @@ def _first_pass(j_lo, j_hi, n_chunks, shape, cstr, tables, side, tshape, safe, w
             changed[tile] = gone
 
 
+@njit(cache=True, inline="always")
+def _window(windows, t, v, lo, hi):
+    """The window of tile t under input v into lo..hi (tile digits); False if it is empty
+    (no usable pair of input v in tile t)."""
+    if windows[t, v, 1, 0] < windows[t, v, 0, 0]:
+        return False
+    for k in range(lo.size):
+        lo[k] = windows[t, v, 0, k]
+        hi[k] = windows[t, v, 1, k]
+    return True
+
+
 @runtime_free
 def _dependents(windows, tstr, seen, cursor, pre, fill, lo, hi, pos):
     """For every tile T and tile N in one of T's windows, T listed once at N: cursor[N] += 1
@@ -137,11 +149,8 @@ def _dependents(windows, tstr, seen, cursor, pre, fill, lo, hi, pos):
         seen[n] = -1
     for t in range(n_tiles):
         for v in range(n_inputs):
-            if windows[t, v, 1, 0] < windows[t, v, 0, 0]:
-                continue  # no usable pair of input v in tile t
-            for k in range(d):
-                lo[k] = windows[t, v, 0, k]
-                hi[k] = windows[t, v, 1, k]
+            if not _window(windows, t, v, lo, hi):
+                continue
             n = box_first(tstr, d, lo, pos)
             while n >= 0:
                 if seen[n] != t:
@@ -246,11 +255,8 @@ def _allowed_pass(j_lo, j_hi, n_chunks, shape, cstr, tables, side, tshape, tstr,
         for tile in range(j * n_tiles // n_chunks, (j + 1) * n_tiles // n_chunks):
             for v in range(n_inputs):
                 clean[v] = True
-                if windows[tile, v, 1, 0] < windows[tile, v, 0, 0]:
-                    continue  # no usable pair of input v here
-                for k in range(d):
-                    wlo[k] = windows[tile, v, 0, k]
-                    whi[k] = windows[tile, v, 1, k]
+                if not _window(windows, tile, v, wlo, whi):
+                    continue
                 n = box_first(tstr, d, wlo, wpos)
                 while n >= 0 and clean[v]:
                     clean[v] = not lost[n]
