@@ -337,16 +337,18 @@ def safety_game(shape: Shape, x_stride: np.ndarray, in_off: np.ndarray, tab_off:
         width = longest_ranges(shape, tables)
         small = by_corner(width) and many_pairs(n_cells, n_inputs)
         first_sweeps = (0 if small else SWEEPS_FIRST) if chosen is None else chosen
-        safe, sweeps, converged = np.ones(n_cells, dtype=np.bool_), 0, False
+        sweeps, converged = 0, False
         first = "sweeps" if first_sweeps else ""
         in_place = small and chosen is None if tiles is None else tiles
-        if in_place:
+        if in_place:  # allocates its own safe set: no all-true one beside it (10 MB at eta/4)
             safe, info, allowed = in_place_safe_set(shape, tables)
             if allowed is not None:
                 return allowed, safe, GameInfo("tiles", info.rounds, 0, 0)
             sweeps, first = info.rounds, "tiles"
-        elif first_sweeps:
-            safe, sweeps, converged = _sweeps(shape, tables, safe, first_sweeps, width)
+        else:
+            safe = np.ones(n_cells, dtype=np.bool_)
+            if first_sweeps:
+                safe, sweeps, converged = _sweeps(shape, tables, safe, first_sweeps, width)
         if not converged and (max_bytes is None or worklist_bytes(n_cells, n_inputs, 0) <= max_bytes):
             seed = safe if sweeps else ALL_CELLS  # unseeded: every box lies in the grid, no test
             alive, count, entries = alive_pairs(shape, tables, seed, seed, width)
