@@ -110,6 +110,15 @@ class Row:
     scots_cells: int | None = None
     load: tuple[float, float] = (0.0, 0.0)
     error: str = ""
+    scots_wrong: str = ""   # SCOTS's cells differ from its published example's: no ratio
+
+
+def check_scots(row: Row, cells: int | None) -> None:
+    """Flag a SCOTS run whose winning cells are not its published example's (a SCOTS tree
+    other than v0.2 at c2e5cce, a failed run): its time is then no baseline."""
+    expected = REFERENCE[row.case]["scots"][2]  # type: ignore[index]
+    if cells != expected:
+        row.scots_wrong = f"gave {cells} cells, not {expected:,}: not SCOTS v0.2 (c2e5cce)?"
 
 
 def run(cmd: list[str], *, cwd: Path | None = None, env: dict[str, str] | None = None,
@@ -219,6 +228,7 @@ def case_dcdc(factor: float, reps: int, row: Row) -> None:
                 row.scots.append(s.seconds)
                 row.scots_rss_mb = max(row.scots_rss_mb, s.rss_mb)
                 row.scots_cells = cells
+                check_scots(row, cells)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
 
@@ -240,6 +250,7 @@ def case_vehicle(reps: int, row: Row) -> None:
                 row.scots.append(s.seconds)
                 row.scots_rss_mb = max(row.scots_rss_mb, s.rss_mb)
                 row.scots_cells = int(found.group(1)) + 140 if found else None  # + target
+                check_scots(row, row.scots_cells)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
 
@@ -372,6 +383,8 @@ def report(rows: list[Row]) -> None:
             scots = f"{min(r.scots):.2f} s, {r.scots_rss_mb:.0f} MB, {r.scots_cells:,}" \
                 if r.scots_cells else f"{min(r.scots):.2f} s"
             base = min(r.scots)
+            if r.scots_wrong:
+                scots, base = f"{min(r.scots):.2f} s {r.scots_wrong}", None
         elif scots_ref:
             t, mb, cells = scots_ref  # type: ignore[misc]
             scots = f"{t:g} s" + (f", {mb} MB" if mb else "") + (f", {cells:,}" if cells else "")

@@ -39,6 +39,16 @@ for f in src/scots.hh utils/RungeKutta4.hh examples/dcdc/dcdc.cc examples/vehicl
     fi
 done
 
+# the issue's figures are for upstream commit c2e5cce; a later tree (the fork's newer vehicle
+# example, say) builds and runs but gives other results, which bench.py then flags
+LC_ALL=C  # the headers' order in the fingerprint (the glob sorts by the collation)
+fingerprint=$(cat "$scots"/src/*.hh "$scots/utils/RungeKutta4.hh" "$scots/examples/dcdc/dcdc.cc" \
+    "$scots/examples/vehicle/vehicle.cc" | sha256sum | cut -c1-64)
+if [ "$fingerprint" != bc1a22b40a3b6343b9c668c82dd08507bbb2d8d78b0a351e1e651f973718b523 ]; then
+    echo "$0: warning: $scots differs from SCOTS v0.2 at c2e5cce in src/, utils/ or the" \
+        "two examples; its figures are not the issue's" >&2
+fi
+
 # the published grid, read from the source so that the copy below is checked against it
 eta_line='state_type eta={{2.0/4e3,2.0/4e3}};'
 if ! grep -qF "$eta_line" "$scots/examples/dcdc/dcdc.cc"; then
