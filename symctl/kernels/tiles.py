@@ -57,6 +57,14 @@ WORK_BUDGET = 4
 round, or an input tried on a re-examined cell, is one unit); SCOTS's DC-DC grid at eta/4
 needs about 0.13 per pair (9 rounds over 160,000 tiles, 650,000 cells of 2 inputs)."""
 
+WINDOW_BUDGET = 1
+"""`in_place_safe_set` goes on past the first pass only if the windows' tiles, summed over
+tiles and inputs, are at most this many per state-input pair: the dependents' lists and
+the allowed pass grow with them. Boxes of neighbouring cells far apart (a discontinuous
+map) can make a window the whole grid, and then the tiles would cost the square of their
+number. SCOTS's DC-DC grid at eta/4 has 0.05 (947,000 window tiles for 20.5M pairs: about
+3 per tile and input)."""
+
 
 class TileInfo(NamedTuple):
     """How `in_place_safe_set` ended."""
@@ -303,6 +311,8 @@ def in_place_safe_set(shape: npt.NDArray[np.int64], tables: RowTables,
     d, n_inputs = shape.size, tables.in_off.shape[0]
     side = tile_sides(shape) if side is None else np.asarray(side, dtype=np.int64)
     safe, windows, lost = first_pass(shape, tables, side)
+    if window_tiles(windows) > WINDOW_BUDGET * safe.size * n_inputs:
+        return safe, TileInfo(1, False, lost.size), None
     tshape = -(-shape // side)
     start, pre = tile_lists(windows, tshape)
     cstr = c_strides(shape)
@@ -320,6 +330,14 @@ def in_place_safe_set(shape: npt.NDArray[np.int64], tables: RowTables,
                safe, windows, lost, allowed, scratch(n_chunks, (n_inputs,), np.bool_),
                scratch(n_chunks, (10, d), np.int64))
     return safe, info, allowed
+
+
+def window_tiles(windows: npt.NDArray[np.int32]) -> int:
+    """The tiles in the windows of `first_pass`, summed over tiles and inputs (an empty
+    window has none): what the dependents' lists and the allowed pass visit."""
+    extent = windows[:, :, 1, :].astype(np.int64) - windows[:, :, 0, :] + 1
+    tiles = np.prod(extent, axis=2)
+    return int(tiles[extent[:, :, 0] > 0].sum())
 
 
 def tile_lists(windows: npt.NDArray[np.int32], tshape: npt.NDArray[np.int64]

@@ -60,8 +60,10 @@ def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
     d = len(shape)
     item = cell_index_dtype(max(shape) + 1).itemsize
     p = cells * inputs
-    # allowed table + domain + summed-area table (int64, padded) + row tables (<= pairs)
-    synth = p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * min(p, 2**24)
+    # allowed table + domain + summed-area table (int64, padded) + row tables (one per
+    # modeled state, each of at most one entry per pair) + the in-place game's tiles
+    synth = (p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * p
+             + _tiles_bytes(shape, p, inputs))
     result = p + cells
     if problem.specification.is_reach:
         # steps after each allowed pair (at most int32), the invariance phase's allowed
@@ -70,6 +72,25 @@ def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
         synth += 5 * p + 8 * cells
         result += 4 * p + 4 * cells
     return Need(sub.label, p, synth, p * (2 * d * item + 1), result)
+
+
+TILE_CELLS, WINDOW_BUDGET = 64, 1
+"""`symctl.kernels.tiles`'s (`tests/pipeline/test_resources.py` holds them equal): the
+cells of a tile, and the window tiles per pair past which the in-place game stops."""
+
+
+def tile_count(shape: tuple[int, ...]) -> int:
+    """The tiles `symctl.kernels.tiles.tile_sides` cuts a grid of `shape` into."""
+    side = max(1, round(TILE_CELLS ** (1.0 / max(1, len(shape)))))
+    return count_of(-(-n // min(n, side)) for n in shape)
+
+
+def _tiles_bytes(shape: tuple[int, ...], pairs: int, inputs: int) -> int:
+    """The in-place game's windows (int32 tile digits, two corners per tile and input),
+    per-tile flags and counters, and its dependents' lists (int64, at most one entry per
+    window tile, which it allows `WINDOW_BUDGET` per pair)."""
+    d, tiles = len(shape), tile_count(shape)
+    return tiles * (8 * d * inputs + 40) + 8 * min(WINDOW_BUDGET * pairs, tiles * tiles)
 
 
 def estimate(problem: Problem, name: str) -> Estimate:

@@ -62,11 +62,13 @@ def test_in_place_equals_naive_fixed_point(drawn: tuple[Tables, np.ndarray]) -> 
     args, side = drawn
     shape, tables = prepared(*args)
     allowed, want = naive_safety_tables(*args)[:2]
-    safe, info, got = in_place_safe_set(shape, tables, side)
+    with mock.patch.object(tiles, "WINDOW_BUDGET", 1 << 40):  # random boxes: wide windows
+        safe, info, got = in_place_safe_set(shape, tables, side)
     assert info.finished and info.rounds >= 1
     np.testing.assert_array_equal(safe, want)
     np.testing.assert_array_equal(got, allowed)
-    with mock.patch.object(tiles, "WORK_BUDGET", 0):  # stopped at the first tile it visits
+    with mock.patch.object(tiles, "WORK_BUDGET", 0), \
+            mock.patch.object(tiles, "WINDOW_BUDGET", 1 << 40):  # stopped at the first tile
         stopped, info, got = in_place_safe_set(shape, tables, side)
     assert not (want & ~stopped).any()  # a superset of the fixed point
     if not info.finished:
@@ -95,6 +97,9 @@ def test_in_place_equals_sweeps_on_the_converter(side: list[int] | None) -> None
         shape, tables, None if side is None else np.minimum(side, shape))
     if side == [100, 100]:  # one tile: each round re-examines every cell, out of budget
         assert not info.finished and allowed is None and not (want[1] & ~safe).any()
+        return
+    if side == [1, 1]:  # tiles of one cell: windows of several tiles per pair, the first pass
+        assert info == (1, False, safe.size) and not (want[1] & ~safe).any()
         return
     assert info.finished
     np.testing.assert_array_equal(safe, want[1])
@@ -129,6 +134,47 @@ def test_a_chain_runs_out_of_budget_and_the_game_finishes_it() -> None:
     got = safety_game(*args, tiles=True, max_bytes=0)
     np.testing.assert_array_equal(got[1], want[1])
     assert got[2].method == "tiles+sweeps"
+
+
+def _scattered(n: int, step: int) -> Tables:
+    """n cells in a row, one input: cell c's successor is c * step mod n (a permutation for
+    `step` prime to n, so neighbours' boxes lie far apart), and cell 1 has Out: its cycle
+    of the permutation goes, the others stay."""
+    t_lo = np.arange(n, dtype=np.int64) * step % n
+    t_out = np.zeros(n, dtype=np.bool_)
+    t_out[1] = True
+    return (np.array([n], dtype=np.int64), np.ones((1, 1), dtype=np.int64),
+            np.zeros((1, 1), dtype=np.int64), np.zeros(1, dtype=np.int64), t_lo, t_lo.copy(),
+            t_out)
+
+
+def test_windows_over_the_whole_grid_stop_after_the_first_pass() -> None:
+    """Each tile's window spans the grid: the dependents would be the square of the tiles.
+    The first pass's set is kept, a superset, and the game finishes it with the work list."""
+    args = _scattered(1 << 14, 977)
+    want = safety_fixed_point(*args, None)
+    assert 0 < want[1].sum() < want[1].size
+    shape, tables = prepared(*args)
+    _, windows, _ = first_pass(shape, tables, tile_sides(shape))
+    assert tiles.window_tiles(windows) > tiles.WINDOW_BUDGET * want[1].size  # 256 x 256
+    safe, info, allowed = in_place_safe_set(shape, tables)
+    assert info == (1, False, 256) and allowed is None and not (want[1] & ~safe).any()
+    got = safety_game(*args, tiles=True)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert got[2].method == "tiles+worklist" and got[2].sweeps == 2
+    with mock.patch.object(tiles, "WINDOW_BUDGET", 1 << 40), \
+            mock.patch.object(tiles, "WORK_BUDGET", 1 << 40):  # the rounds agree all the same
+        safe, info, allowed = in_place_safe_set(shape, tables)
+    assert info.finished
+    np.testing.assert_array_equal(safe, want[1])
+    np.testing.assert_array_equal(allowed, want[0])
+
+
+def test_window_tiles_counts_each_window() -> None:
+    windows = np.array([[[[0, 0], [1, 2]], [[3, 0], [2, 5]]],      # 2 x 3 tiles; empty
+                        [[[4, 4], [4, 4]], [[0, 1], [0, 1]]]], dtype=np.int32)  # 1; 1
+    assert tiles.window_tiles(windows) == 6 + 0 + 1 + 1
 
 
 def test_the_game_refuses_tiles_with_first_sweeps() -> None:
