@@ -62,8 +62,9 @@ def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
     p = cells * inputs
     # allowed table + domain + summed-area table (int64, padded) + row tables (one per
     # modeled state, each of at most one entry per pair) + the in-place game's tiles
-    synth = (p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * p
-             + _tiles_bytes(shape, p, inputs))
+    synth = p + cells + 8 * cells * 2**min(d, 4) + d * (2 * item + 1) * p
+    if p >= IN_PLACE_MIN_PAIRS:  # (a ring's million small rooms need no tile count)
+        synth += _tiles_bytes(shape, p, inputs)
     result = p + cells
     if problem.specification.is_reach:
         # steps after each allowed pair (at most int32), the invariance phase's allowed
@@ -74,9 +75,10 @@ def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
     return Need(sub.label, p, synth, p * (2 * d * item + 1), result)
 
 
-TILE_CELLS, WINDOW_BUDGET = 64, 1
-"""`symctl.kernels.tiles`'s (`tests/pipeline/test_resources.py` holds them equal): the
-cells of a tile, and the window tiles per pair past which the in-place game stops."""
+TILE_CELLS, WINDOW_BUDGET, IN_PLACE_MIN_PAIRS = 64, 1, 500_000
+"""`symctl.kernels.tiles`'s and `symctl.kernels.worklist`'s (`tests/pipeline/test_resources.py`
+holds them equal): the cells of a tile, the window tiles per pair past which the in-place
+game stops, and the pairs from which the safety game may take it."""
 
 
 def tile_count(shape: tuple[int, ...]) -> int:
@@ -90,7 +92,10 @@ def _tiles_bytes(shape: tuple[int, ...], pairs: int, inputs: int) -> int:
     per-tile flags and counters, and its dependents' lists (int64, at most one entry per
     window tile, which it allows `WINDOW_BUDGET` per pair)."""
     d, tiles = len(shape), tile_count(shape)
-    return tiles * (8 * d * inputs + 40) + 8 * min(WINDOW_BUDGET * pairs, tiles * tiles)
+    lists = WINDOW_BUDGET * pairs  # or the square of the tiles, but not squared when huge
+    if tiles.bit_length() <= 64:
+        lists = min(lists, tiles * tiles)
+    return tiles * (8 * d * inputs + 40) + 8 * lists
 
 
 def estimate(problem: Problem, name: str) -> Estimate:

@@ -42,10 +42,10 @@ def test_the_tile_count_is_the_in_place_games(shape: tuple[int, ...]) -> None:
     with its constants."""
     import numpy as np
 
-    from symctl.kernels import tiles
+    from symctl.kernels import tiles, worklist
 
-    assert (resources.TILE_CELLS, resources.WINDOW_BUDGET) == (tiles.TILE_CELLS,
-                                                               tiles.WINDOW_BUDGET)
+    assert (resources.TILE_CELLS, resources.WINDOW_BUDGET, resources.IN_PLACE_MIN_PAIRS) == (
+        tiles.TILE_CELLS, tiles.WINDOW_BUDGET, worklist.WORKLIST_FIRST_PAIRS)
     side = tiles.tile_sides(np.array(shape, dtype=np.int64))
     assert resources.tile_count(shape) == int(np.prod(-(-np.array(shape) // side)))
 
