@@ -94,7 +94,7 @@ def compiled(problem: ProblemText, plan: ReachPlan | None = None) -> Problem:
     attach to the same text, computed by the same symctl version)."""
     key = (problem.token, plan is None)
     hit = _COMPILED.get(key)
-    if hit is not None:
+    if hit is not None and (plan is None or hit.reach is plan):  # another plan: built again
         _COMPILED.move_to_end(key)
         return hit
     flat = problem.flat()

@@ -89,6 +89,17 @@ def test_a_worker_compiles_the_text_and_keeps_the_client_plan():
         compiled(other, problem.plan)
 
 
+def test_a_cached_problem_is_built_again_for_another_plan():
+    """The per-process cache of `compiled` holds a problem with the plan it was given: a
+    later call with another plan checks that one (it once returned the cached problem)."""
+    ring = ProblemText(RING3, "<test>")
+    own = compiled(ring)
+    assert compiled(ring, own.plan).plan is own.plan
+    assert compiled(ring, own.plan) is compiled(ring, own.plan)
+    with pytest.raises(BadInput, match="does not fit"):
+        compiled(ring, bundled("paper_case1.yaml", cells=5).plan)
+
+
 def test_user_errors_come_back_as_values_and_pickle_whole():
     bad = ProblemText(RING3.replace("cells: 4", "cells: -4", 1), "ring3.yaml")
     out = solve_subsystem(SubsystemTask(bad, "centralized", 0))
