@@ -54,9 +54,16 @@ class Need:
 
 def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
     """Upper bound on the memory of abstracting and synthesizing one subsystem."""
-    shape = sub.shape(problem.cells)
+    sizes = _sizes(sub.shape(problem.cells), sub.input_shape(problem.values),
+                   problem.specification.is_reach)
+    return Need(sub.label, *sizes)
+
+
+def _sizes(shape: tuple[int, ...], input_shape: tuple[int, ...], reach: bool
+           ) -> tuple[int, int, int, int]:
+    """(pairs, synthesis bytes, boxes bytes, result bytes) of a subsystem of these shapes."""
     cells = count_of(shape)
-    inputs = count_of(sub.input_shape(problem.values))
+    inputs = count_of(input_shape)
     d = len(shape)
     item = cell_index_dtype(max(shape) + 1).itemsize
     p = cells * inputs
@@ -66,14 +73,13 @@ def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
     if p >= IN_PLACE_MIN_PAIRS:  # (a ring's million small rooms need no tile count)
         synth += _tiles_bytes(shape, p, inputs)
     result = p + cells
-    if problem.specification.is_reach:
+    if reach:
         # steps after each allowed pair (at most int32), the invariance phase's allowed
         # table, values and masks; the work lists keep within their own budget
         # (`symctl.pipeline.synthesize.worklist_budget`)
         synth += 5 * p + 8 * cells
         result += 4 * p + 4 * cells
-    return Need(sub.label, p, synth, p * (2 * d * item + 1), result)
-
+    return p, synth, p * (2 * d * item + 1), result
 
 TILE_CELLS, WINDOW_BUDGET, IN_PLACE_MIN_PAIRS = 64, 1, 500_000
 """`symctl.kernels.tiles`'s and `symctl.kernels.worklist`'s (`tests/pipeline/test_resources.py`
@@ -99,10 +105,22 @@ def _tiles_bytes(shape: tuple[int, ...], pairs: int, inputs: int) -> int:
 
 
 def estimate(problem: Problem, name: str) -> Estimate:
-    """Upper bound on the memory of running decomposition `name`."""
-    needs = [subsystem_need(problem, sub) for sub in problem.decompositions[name]]
-    return Estimate(name, sum(n.pairs for n in needs), sum(n.synth_bytes for n in needs),
-                    sum(n.boxes_bytes for n in needs))
+    """Upper bound on the memory of running decomposition `name`: the sum of its subsystems'
+    `subsystem_need`, computed once per distinct pair of shapes (a million-room ring has
+    a few; one by one its estimate took 10-20 s)."""
+    cells, values = problem.cells.tolist(), problem.values.tolist()
+    reach = problem.specification.is_reach
+    known: dict[tuple[tuple[int, ...], tuple[int, ...]], tuple[int, int, int, int]] = {}
+    pairs = synth = boxes = 0
+    for sub in problem.decompositions[name]:
+        key = (tuple([cells[i] for i in sub.modeled]), tuple([values[j] for j in sub.inputs]))
+        sizes = known.get(key)
+        if sizes is None:
+            sizes = known[key] = _sizes(*key, reach)
+        pairs += sizes[0]
+        synth += sizes[1]
+        boxes += sizes[2]
+    return Estimate(name, pairs, synth, boxes)
 
 
 def available_bytes() -> int | None:

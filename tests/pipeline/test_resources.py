@@ -80,3 +80,18 @@ def test_the_estimate_bounds_the_tables_and_the_game_at_scots_dcdc_grid() -> Non
         tracemalloc.stop()
     assert info.finished and allowed is not None
     assert need.synth_bytes >= tables + game > tables + allowed.nbytes + safe.nbytes
+
+
+@pytest.mark.parametrize("text", ["ring3", "heterogeneous"])
+def test_a_decompositions_estimate_sums_its_subsystems_needs(text: str) -> None:
+    """`estimate` computes each distinct pair of shapes once: the sum of `subsystem_need`
+    over the subsystems, one by one."""
+    from conftest import heterogeneous_ring
+
+    problem = compile_text(RING3 if text == "ring3" else heterogeneous_ring(7))
+    for name, subs in problem.decompositions.items():
+        needs = [resources.subsystem_need(problem, sub) for sub in subs]
+        got = estimate(problem, name)
+        assert (got.pairs, got.synth_bytes, got.boxes_bytes) == (
+            sum(n.pairs for n in needs), sum(n.synth_bytes for n in needs),
+            sum(n.boxes_bytes for n in needs))
