@@ -32,7 +32,7 @@ from rich.table import Table
 from rich.text import Text
 
 from symctl.app.jobs import CheckReport, CompareReport, SimulationRun, Written
-from symctl.bigint import short
+from symctl.bigint import digits, short
 from symctl.errors import ProblemError
 from symctl.pipeline.resources import human
 
@@ -86,6 +86,8 @@ def _fmt(n: int) -> str:
 def _count(n: int) -> str:
     """An exact count for a table cell: ``8,710``, or ``1.000e+20`` past 11 characters (the
     JSON output has every digit)."""
+    if digits(n) > 11:  # (before any text: Python refuses ints of 4300 digits and more)
+        return short(n, most=0).split(" ")[0]
     text = f"{n:,}"
     return text if len(text) <= 11 else short(n, most=0).split(" ")[0]
 

@@ -106,6 +106,19 @@ def test_batch_and_check_fit_80_columns(monkeypatch):
                 assert len(line.rstrip()) <= 80, line
 
 
+def test_check_of_a_ring_of_5000_rooms_prints_its_10_to_the_5000_cells(monkeypatch, tmp_path):
+    """|P| of 5000 rooms of 10 cells is 10^5000: past Python's 4300 digits of int-to-text,
+    so `check` prints it short without ever converting it (it once ended in an internal
+    error after the whole work)."""
+    text = (PROBLEMS / "paper_case2.yaml").read_text()
+    assert "index: {i: 20}" in text and "cells: 10}" in text
+    path = tmp_path / "ring5000.yaml"
+    path.write_text(re.sub(r"\nexpect:.*", "\n", text.replace("index: {i: 20}", "index: {i: 5000}"),
+                           flags=re.S))
+    shown = _render(monkeypatch, console.show_check, api.check(path))
+    assert "|P| = 1.000e+5000 cells" in shown
+
+
 def test_simulation_fits_80_columns(monkeypatch, tmp_path):
     from symctl.app.jobs import simulate_job
 
