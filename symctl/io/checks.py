@@ -11,6 +11,7 @@ import re
 
 import numpy as np
 
+from symctl.bigint import digits, from_text, short
 from symctl.errors import FormatError
 from symctl.io.tree import Node
 
@@ -73,13 +74,16 @@ class Fields:
         return int(value)
 
     def decimal(self, name: str, hi: int) -> int:
-        """A non-negative integer of any size, stored as decimal text."""
+        """A non-negative integer of any size up to `hi`, stored as decimal text (read only
+        if it has at most the digits of `hi`: Python's own limit of 4300 digits guards
+        against huge texts, and a 5000-room ring's count has 5001)."""
         text = self.text(name)
-        if not (text.isascii() and text.isdigit()) or len(text) > 4300:
-            raise self.fail(None, f"attribute {name!r} = {text[:40]!r} is not a decimal integer")
-        value = int(text)
+        if not (text.isascii() and text.isdigit()) or len(text) > digits(hi):
+            raise self.fail(None, f"attribute {name!r} = {text[:40]!r} is not a decimal integer"
+                                  f" of at most {digits(hi)} digits")
+        value = from_text(text)
         if value > hi:
-            raise self.fail(None, f"attribute {name!r} = {value} is more than {hi}")
+            raise self.fail(None, f"attribute {name!r} = {short(value)} is more than {short(hi)}")
         return value
 
     # --- datasets -------------------------------------------------------------------------

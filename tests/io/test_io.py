@@ -27,6 +27,56 @@ def test_controller_round_trip(ring3, tmp_path):
             np.testing.assert_array_equal(ra.controller.domain, rb.controller.domain)
 
 
+@pytest.mark.slow
+def test_a_controller_of_10_to_the_5000_cells_round_trips(tmp_path):
+    """A 5000-room ring (paper, case 2, with 5000 rooms of 10 cells): its counts have 5001
+    digits, past Python's 4300 of text-to-int, and its own file was once refused as
+    damaged. The overlapping decomposition keeps every cell (the paper's S_c^2, whose rooms
+    are alike), so dom C_c = 10^5000; a count with a digit more than |P| is refused.
+    Slow: writing and reading 5000 subsystem groups takes 15 s."""
+    import re
+
+    from symctl.app.api import load_problem
+
+    from conftest import PROBLEMS, reseal
+
+    text = (PROBLEMS / "paper_case2.yaml").read_text().replace("index: {i: 20}",
+                                                               "index: {i: 5000}")
+    source = tmp_path / "ring5000.yaml"
+    source.write_text(re.sub(r"\nexpect:.*", "\n", text, flags=re.S))
+    problem = load_problem(source)
+    result = run_decomposition(problem, "overlapping")
+    assert problem.total_cells() == result.domain == 10**5000
+    path = tmp_path / "ctl.h5"
+    write_results(path, problem, [result], kind=S.KIND_CONTROLLER)
+    assert read_results(path).results[0].domain == 10**5000
+    with h5py.File(path, "r+") as fh:
+        fh[S.G_DECOMPOSITIONS]["overlapping"].attrs[S.A_DOMAIN] = "1" + "0" * 5001
+    reseal(path)  # past the content hash, to the count's own check
+    with pytest.raises(FormatError, match="is not a decimal integer of at most 5001 digits"):
+        read_results(path)
+
+
+@pytest.mark.parametrize(("text", "refused"), [
+    ("1" + "0" * 5000, None),
+    ("7" * 5001, r"'n' = 7.778e\+5000 \(5001 digits\) is more than 1.000e\+5000"),
+    ("0" * 5001 + "1", "is not a decimal integer of at most 5001 digits"),
+])
+def test_a_count_is_read_to_the_digits_of_its_bound(text, refused):
+    """`Fields.decimal`: a count may have as many digits as its bound (10^5000 has 5001,
+    past Python's 4300 of text-to-int); a longer text is refused before any conversion,
+    and a larger value by name, in short form."""
+    from symctl.io.checks import Fields
+    from symctl.io.tree import Node
+
+    fields = Fields("f.h5", "/d", Node(attrs={"n": text}))
+    if refused is None:
+        assert fields.decimal("n", 10**5000) == 10**5000
+    else:
+        with pytest.raises(FormatError, match=refused):
+            fields.decimal("n", 10**5000)
+
+
 def test_abstraction_round_trip_and_plain_h5py(ring3, tmp_path):
     results = [run_decomposition(ring3, "overlapping", synthesize=False)]
     path = tmp_path / "abs.h5"
