@@ -151,14 +151,30 @@ def heterogeneous_ring(n: int, cells: int = 5, values: int = 3) -> str:
 
 
 def reseal(path: Path) -> None:
-    """Recompute the content hash of an HDF5 file edited by a test, as a deliberate forger
-    would: the edit then passes the hash, and only the checks behind it can catch it."""
+    """Recompute the content hash and the checksum of an HDF5 file edited by a test, as a
+    deliberate forger would: the edit then passes both, and only the checks behind them can
+    catch it.  A structure the tree reader refuses (a link, say) keeps its old content hash,
+    which is then not what is refused first."""
     import h5py
 
     from symctl.io.tree import A_CONTENT_HASH, content_hash, read_tree
 
-    with h5py.File(path, "r+") as fh:
-        fh.attrs[A_CONTENT_HASH] = content_hash(read_tree(fh, str(path), None))
+    try:
+        with h5py.File(path, "r+") as fh:
+            fh.attrs[A_CONTENT_HASH] = content_hash(read_tree(fh, str(path), None))
+    finally:
+        reseal_image(path)
+
+
+def reseal_image(path: Path) -> None:
+    """Recompute the checksum in the user block of a symctl HDF5 file edited by a test
+    (`symctl.io.schema.IMAGE_MAGIC`), so that the checks behind it see the edit."""
+    from symctl.io import schema
+    from symctl.io.hdf5 import sealed_image
+
+    data = path.read_bytes()
+    assert data.startswith(schema.IMAGE_MAGIC), path
+    path.write_bytes(sealed_image(data))
 
 
 # Tiny problems by name, their compiled forms and results, and every ordered pair of their

@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from symctl.errors import BadInput, Issue, ProblemError
-from symctl.files import read_head
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.specification import Box
@@ -37,7 +36,7 @@ from symctl.pipeline.run import DecompositionResult, Progress, no_progress, run_
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem as _load_flat
 from symctl.spec.expand import load_problem_data
-from symctl.use.controller import HDF5_SIGNATURE, Controller, load_controller
+from symctl.use.controller import Controller, hdf5_head, load_controller
 from symctl.use.export import export
 
 if TYPE_CHECKING:  # imported by the functions that use them: `compare` needs neither
@@ -95,8 +94,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, cells: int | None = 
 
 
 def _refuse_hdf5(path: Path) -> None:
-    head = read_head(path, len(HDF5_SIGNATURE))  # None: the problem loader says why not
-    if head == HDF5_SIGNATURE:
+    if hdf5_head(path):  # (None: the problem loader says why it cannot be read)
         from symctl.io.hdf5 import file_kind
 
         kind = file_kind(path)

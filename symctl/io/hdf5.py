@@ -12,6 +12,7 @@ the domains.  Anything wrong is one `FormatError` naming the file and the field.
 
 from __future__ import annotations
 
+import hashlib
 import io
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,9 +61,35 @@ def file_image(root: Node) -> bytes:
     limit), closing the file crashes the interpreter in h5py.  The image is written by
     `symctl.files.atomic_open` instead, whose failures are plain errors."""
     buffer = io.BytesIO()
-    with h5py.File(buffer, "w", track_order=True) as fh:
+    with h5py.File(buffer, "w", track_order=True, userblock_size=S.USERBLOCK_BYTES) as fh:
         write_tree(fh, root)
-    return buffer.getvalue()
+    return sealed_image(buffer.getvalue())
+
+
+def sealed_image(image: bytes) -> bytes:
+    """`image` with its user block holding the checksum of the bytes after it
+    (`symctl.io.schema.IMAGE_MAGIC`)."""
+    body = memoryview(image)[S.USERBLOCK_BYTES:]
+    head = S.IMAGE_MAGIC + hashlib.sha256(body).hexdigest().encode() + b"\n"
+    return head.ljust(S.USERBLOCK_BYTES, b"\0") + body
+
+
+def _check_image(path: str | Path) -> None:
+    """Refuse a file whose user block records a checksum that its other bytes do not have,
+    before HDF5 parses any of them; a file without one is left to the checks after."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(S.USERBLOCK_BYTES)
+            if not head.startswith(S.IMAGE_MAGIC):
+                return
+            digest = hashlib.file_digest(fh, "sha256").hexdigest().encode()
+    except OSError as exc:
+        raise FormatError(f"{path}: cannot be read ({exc.strerror})") from None
+    at = len(S.IMAGE_MAGIC)
+    if head[at:at + 65] != digest + b"\n":
+        raise FormatError(f"{path}: the file's checksum does not match: the file was modified "
+                          "or damaged after symctl wrote it; write it again from the problem "
+                          "file")
 
 
 def results_tree(problem: Problem, results: list[DecompositionResult], kind: str) -> Node:
@@ -146,6 +173,7 @@ class StoredFile:
 
 def _open(path: str | Path) -> h5py.File:
     check_input(path, WHAT)
+    _check_image(path)
     try:
         return h5py.File(path, "r")
     except (OSError, ValueError) as exc:

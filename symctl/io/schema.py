@@ -1,6 +1,7 @@
 """Names of the on-disk HDF5 layout, in one place (format_version 2).
 
-Layout (all plain HDF5: datasets and attributes, no pickles, no links)::
+Layout (all plain HDF5: datasets and attributes, no pickles, no links; the user block
+holds a checksum of the rest, `IMAGE_MAGIC`)::
 
     /                      attrs: format_version, kind ("abstraction"|"controller"),
                                   symctl_version, problem_name, problem_file,
@@ -37,6 +38,14 @@ verified must not steer a controller.
 """
 
 FORMAT_VERSION = 3
+
+USERBLOCK_BYTES = 512
+IMAGE_MAGIC = b"symctl image sha256 "
+"""A file's first `USERBLOCK_BYTES` (an HDF5 user block, which HDF5 skips) hold
+IMAGE_MAGIC, the hex SHA-256 of every byte after the block and a newline, then zeros. The
+reader checks them before the HDF5 library parses anything, so a damaged file never
+reaches it: some damaged attribute headers make HDF5 (1.14.6 and 2.0.0 both) loop forever.
+A file without them, written by an earlier symctl or elsewhere, is parsed as before."""
 
 KIND_ABSTRACTION = "abstraction"
 KIND_CONTROLLER = "controller"

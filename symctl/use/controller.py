@@ -42,6 +42,7 @@ import numpy as np
 
 from symctl.errors import BadInput
 from symctl.files import read_head
+from symctl.io.schema import IMAGE_MAGIC
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.specification import Specification
@@ -550,14 +551,23 @@ HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 PROBLEM_SUFFIXES = (".yaml", ".yml")
 
 
+def hdf5_head(path: str | Path) -> bool | None:
+    """Whether `path` begins as an HDF5 file does, or as a symctl one (its checksum in the
+    user block, `symctl.io.schema.IMAGE_MAGIC`); None if it cannot be read."""
+    head = read_head(path, max(len(HDF5_SIGNATURE), len(IMAGE_MAGIC)))
+    if head is None:
+        return None
+    return head.startswith((HDF5_SIGNATURE, IMAGE_MAGIC))
+
+
 def refuse_problem_file(path: str | Path) -> None:
     """BadInput, with the command that makes one, if `path` is a problem file (YAML) where a
     controller file is expected."""
     p = Path(path)
-    head = read_head(p, len(HDF5_SIGNATURE))
-    if head is None:
+    hdf5 = hdf5_head(p)
+    if hdf5 is None:
         return  # read_results says why it cannot be read
-    if head != HDF5_SIGNATURE and p.suffix.lower() in PROBLEM_SUFFIXES:
+    if not hdf5 and p.suffix.lower() in PROBLEM_SUFFIXES:
         raise BadInput(f"{p}: this is a problem file (YAML), not a controller file; synthesize "
                        f"the controller first: `symctl synthesize {p} -o "
                        f"{p.name.split('.')[0]}.controller.h5`, then pass that file")

@@ -94,6 +94,40 @@ def test_abstraction_round_trip_and_plain_h5py(ring3, tmp_path):
         np.testing.assert_array_equal(ra.abstraction.out, rb.abstraction.out)
 
 
+def test_a_damaged_byte_is_refused_before_hdf5_reads_the_file(ring3, tmp_path, monkeypatch):
+    """The user block holds the SHA-256 of the bytes after it (`schema.IMAGE_MAGIC`): a
+    flipped bit anywhere there is refused by it, and HDF5 is never asked to open the file
+    (some damaged attribute headers make HDF5 loop forever). A flip in the block's zero
+    padding changes nothing that is read; one in the magic leaves a file that is read as an
+    unsealed one, and passes because its content is intact."""
+    import random
+
+    from symctl.io import hdf5
+
+    path = tmp_path / "ctl.h5"
+    write_results(path, ring3, [run_decomposition(ring3, "overlapping")], kind=S.KIND_CONTROLLER)
+    data = path.read_bytes()
+    assert data.startswith(S.IMAGE_MAGIC) and data[S.USERBLOCK_BYTES:][:4] == b"\x89HDF"
+    rng = random.Random(5)
+    opened = []
+    monkeypatch.setattr(hdf5.h5py, "File", lambda *a, **k: opened.append(a) or 1 / 0)
+    for at in [S.USERBLOCK_BYTES, len(data) - 1,
+               *rng.sample(range(S.USERBLOCK_BYTES, len(data)), 40)]:
+        flipped = bytearray(data)
+        flipped[at] ^= 1 << rng.randrange(8)
+        path.write_bytes(bytes(flipped))
+        with pytest.raises(FormatError, match="the file's checksum does not match"):
+            read_results(path)
+    assert opened == []
+    monkeypatch.undo()
+    for at in (S.USERBLOCK_BYTES - 1, 0):  # the padding; the magic
+        flipped = bytearray(data)
+        flipped[at] ^= 1
+        path.write_bytes(bytes(flipped))
+        assert read_results(path).results[0].domain == run_decomposition(ring3,
+                                                                          "overlapping").domain
+
+
 def test_failed_write_leaves_nothing(ring3, tmp_path):
     path = tmp_path / "ctl.h5"
     bad = run_decomposition(ring3, "local")

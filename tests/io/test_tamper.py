@@ -28,7 +28,7 @@ from symctl.app.jobs import abstract_job, synthesize_job
 from symctl.cli.app import app
 from symctl.errors import FormatError
 
-from conftest import RING3, reseal
+from conftest import RING3, reseal, reseal_image
 
 runner = CliRunner()
 SUB = "decompositions/overlapping/000"
@@ -277,6 +277,7 @@ def test_a_dataset_too_large_for_memory_is_refused_before_it_is_read(good, tmp_p
     """A tiny file declaring a 10**12-cell domain (chunked, never written): the memory its
     datasets need is checked from their shapes before any is read."""
     path = _tampered(good, "controller", _huge_lazy_dataset, tmp_path, seal=False)
+    reseal_image(path)  # (the content hash cannot be recomputed: it would read the dataset)
     assert path.stat().st_size < 10**6
     out = tmp_path / "out"
     out.mkdir()

@@ -25,7 +25,7 @@ from symctl.io import schema as S
 from symctl.use.controller import load_controller
 from symctl.use.simulate import REASON_MISSED_T, STATUS_REACHED, read_trajectories, simulate
 
-from conftest import PROBLEMS, reseal
+from conftest import PROBLEMS, reseal, reseal_image
 from loop_support import check_closed_loop
 
 runner = CliRunner()
@@ -161,6 +161,7 @@ def test_files_written_before_the_value_tables_are_refused(tmp_path):
     synthesize_job(PROBLEMS / "paper_case1.yaml", ["overlapping"], path)
     with h5py.File(path, "r+") as fh:
         fh.attrs[S.A_FORMAT] = 2
+    reseal_image(path)  # (past the checksum, to the version)
     r = run("simulate", path, "--x0-random", "3")
     assert r.exit_code == 2 and "format_version 2 is not supported" in r.output
     assert "write the file again" in r.output
