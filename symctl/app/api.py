@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from symctl.errors import BadInput, Issue, ProblemError
+from symctl.io.schema import hdf5_head
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.specification import Box
@@ -36,7 +37,7 @@ from symctl.pipeline.run import DecompositionResult, Progress, no_progress, run_
 from symctl.proofs.compile import compile_problem
 from symctl.spec.expand import load_problem as _load_flat
 from symctl.spec.expand import load_problem_data
-from symctl.use.controller import Controller, hdf5_head, load_controller
+from symctl.use.controller import Controller, load_controller
 from symctl.use.export import export
 
 if TYPE_CHECKING:  # imported by the functions that use them: `compare` needs neither

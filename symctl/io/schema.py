@@ -1,4 +1,4 @@
-"""Names of the on-disk HDF5 layout, in one place (format_version 2).
+"""Names of the on-disk HDF5 layout, in one place (format_version 3).
 
 Layout (all plain HDF5: datasets and attributes, no pickles, no links; the user block
 holds a checksum of the rest, `IMAGE_MAGIC`)::
@@ -37,6 +37,12 @@ value tables) are refused with a message saying to write them again: a file that
 verified must not steer a controller.
 """
 
+from __future__ import annotations
+
+from pathlib import Path
+
+from symctl.files import read_head
+
 FORMAT_VERSION = 3
 
 USERBLOCK_BYTES = 512
@@ -46,6 +52,18 @@ IMAGE_MAGIC, the hex SHA-256 of every byte after the block and a newline, then z
 reader checks them before the HDF5 library parses anything, so a damaged file never
 reaches it: some damaged attribute headers make HDF5 (1.14.6 and 2.0.0 both) loop forever.
 A file without them, written by an earlier symctl or elsewhere, is parsed as before."""
+
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+"""The first bytes of an HDF5 file without a user block."""
+
+
+def hdf5_head(path: str | Path) -> bool | None:
+    """Whether `path` begins as an HDF5 file does, or as a symctl one (`IMAGE_MAGIC`); None
+    if it cannot be read (a FIFO, a directory, a missing file)."""
+    head = read_head(path, max(len(HDF5_SIGNATURE), len(IMAGE_MAGIC)))
+    if head is None:
+        return None
+    return head.startswith((HDF5_SIGNATURE, IMAGE_MAGIC))
 
 KIND_ABSTRACTION = "abstraction"
 KIND_CONTROLLER = "controller"

@@ -41,8 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from symctl.errors import BadInput
-from symctl.files import read_head
-from symctl.io.schema import IMAGE_MAGIC
+from symctl.io.schema import hdf5_head
 from symctl.model.grid import count_of
 from symctl.model.problem import Problem
 from symctl.model.specification import Specification
@@ -547,17 +546,7 @@ def default_decomposition(results: Sequence[DecompositionResult], file: str) -> 
     return results[0].name
 
 
-HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 PROBLEM_SUFFIXES = (".yaml", ".yml")
-
-
-def hdf5_head(path: str | Path) -> bool | None:
-    """Whether `path` begins as an HDF5 file does, or as a symctl one (its checksum in the
-    user block, `symctl.io.schema.IMAGE_MAGIC`); None if it cannot be read."""
-    head = read_head(path, max(len(HDF5_SIGNATURE), len(IMAGE_MAGIC)))
-    if head is None:
-        return None
-    return head.startswith((HDF5_SIGNATURE, IMAGE_MAGIC))
 
 
 def refuse_problem_file(path: str | Path) -> None:
