@@ -139,17 +139,22 @@ def _count(sizes: list[int], factors: list[Factor]) -> int:
     alone in its component is counted directly: a centralized C*_sigma over all of P x V
     is never turned into an elimination table."""
     kept: list[Factor] = []
+    holding: dict[int, list[int]] = {}  # digit -> the kept factors whose scope has it, in order
     for scope, table in sorted(factors, key=lambda f: -f[1].size):
-        for i, (big, acc) in enumerate(kept):
-            if set(scope) <= set(big):
+        wanted = set(scope)  # a scope that holds it holds its first digit (any, if empty)
+        for i in holding.get(scope[0], []) if scope else range(len(kept)):
+            big, acc = kept[i]
+            if wanted <= set(big):
                 kept[i] = (big, acc & _expand(table, scope, big, sizes))
                 break
         else:
+            for u in wanted:
+                holding.setdefault(u, []).append(len(kept))
             kept.append((scope, np.asarray(table, dtype=np.bool_)))
     alone: list[Factor] = []
     rest: list[Factor] = []
-    for i, (scope, table) in enumerate(kept):
-        shared = any(set(scope) & set(other) for j, (other, _) in enumerate(kept) if j != i)
+    for scope, table in kept:  # shared: a digit of its scope is in another factor's too
+        shared = any(len(holding[u]) > 1 for u in set(scope))
         (rest if shared else alone).append((scope, table))
     total = 1
     for _, table in alone:
