@@ -52,6 +52,12 @@ class Need:
         return BASE_BYTES + self.synth_bytes + (self.boxes_bytes if materialize else 0)
 
 
+TILE_CELLS, WINDOW_BUDGET, IN_PLACE_MIN_PAIRS = 64, 1, 500_000
+"""`symctl.kernels.tiles`'s and `symctl.kernels.worklist`'s (`tests/pipeline/test_resources.py`
+holds them equal): the cells of a tile, the window tiles per pair past which the in-place
+game stops, and the pairs from which the safety game may take it."""
+
+
 def subsystem_need(problem: Problem, sub: Subsystem) -> Need:
     """Upper bound on the memory of abstracting and synthesizing one subsystem."""
     sizes = _sizes(sub.shape(problem.cells), sub.input_shape(problem.values),
@@ -81,11 +87,6 @@ def _sizes(shape: tuple[int, ...], input_shape: tuple[int, ...], reach: bool
         result += 4 * p + 4 * cells
     return p, synth, p * (2 * d * item + 1), result
 
-TILE_CELLS, WINDOW_BUDGET, IN_PLACE_MIN_PAIRS = 64, 1, 500_000
-"""`symctl.kernels.tiles`'s and `symctl.kernels.worklist`'s (`tests/pipeline/test_resources.py`
-holds them equal): the cells of a tile, the window tiles per pair past which the in-place
-game stops, and the pairs from which the safety game may take it."""
-
 
 def tile_count(shape: tuple[int, ...]) -> int:
     """The tiles `symctl.kernels.tiles.tile_sides` cuts a grid of `shape` into."""
@@ -98,9 +99,9 @@ def _tiles_bytes(shape: tuple[int, ...], pairs: int, inputs: int) -> int:
     per-tile flags and counters, and its dependents' lists (int64, at most one entry per
     window tile, which it allows `WINDOW_BUDGET` per pair)."""
     d, tiles = len(shape), tile_count(shape)
-    lists = WINDOW_BUDGET * pairs  # or the square of the tiles, but not squared when huge
-    if tiles.bit_length() <= 64:
-        lists = min(lists, tiles * tiles)
+    lists = WINDOW_BUDGET * pairs
+    if tiles.bit_length() <= 64:  # no more than every tile listed at every tile (a huge
+        lists = min(lists, tiles * tiles)  # count is not squared: the budget bounds it)
     return tiles * (8 * d * inputs + 40) + 8 * lists
 
 
