@@ -21,6 +21,7 @@ from types import ModuleType
 
 from symctl.errors import BadInput
 from symctl.files import cache_root, write_text
+from symctl.kernels.jit import numba_ready
 
 _LOADED: dict[str, ModuleType] = {}
 _FALLBACK: list[Path] = []
@@ -65,13 +66,21 @@ def _written(path: Path, source: str) -> Path:
     return path
 
 
+def generated_file(source: str, prefix: str) -> tuple[str, Path]:
+    """The module name and file of a generated source, written once to the cache directory
+    under a name made of `prefix` and the hash of its source."""
+    name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
+    return name, _written(cache_dir() / f"{name}.py", source)
+
+
 def load_generated(source: str, prefix: str) -> ModuleType:
-    """Import a generated module, written once to the cache directory under a name made of
-    `prefix` and the hash of its source (so Numba's on-disk cache of it is reused)."""
+    """Import a generated module (`generated_file`), so that Numba's on-disk cache of it is
+    reused; Numba is made ready first, for the module calls kernels (`numba_ready`)."""
     name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
     if name in _LOADED:
         return _LOADED[name]
-    path = _written(cache_dir() / f"{name}.py", source)
+    name, path = generated_file(source, prefix)
+    numba_ready()
     spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

@@ -31,15 +31,18 @@ from __future__ import annotations
 
 import hashlib
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from symctl.codegen.loader import load_generated
+from symctl.codegen.loader import generated_file, load_generated
 from symctl.codegen.slots import Stepped
 from symctl.errors import BadInput
 from symctl.files import cache_root, write_text
+from symctl.kernels import native
+from symctl.kernels.native import NativeFunction
 from symctl.model.problem import Problem
 from symctl.model.subsystem import Subsystem
 from symctl.proofs.cache import plan_key
@@ -195,13 +198,37 @@ def wrap_body(body: list[str] | Stepped, helpers: bool) -> str:
 
 
 class CompiledReach(NamedTuple):
-    """A loaded reach function: the cfunc and the scratch it needs (doubles per entry)."""
+    """A loaded reach function (the C function, as kernels take it) and the scratch it needs
+    (doubles per entry)."""
 
-    fn: Any
+    fn: NativeFunction
     work: int
 
 
+_WORK = re.compile(r"^WORK = (\d+)$", re.M)
+
+
 def load_reach(source: str) -> CompiledReach:
-    """Compile (or load from cache) the `reach` cfunc of a generated source."""
-    module = load_generated(source, "symctl_reach")
-    return CompiledReach(module.reach, int(module.WORK))
+    """The `reach` C function of a generated source: from its record if there is one (no
+    Numba), else compiled (or loaded from Numba's cache) and recorded for the next run."""
+    name, path = generated_file(source, "symctl_reach")
+    found = _WORK.search(source)
+    assert found is not None, "a generated reach module sets WORK"
+    work = int(found.group(1))
+    record = native.record_path(f"{path}:{name}", ("reach",))
+    if native.enabled():
+        address, signature = native.load_function(record)
+        if address:
+            return CompiledReach(NativeFunction(address, signature, _numba_reach(source)), work)
+    cfunc = load_generated(source, "symctl_reach").reach
+    from symctl.kernels.recording import function_type, record_function
+
+    if native.enabled():
+        record_function(cfunc, record)
+    return CompiledReach(NativeFunction(cfunc.address, function_type(cfunc), lambda: cfunc),
+                         work)
+
+
+def _numba_reach(source: str) -> Callable[[], Any]:
+    """Numba's ``CFunc`` of a generated source, loaded when first asked for."""
+    return lambda: load_generated(source, "symctl_reach").reach

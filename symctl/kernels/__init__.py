@@ -1,8 +1,4 @@
-"""Numba kernels. Importing any of them first installs `loading.read_cached_first` and
-`loading.parse_bitcode_when_linked`, so that a warm run reads its cached kernels without
-Numba's full start-up."""
-
-from symctl.kernels.loading import parse_bitcode_when_linked, read_cached_first
-
-read_cached_first()
-parse_bitcode_when_linked()
+"""Numba kernels. Importing them imports no Numba: a kernel runs from its record where one
+fits the call (`symctl.kernels.native`, `symctl.kernels.jit`), and Numba is imported, with
+`symctl.kernels.loading`'s shortcuts installed, only when a kernel must be compiled or
+loaded through it."""

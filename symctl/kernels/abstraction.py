@@ -34,7 +34,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from symctl.kernels.checks import (
     Shape,
@@ -47,6 +46,7 @@ from symctl.kernels.checks import (
     offsets,
 )
 from symctl.kernels.digits import c_strides, cell_offsets
+from symctl.kernels.jit import njit
 from symctl.kernels.threads import (
     chunk_kernel,
     chunks,

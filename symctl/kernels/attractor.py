@@ -41,7 +41,6 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -68,6 +67,7 @@ from symctl.kernels.threads import (
     scratch,
     threads_for,
 )
+from symctl.kernels.threads import threads as thread_count
 from symctl.kernels.worklist import cell_mask, count_arg, prepared
 
 NOT_REACHED = -1
@@ -269,7 +269,7 @@ def attractor_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | No
     thread but the last (`predecessor_lists`), the counts (`count_dtype`), the int64 queue,
     a counter (int32 while n_cells fits) and an alive flag per pair; the starts and cursors
     are int32 while the entries fit."""
-    threads = numba.get_num_threads() if threads is None else threads
+    threads = thread_count() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     counter = 4 if n_cells <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8

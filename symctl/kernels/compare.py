@@ -21,11 +21,11 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape, bool_array, expect_shape, grid_shape
 from symctl.kernels.digits import c_strides
+from symctl.kernels.jit import njit
 from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, scratch, threads_for
 
 

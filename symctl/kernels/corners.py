@@ -19,9 +19,9 @@ while that is small (`CORNER_WINDOW_MAX`).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from symctl.kernels.digits import box_first, box_next, cell_offsets
+from symctl.kernels.jit import njit
 from symctl.kernels.threads import runtime_free
 
 CORNER_WINDOW_MAX = 16

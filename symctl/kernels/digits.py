@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+
+from symctl.kernels.jit import njit
 
 
 def c_strides(shape: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:

@@ -49,6 +49,9 @@ _ORIGINAL_DATA = _caching.IndexDataCacheFile._load_data
 _ORIGINAL_UNSERIALIZE: Any = _codegen.CPUCodeLibrary.__dict__["_unserialize"].__func__
 _ORIGINAL_LINKING: Any = _codegen.CPUCodeLibrary._get_module_for_linking
 _PENDING = "_symctl_bitcode"
+OBJECT_CODE = "_symctl_object_code"
+"""The attribute in which a loaded kernel's library keeps its object code, for
+`symctl.kernels.recording` (the library itself drops it once linked)."""
 
 RUNTIME_SYMBOLS = (b"NRT_", b"nrt_")
 """What every symbol of Numba's runtime begins with (its C helpers ``NRT_...`` and
@@ -109,8 +112,12 @@ def _unserialize(cls: Any, codegen: Any, state: tuple[str, str, Any]) -> Any:
     symbols = defined_symbols(data[0]) if kind == "object" else None
     known = getattr(getattr(codegen, "_engine", None), "_defined_symbols", None)
     if symbols is None or not isinstance(known, set):
-        return _ORIGINAL_UNSERIALIZE(cls, codegen, state)
+        library = _ORIGINAL_UNSERIALIZE(cls, codegen, state)
+        if kind == "object":
+            setattr(library, OBJECT_CODE, data[0])
+        return library
     library = codegen.create_library(name)
+    setattr(library, OBJECT_CODE, data[0])
     library.enable_object_caching()
     library._set_compiled_object(data[0])
     setattr(library, _PENDING, data[1])

@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
+from symctl.kernels.jit import njit
 from symctl.kernels.synthesis import box_safe_count, box_scanned_safe, summed_area_table
 from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, runtime_free, scratch, threads
 

@@ -31,8 +31,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from symctl.kernels.jit import njit
 from symctl.kernels.ulps import TRANSCENDENTAL_ULPS
 
 __all__ = [

@@ -24,11 +24,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from symctl.kernels.abstraction import RowTables, check_tables
 from symctl.kernels.checks import Shape
 from symctl.kernels.digits import box_first, box_next, c_strides, cell_offsets
+from symctl.kernels.jit import njit
 from symctl.kernels.threads import (
     chunk_kernel,
     chunks,

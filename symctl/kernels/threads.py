@@ -29,9 +29,10 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
-import numba
 import numpy as np
 import numpy.typing as npt
+
+from symctl.kernels.jit import njit
 
 F = TypeVar("F", bound=Callable[..., object])
 
@@ -45,17 +46,37 @@ PARALLEL_MIN_WORK = 1 << 15
 """Loop iterations from which a kernel uses every thread."""
 
 
+def default_threads() -> int:
+    """The threads a kernel may use, as Numba counts them (``NUMBA_NUM_THREADS``, else the
+    CPUs this process may run on), read without importing Numba: no kernel runs Numba's
+    own thread pool, so the count is symctl's alone (`threads_for`)."""
+    try:
+        wanted = int(os.environ.get("NUMBA_NUM_THREADS", "0"))
+    except ValueError:
+        wanted = 0
+    if wanted > 0:
+        return wanted
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+_DEFAULT_THREADS = default_threads()
+_LOCAL = threading.local()
+
+
 @contextmanager
 def threads_for(work: int, parallel: bool | None = None) -> Iterator[None]:
     """Run the block's kernels on all threads (`parallel` True, or None and `work` large
     enough) or on one thread (`parallel` False, or None and small work)."""
     use_all = work >= PARALLEL_MIN_WORK if parallel is None else parallel
-    old = numba.get_num_threads()
-    numba.set_num_threads(old if use_all else 1)
+    old = threads()
+    _LOCAL.threads = old if use_all else 1
     try:
         yield
     finally:
-        numba.set_num_threads(old)
+        _LOCAL.threads = old
 
 
 def split(n: int, parallel: bool | None = None, min_work: int = PARALLEL_MIN_WORK,
@@ -63,7 +84,7 @@ def split(n: int, parallel: bool | None = None, min_work: int = PARALLEL_MIN_WOR
     """0..n cut into contiguous ranges, one per thread that `run_split` will use: one range
     for small work (`work` items, default n, below `min_work`) or `parallel` False."""
     use_all = (n if work is None else work) >= min_work if parallel is None else parallel
-    k = max(1, min(n, numba.get_num_threads() if use_all else 1))
+    k = max(1, min(n, threads() if use_all else 1))
     bounds = [n * j // k for j in range(k + 1)]
     return [(bounds[j], bounds[j + 1]) for j in range(k) if bounds[j] < bounds[j + 1]]
 
@@ -169,7 +190,7 @@ def chunk_kernel(fn: F) -> F:
     """Compile `fn` as a chunk kernel: cached, without the GIL, and without Numba's runtime,
     so that binding an array to a name costs no atomic reference count (the module's
     docstring says why).  Such a kernel allocates nothing: its scratch comes from the caller."""
-    kernel: F = numba.njit(**CHUNK_OPTIONS)(fn)
+    kernel: F = njit(**CHUNK_OPTIONS)(fn)
     return kernel
 
 
@@ -177,7 +198,7 @@ def runtime_free(fn: F) -> F:
     """Compile serial `fn` cached and without Numba's runtime, as `chunk_kernel` does: it
     allocates nothing, and its cached code references no runtime function, so a warm run
     whose kernels are all such needs no runtime start (`symctl.kernels.loading`)."""
-    kernel: F = numba.njit(**RUNTIME_FREE_OPTIONS)(fn)
+    kernel: F = njit(**RUNTIME_FREE_OPTIONS)(fn)
     return kernel
 
 
@@ -197,8 +218,8 @@ def chunks() -> int:
 
 
 def threads() -> int:
-    """The threads `threads_for` allows now."""
-    return int(numba.get_num_threads())
+    """The threads `threads_for` allows now (on this thread)."""
+    return int(getattr(_LOCAL, "threads", _DEFAULT_THREADS))
 
 
 SCRATCH_GAP = 128

@@ -38,10 +38,10 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from symctl.kernels.abstraction import RowTables
 from symctl.kernels.digits import box_first, box_next, c_strides, digit_offsets
+from symctl.kernels.jit import njit
 from symctl.kernels.predecessors import Mask, pair_box
 from symctl.kernels.synthesis import box_scanned_safe
 from symctl.kernels.threads import chunk_kernel, chunks, run_chunks, runtime_free, scratch

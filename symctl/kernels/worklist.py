@@ -53,7 +53,6 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -74,6 +73,7 @@ from symctl.kernels.predecessors import (
 )
 from symctl.kernels.synthesis import sweep_pass
 from symctl.kernels.threads import runtime_free, threads_for
+from symctl.kernels.threads import threads as thread_count
 from symctl.kernels.tiles import in_place_safe_set
 
 # (shape, x_stride, in_off, tab_off, t_lo, t_hi, t_out), see `safety_worklist`
@@ -250,7 +250,7 @@ def worklist_bytes(n_cells: int, n_inputs: int, entries: int, threads: int | Non
     n_cells * n_inputs fits, else int64), its starts and the cursors of every thread but
     the last, whose are the starts (int32 while the entries fit, else int64), the counts
     (`count_dtype`), the stack (int32 while the cells fit) and the safe flags."""
-    threads = numba.get_num_threads() if threads is None else threads
+    threads = thread_count() if threads is None else threads
     item = 4 if n_cells * n_inputs <= INT32_MAX else 8
     position = 4 if entries <= INT32_MAX else 8
     stack = 4 if n_cells <= INT32_MAX else 8

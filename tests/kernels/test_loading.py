@@ -24,7 +24,8 @@ KERNELS = """
 import sys
 import numpy as np
 from numba import cfunc, njit, types
-import symctl.kernels  # installs the load without refresh
+from symctl.kernels.jit import numba_ready
+numba_ready()  # installs the load without refresh
 
 @cfunc(types.float64(types.float64), cache=True)
 def twice(x):
@@ -84,7 +85,8 @@ import sys
 import numpy as np
 from numba import njit
 from numba.core.runtime import nrt
-import symctl.kernels  # installs the load without refresh
+from symctl.kernels.jit import numba_ready
+numba_ready()  # installs the load without refresh
 from symctl.kernels.threads import runtime_free
 
 @runtime_free
@@ -143,7 +145,9 @@ parsed = []
 original = binding.parse_bitcode
 binding.parse_bitcode = lambda data: parsed.append(1) or original(data)
 from numba.core import codegen
-from symctl.kernels import loading  # installs the deferred bitcode
+from symctl.kernels import loading
+from symctl.kernels.jit import numba_ready
+numba_ready()  # installs the deferred bitcode
 if sys.argv[1] == "numba":  # Numba's own load, for comparison
     codegen.CPUCodeLibrary._unserialize = classmethod(loading._ORIGINAL_UNSERIALIZE)
     codegen.CPUCodeLibrary._get_module_for_linking = loading._ORIGINAL_LINKING
