@@ -62,6 +62,8 @@ REFERENCE = {
     "empty cache: compare case1": {"scots": None, "before": (13.5, None), "target": "≤ 10 s"},
     "floor: numba + 1 cached kernel": {"scots": None, "before": None,
                                        "target": "what any Numba process pays (no target)"},
+    "floor: 1 recorded kernel, no numba": {"scots": None, "before": None,
+                                           "target": "what a warm symctl run pays (no target)"},
     # SCOTS v0.2's examples/vehicle (c2e5cce, g++ -O3, unloaded 2-core Xeon): cells that reach
     # the target (48,018 winning + 140 target cells); symctl had no reach specification before
     "vehicle reach-avoid": {"scots": (2.06, 260, 48158), "before": None,
@@ -296,32 +298,53 @@ def case_ring(n: int, reps: int, row: Row) -> None:
 FLOOR_DRIVER = """
 import numpy as np
 from numba import njit
-import symctl.kernels  # symctl's load of cached kernels (symctl.kernels.loading)
+from symctl.kernels.jit import numba_ready
+numba_ready()  # symctl's load of cached kernels (symctl.kernels.loading)
 @njit(cache=True)
 def one(x):
     return x + 1
 one(np.int64(1))
 """
 
+RECORDED_FLOOR_DRIVER = """
+import numpy as np
+from symctl.kernels.threads import runtime_free
+@runtime_free
+def one(x):
+    return x + 1
+one(np.int64(1))
+"""
 
-def case_floor(reps: int, row: Row) -> None:
-    """The start-up every symctl run pays before its own work: Python, numpy, `import
-    numba`, and the first load of a cached kernel the way symctl reads it (without Numba's
-    full target refresh, `symctl.kernels.loading`). The rows' whole-process times stand
-    on it."""
+
+def _floor(driver: str, reps: int, row: Row) -> None:
     scratch = Path(tempfile.mkdtemp(prefix="symctl-bench-floor-"))
-    (scratch / "floor.py").write_text(FLOOR_DRIVER)
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(scratch / "cache")}
+    (scratch / "floor.py").write_text(driver)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(scratch / "cache"),
+           "SYMCTL_CACHE_DIR": str(scratch / "symctl")}
     cmd = [sys.executable, "-c", "import floor"]
     try:
-        run(cmd, cwd=scratch, env=env)  # compiles into the cache
+        run(cmd, cwd=scratch, env=env)  # compiles into the cache (and records)
         for _ in range(reps):
             r = measured(cmd, cwd=scratch, env=env)
             row.symctl.append(r.seconds)
             row.rss_mb = max(row.rss_mb, r.rss_mb)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+def case_floor(reps: int, row: Row) -> None:
+    """What a symctl process paid before its kernels ran from records, and still pays when
+    a kernel must go through Numba: Python, numpy, `import numba` and one kernel's load from
+    Numba's cache the way symctl reads it (`symctl.kernels.loading`)."""
+    _floor(FLOOR_DRIVER, reps, row)
     row.detail = "python, numpy, numba, symctl.kernels' cached load, one cached @njit call"
+
+
+def case_recorded_floor(reps: int, row: Row) -> None:
+    """The start-up every warm symctl run pays before its own work: Python, numpy, llvmlite
+    and one kernel linked from its record (`symctl.kernels.native`), without Numba."""
+    _floor(RECORDED_FLOOR_DRIVER, reps, row)
+    row.detail = "python, numpy, llvmlite, one recorded kernel's call"
 
 
 def case_cold(reps: int, row: Row) -> None:
@@ -357,6 +380,7 @@ def cases(quick: bool) -> list[tuple[str, object]]:
         ("ring 1,000,000 rooms λT=10", lambda reps, row: case_ring(1_000_000, reps, row)),
         ("empty cache: compare case1", case_cold),
         ("floor: numba + 1 cached kernel", case_floor),
+        ("floor: 1 recorded kernel, no numba", case_recorded_floor),
         ("vehicle reach-avoid", case_vehicle),
     ]
     heavy = ("eta/4", "λT=30", "λT=40", "1,000,000")

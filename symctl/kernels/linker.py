@@ -21,8 +21,11 @@ import importlib.util
 import os
 import sys
 import threading
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
+
+from llvmlite import binding as llvm
 
 from symctl.kernels.elf import undefined_symbols
 
@@ -33,7 +36,8 @@ class _Linker:
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.engine: Any = None
-        self.helpers: set[str] = set()
+        self.helpers: dict[str, int] = {}
+        self.registered: set[str] = set()
         self.linked: dict[str, int] = {}
 
     def reset_lock(self) -> None:
@@ -41,10 +45,8 @@ class _Linker:
         self.lock = threading.Lock()
 
     def start(self) -> Any:
-        from llvmlite import binding as llvm
-
         if self.engine is None:
-            self.helpers = numba_helpers(llvm)
+            self.helpers = numba_helpers()
             llvm.initialize_native_target()
             llvm.initialize_native_asmprinter()
             machine = llvm.Target.from_default_triple().create_target_machine()
@@ -53,8 +55,6 @@ class _Linker:
 
     def link(self, object_code: bytes, symbol: str) -> int:
         """The address of `symbol` once `object_code` is linked, or 0 if it cannot be."""
-        from llvmlite import binding as llvm
-
         digest = hashlib.sha256(object_code).hexdigest() + symbol
         with self.lock:
             if digest in self.linked:  # once: a second copy would define its symbols twice
@@ -62,11 +62,20 @@ class _Linker:
             engine = self.start()
             address = 0
             if linkable(object_code, self.helpers):
+                self._register_helpers(object_code)
                 engine.add_object_file(llvm.ObjectFileRef.from_data(object_code))
                 engine.finalize_object()
                 address = int(engine.get_function_address(symbol))
             self.linked[digest] = address
             return address
+
+
+    def _register_helpers(self, object_code: bytes) -> None:
+        """Tell llvmlite where the Numba helpers `object_code` refers to are."""
+        for name in (undefined_symbols(object_code) or set()) & self.helpers.keys():
+            if name not in self.registered:
+                llvm.add_symbol(name, self.helpers[name])
+                self.registered.add(name)
 
 
 LINKER = _Linker()
@@ -79,39 +88,35 @@ def link(object_code: bytes, symbol: str) -> int:
     return LINKER.link(object_code, symbol)
 
 
-def numba_helpers(llvm: Any) -> set[str]:
-    """Register Numba's C helpers (``numba_*``) with llvmlite, read from Numba's
-    ``_helperlib`` extension loaded without the package; their names."""
+def numba_helpers() -> dict[str, int]:
+    """The addresses of Numba's C helpers by the names its code calls them (``numba_*``),
+    read from Numba's ``_helperlib`` extension loaded without the package."""
     spec = importlib.util.find_spec("numba")
     if spec is None or not spec.submodule_search_locations:
-        return set()
+        return {}
     folder = Path(next(iter(spec.submodule_search_locations)))
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
         path = folder / f"_helperlib{suffix}"
         if path.is_file():
             break
     else:
-        return set()
+        return {}
     helper_spec = importlib.util.spec_from_file_location("numba._helperlib", path)
     if helper_spec is None or helper_spec.loader is None:
-        return set()
+        return {}
     module = sys.modules.get("numba._helperlib") or importlib.util.module_from_spec(helper_spec)
     if "numba._helperlib" not in sys.modules:
         helper_spec.loader.exec_module(module)
-    names = set()
-    for name, address in module.c_helpers.items():
-        llvm.add_symbol(f"numba_{name}", address)
-        names.add(f"numba_{name}")
-    return names
+    return {f"numba_{name}": int(address) for name, address in module.c_helpers.items()}
 
 
-def linkable(object_code: bytes, helpers: set[str]) -> bool:
+def linkable(object_code: bytes, helpers: Collection[str]) -> bool:
     """Every symbol `object_code` refers to is one of Numba's helpers or in the process."""
     wanted = undefined_symbols(object_code)
     if wanted is None:
         return False
     process = ctypes.CDLL(None)
-    for name in wanted - helpers:
+    for name in wanted.difference(helpers):
         try:
             getattr(process, name)
         except AttributeError:

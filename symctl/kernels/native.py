@@ -44,8 +44,10 @@ from functools import cache
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import llvmlite
 import numpy as np
 import numpy.typing as npt
+from llvmlite import binding as llvm
 
 from symctl.kernels.linker import link
 
@@ -254,9 +256,6 @@ def kernels_source() -> str:
 def environment() -> str:
     """What else the machine code depends on: Python, numpy, Numba and llvmlite (read without
     importing Numba), and the CPU it was compiled for."""
-    import llvmlite
-    from llvmlite import binding as llvm
-
     spec = importlib.util.find_spec("numba")
     origin = spec.origin if spec is not None else None
     numba_version = b""

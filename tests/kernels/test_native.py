@@ -157,10 +157,8 @@ def test_a_record_is_refused_when_a_symbol_it_needs_cannot_be_resolved(tmp_path)
     wanted = elf.undefined_symbols(record.object_code)
     assert wanted and any(name.startswith("numba_") for name in wanted)
     assert not linker.linkable(record.object_code, helpers=set())
-    from llvmlite import binding
-
-    helpers = linker.numba_helpers(binding)
-    assert {name for name in wanted if name.startswith("numba_")} <= helpers
+    helpers = linker.numba_helpers()
+    assert {name for name in wanted if name.startswith("numba_")} <= helpers.keys()
     assert linker.linkable(record.object_code, helpers=helpers)
     assert not linker.linkable(b"not an object", helpers=helpers)
 
