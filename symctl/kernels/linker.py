@@ -39,18 +39,24 @@ class _Linker:
         self.helpers: dict[str, int] = {}
         self.registered: set[str] = set()
         self.linked: dict[str, int] = {}
+        self.failed = False
 
     def reset_lock(self) -> None:
         """A fresh lock (in a forked child, another thread may have held the parent's)."""
         self.lock = threading.Lock()
 
     def start(self) -> Any:
-        if self.engine is None:
-            self.helpers = numba_helpers()
-            llvm.initialize_native_target()
-            llvm.initialize_native_asmprinter()
-            machine = llvm.Target.from_default_triple().create_target_machine()
-            self.engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), machine)
+        """The engine, created on first use; None if llvmlite cannot create one here (then
+        nothing is linked and every kernel runs through Numba)."""
+        if self.engine is None and not self.failed:
+            try:
+                self.helpers = numba_helpers()
+                llvm.initialize_native_target()
+                llvm.initialize_native_asmprinter()
+                machine = llvm.Target.from_default_triple().create_target_machine()
+                self.engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), machine)
+            except Exception:  # any failure here only means: use Numba
+                self.failed = True
         return self.engine
 
     def link(self, object_code: bytes, symbol: str) -> int:
@@ -61,11 +67,14 @@ class _Linker:
                 return self.linked[digest]
             engine = self.start()
             address = 0
-            if linkable(object_code, self.helpers):
+            if engine is not None and linkable(object_code, self.helpers):
                 self._register_helpers(object_code)
-                engine.add_object_file(llvm.ObjectFileRef.from_data(object_code))
-                engine.finalize_object()
-                address = int(engine.get_function_address(symbol))
+                try:
+                    engine.add_object_file(llvm.ObjectFileRef.from_data(object_code))
+                    engine.finalize_object()
+                    address = int(engine.get_function_address(symbol))
+                except RuntimeError:  # llvmlite's error for object code it cannot read
+                    address = 0
             self.linked[digest] = address
             return address
 
@@ -104,9 +113,13 @@ def numba_helpers() -> dict[str, int]:
     helper_spec = importlib.util.spec_from_file_location("numba._helperlib", path)
     if helper_spec is None or helper_spec.loader is None:
         return {}
-    module = sys.modules.get("numba._helperlib") or importlib.util.module_from_spec(helper_spec)
-    if "numba._helperlib" not in sys.modules:
-        helper_spec.loader.exec_module(module)
+    module = sys.modules.get("numba._helperlib")
+    if module is None:
+        try:
+            module = importlib.util.module_from_spec(helper_spec)
+            helper_spec.loader.exec_module(module)
+        except ImportError:
+            return {}
     return {f"numba_{name}": int(address) for name, address in module.c_helpers.items()}
 
 

@@ -240,3 +240,31 @@ def test_in_process_the_record_and_numba_agree(monkeypatch, tmp_path):
 def test_a_kernel_pickles_by_name():
     assert pickle.loads(pickle.dumps(_scaled_sum)) is _scaled_sum
     assert isinstance(_scaled_sum, jit.Kernel)
+
+
+def test_without_an_engine_nothing_is_linked(monkeypatch, tmp_path):
+    """Where llvmlite cannot create its engine, records are not linked: Numba runs."""
+    _child(tmp_path)
+    record = native.read_record(sorted((tmp_path / "cache" / "native").glob("*.native"))[0])
+    assert record is not None
+
+    def refuse(*args, **kwargs):
+        raise RuntimeError("no JIT here")
+
+    monkeypatch.setattr(linker.llvm, "create_mcjit_compiler", refuse)
+    fresh = linker._Linker()
+    assert fresh.link(record.object_code, record.symbol) == 0
+    assert fresh.failed and fresh.engine is None
+
+
+def test_the_thread_count_is_numbas_default(monkeypatch):
+    from symctl.kernels import threads
+
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "3")
+    assert threads.default_threads() == 3
+    for value in ("0", "many", ""):
+        monkeypatch.setenv("NUMBA_NUM_THREADS", value)
+        assert threads.default_threads() == len(os.sched_getaffinity(0))
+    with threads.threads_for(0, parallel=False):
+        assert threads.threads() == 1
+    assert threads.threads() == threads._DEFAULT_THREADS

@@ -32,15 +32,13 @@ def test_parallel_and_serial_paths_agree(problem, name):
 
 
 def test_split_covers_the_work_and_run_split_raises_in_the_caller():
-    import numba
-
-    from symctl.kernels.threads import run_split, split
+    from symctl.kernels.threads import run_split, split, threads
 
     for n in (0, 1, 7, 1000):
         for parallel in (True, False, None):
             ranges = split(n, parallel)
             assert [i for lo, hi in ranges for i in range(lo, hi)] == list(range(n))
-            assert len(ranges) <= (numba.get_num_threads() if parallel is not False else 1)
+            assert len(ranges) <= (threads() if parallel is not False else 1)
     seen = []
 
     def kernel(lo, hi, tag):
