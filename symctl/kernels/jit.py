@@ -103,7 +103,7 @@ class Kernel:
         recording the compiled code after the first call."""
         if key is not None and native.enabled():
             path = native.record_path(self._identity, key)
-            found = native.load(path)
+            found = native.load(path, nogil=bool(self.targetoptions.get("nogil")))
             if found is not None:
                 return found
             return functools.partial(self._numba_recording, key, path)
@@ -118,7 +118,7 @@ class Kernel:
         result = self.dispatcher(*numba_args)
         from symctl.kernels.recording import record_kernel
 
-        record_kernel(self.dispatcher, numba_args, key, path)
+        record_kernel(self.dispatcher, numba_args, key, path)  # never raises
         self._calls[key] = self._numba_call
         return result
 

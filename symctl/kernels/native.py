@@ -189,17 +189,21 @@ def kwargs_for_numba(kwargs: dict[str, object]) -> dict[str, object]:
 
 
 class NativeCall:
-    """A recorded kernel, callable with arguments of its recorded types."""
+    """A recorded kernel, callable with arguments of its recorded types. A ``nogil`` kernel
+    is called without the GIL (ctypes releases it), any other with the GIL held, as Numba
+    calls each: Python threads that share arrays through a kernel that holds the GIL run
+    it one at a time, as before."""
 
-    def __init__(self, address: int, kinds: list[str], ret: list[str]) -> None:
+    def __init__(self, address: int, kinds: list[str], ret: list[str], nogil: bool) -> None:
         argtypes = [_CTYPES[k] for k in ("p", "p", *kinds)]
-        self._fn = ctypes.CFUNCTYPE(ctypes.c_int32, *argtypes)(address)
+        prototype = ctypes.CFUNCTYPE if nogil else ctypes.PYFUNCTYPE
+        self._fn = prototype(ctypes.c_int32, *argtypes)(address)
         self._ret = ret
         self._buffer = ctypes.c_int64 * max(1, len(ret))  # 8 bytes a member are enough
 
     def __call__(self, *args: object) -> Any:
-        """The kernel's result, or None if it returned an error status (then Numba must
-        take the call, to raise what the kernel raised)."""
+        """The kernel's result; `NativeError` if it returned an error status (then Numba
+        takes the call again, to raise what the kernel raised)."""
         flat: list[Any] = []
         for a in args:
             _flatten(a, flat)
@@ -329,11 +333,12 @@ def read_record(path: Path) -> Record | None:
         return None
 
 
-def load(path: Path) -> NativeCall | None:
-    """The recorded kernel at `path`, linked (a `NativeCall`), or None."""
+def load(path: Path, nogil: bool) -> NativeCall | None:
+    """The recorded kernel at `path`, linked (a `NativeCall` that releases the GIL if
+    `nogil`), or None."""
     record = read_record(path)
     address = link(record.object_code, record.symbol) if record else 0
-    return NativeCall(address, record.kinds, record.ret) if record and address else None
+    return NativeCall(address, record.kinds, record.ret, nogil) if record and address else None
 
 
 def load_function(path: Path) -> tuple[int, str]:

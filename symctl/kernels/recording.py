@@ -27,13 +27,21 @@ _LLVM = {"p": "ptr", "i8": "i8", "i16": "i16", "i32": "i32", "i64": "i64", "floa
 def record_kernel(dispatcher: Any, args: tuple[object, ...], key: native.Key,
                   path: Path) -> bool:
     """Record the overload `dispatcher` ran for `args` (of type `key`) at `path`; True if
-    written."""
+    written. A record only saves time, so nothing here may fail a run: any error of Numba's
+    internals (another version's, say) means no record."""
     try:
-        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
-    except (TypeError, ValueError):
+        return _record_kernel(dispatcher, args, key, path)
+    except Exception:  # a record is an optimisation: never the reason a run fails
         return False
+
+
+def _record_kernel(dispatcher: Any, args: tuple[object, ...], key: native.Key,
+                   path: Path) -> bool:
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
     cres = dispatcher.overloads.get(sig)
-    if cres is None or not all(_matches(t, k) for t, k in zip(sig, key, strict=True)):
+    if cres is None or len(sig) != len(key) or len(cres.signature.args) != len(key):
+        return False
+    if not all(_matches(t, k) for t, k in zip(sig, key, strict=True)):
         return False
     ret = return_spec(cres.signature.return_type, cres.target_context)
     kinds = [kind for k in key for kind in native.flat_kinds(k)]
@@ -47,13 +55,17 @@ def record_kernel(dispatcher: Any, args: tuple[object, ...], key: native.Key,
 
 
 def record_function(cfunc: Any, path: Path) -> bool:
-    """Record a compiled C callback (a reach function: Numba's ``CFunc``) at `path`."""
-    code = object_code(cfunc._library)
-    if code is None:
+    """Record a compiled C callback (a reach function: Numba's ``CFunc``) at `path`; True if
+    written (never raises, as `record_kernel`)."""
+    try:
+        code = object_code(cfunc._library)
+        if code is None:
+            return False
+        native.write_record(path, native.Record(cfunc.native_name, [], [],
+                                                function_type(cfunc), code))
+        return True
+    except Exception:  # a record is an optimisation: never the reason a run fails
         return False
-    native.write_record(path, native.Record(cfunc.native_name, [], [], function_type(cfunc),
-                                            code))
-    return True
 
 
 def function_type(cfunc: Any) -> str:

@@ -8,6 +8,7 @@ The processes are children with their own caches: a record is read only by a new
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import pickle
@@ -230,8 +231,13 @@ def test_in_process_the_record_and_numba_agree(monkeypatch, tmp_path):
 
     assert _scaled_sum.dispatcher(xs, 1.5) == pytest.approx(np.sum(xs * 1.5))
     assert record_kernel(_scaled_sum.dispatcher, (xs, 1.5), key, path)
-    call = native.load(path)
+    call = native.load(path, nogil=False)
     assert call is not None
+    # a kernel without nogil keeps the GIL, as Numba runs it; a nogil one releases it
+    assert call._fn._flags_ & ctypes._FUNCFLAG_PYTHONAPI
+    released = native.load(path, nogil=True)
+    assert released is not None and not released._fn._flags_ & ctypes._FUNCFLAG_PYTHONAPI
+    assert released(xs, 1.5) == call(xs, 1.5)
     for _ in range(20):
         ys, f = rng.normal(size=rng.integers(0, 50)), float(rng.normal())
         assert call(ys, f) == _scaled_sum.dispatcher(ys, f)
