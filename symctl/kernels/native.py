@@ -1,13 +1,13 @@
 """Calling compiled kernels without importing Numba: their machine code, kept by symctl,
 linked by llvmlite and called through ctypes.
 
-A warm run spends most of its start-up importing Numba (0.15-0.2 s here, and some 50 MB),
-though every kernel it calls is already compiled. So the first time a kernel runs through
-Numba on some argument types, `record` keeps a *record* of it beside Numba's own cache: the
-object code of its compiled module, the name of its native function and that function's
-argument layout. A later run reads the record (`load`), links the object code into one
-process-wide llvmlite engine (no Numba: numpy and llvmlite alone, 0.1 s) and calls the native
-function through ctypes, which releases the GIL as Numba's ``nogil`` does.
+A warm run spent most of its start-up importing Numba (0.27-0.49 s here, and some 50 MB),
+though every kernel it called was already compiled. So the first time a kernel runs through
+Numba on some argument types, `symctl.kernels.recording` keeps a *record* of it in symctl's
+cache (`store`): the object code of its compiled module, the name of its native function
+and that function's argument layout. A later run reads the record (`load`), links the
+object code into the process (`symctl.kernels.linker`: llvmlite, no Numba) and calls the
+native function through ctypes, releasing the GIL for a ``nogil`` kernel as Numba does.
 
 Numba's native calling convention (``numba.core.callconv.CPUCallConv``) is ``int32
 f(ret*, excinfo**, args...)``, each argument flattened into scalars by its data model: an
@@ -15,7 +15,7 @@ array is (meminfo, parent, nitems, itemsize, data, shape..., strides...), a tupl
 members in order, a first-class C function (c_addr, py_addr, jit_addr), a boolean a byte.
 The layout is derived from the argument values (`arg_key`, `flat_kinds`) and is recorded
 only if it agrees with both Numba's types of the same call and the LLVM arguments of the
-compiled function (`_checked_layout`); anything else keeps Numba.
+compiled function (`symctl.kernels.recording`); anything else keeps Numba.
 
 Only code that needs nothing of Numba's at run time can be linked: kernels compiled without
 Numba's runtime (`symctl.kernels.threads.runtime_free`, `chunk_kernel`) and the generated
@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import importlib.machinery
 import importlib.util
 import json
 import os
