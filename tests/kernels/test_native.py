@@ -274,3 +274,14 @@ def test_the_thread_count_is_numbas_default(monkeypatch):
     with threads.threads_for(0, parallel=False):
         assert threads.threads() == 1
     assert threads.threads() == threads._DEFAULT_THREADS
+
+
+def test_a_store_that_cannot_be_written_keeps_nothing_and_fails_nothing(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    record = native.Record("f", [], [], "", b"\x7fELF")
+    native.write_record(blocker / "native" / "x.native", record)  # a file where a folder goes
+    assert blocker.read_text() == "not a folder"
+    native.write_record(tmp_path / "ok" / "x.native", record)
+    assert native.read_record(tmp_path / "ok" / "x.native") == record
+    assert [p.name for p in (tmp_path / "ok").iterdir()] == ["x.native"]  # no temporary left
