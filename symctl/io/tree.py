@@ -156,23 +156,25 @@ def read_tree(fh: h5py.File, where: str, max_bytes: int | None) -> Node:
         node = Node(attrs=_attrs(group, path, where))
         if depth > MAX_DEPTH:
             raise FormatError(f"{where}: {path} is nested more than {MAX_DEPTH} levels deep")
+        links = group.id.links
         for name in group:
             count += 1
             if count > MAX_OBJECTS:
                 raise FormatError(f"{where}: holds more than {MAX_OBJECTS:,} objects")
             child_path = f"{path.rstrip('/')}/{name}"
-            link = group.get(name, getlink=True)
-            if not isinstance(link, h5py.HardLink):
+            if links.get_info(name.encode()).type != h5py.h5l.TYPE_HARD:
+                kind = type(group.get(name, getlink=True)).__name__
                 raise FormatError(f"{where}: {child_path} is a link to elsewhere "
-                                  f"({type(link).__name__}); symctl files hold no links")
+                                  f"({kind}); symctl files hold no links")
             obj = group[name]
             if isinstance(obj, h5py.Group):
                 node.children[name] = walk(child_path, obj, depth + 1)
             elif isinstance(obj, h5py.Dataset):
-                if obj.dtype.kind not in "biuf" and h5py.check_string_dtype(obj.dtype) is None:
+                dtype = obj.dtype
+                if dtype.kind not in "biuf" and h5py.check_string_dtype(dtype) is None:
                     raise FormatError(f"{where}: {child_path} has the unsupported type "
-                                      f"{obj.dtype}")
-                total += int(np.prod(obj.shape, dtype=object)) * obj.dtype.itemsize
+                                      f"{dtype}")
+                total += int(np.prod(obj.shape, dtype=object)) * dtype.itemsize
                 shell = Node(attrs=_attrs(obj, child_path, where), data=np.zeros(0))
                 node.children[name] = shell
                 shells.append((child_path, obj, shell))
@@ -187,10 +189,11 @@ def read_tree(fh: h5py.File, where: str, max_bytes: int | None) -> Node:
                             "more memory")
     for path, ds, shell in shells:
         try:
-            if h5py.check_string_dtype(ds.dtype) is not None:
+            dtype = ds.dtype
+            if h5py.check_string_dtype(dtype) is not None:
                 shell.data = [str(v) for v in np.atleast_1d(ds.asstr()[()]).tolist()]
             else:
-                shell.data = np.asarray(ds[()])
+                shell.data = _read_numbers(ds, dtype)
         except MemoryError:
             raise ResourceError(f"{where}: {path} does not fit in memory") from None
         except (OSError, ValueError, TypeError, RuntimeError, UnicodeDecodeError) as exc:
@@ -198,11 +201,22 @@ def read_tree(fh: h5py.File, where: str, max_bytes: int | None) -> Node:
     return root
 
 
+def _read_numbers(ds: h5py.Dataset, dtype: np.dtype[Any]) -> np.ndarray:
+    """A numeric dataset whole, read straight into a new array (h5py's selection machinery,
+    for ``ds[()]``, costs more than the read itself for the small datasets of a family's
+    subsystems)."""
+    out = np.empty(ds.shape, dtype)
+    if out.size:
+        ds.id.read(h5py.h5s.ALL, h5py.h5s.ALL, out)
+    return out
+
+
 def _attrs(obj: h5py.HLObject, path: str, where: str) -> dict[str, Value]:
     out: dict[str, Value] = {}
     try:
-        for name in obj.attrs:
-            out[name] = obj.attrs[name]
+        attrs = obj.attrs  # a new manager at each `.attrs`: made once
+        for name in attrs:
+            out[name] = attrs[name]
     except (OSError, ValueError, TypeError, RuntimeError, KeyError, UnicodeDecodeError) as exc:
         raise FormatError(f"{where}: the attributes of {path} cannot be read ({exc}); the file "
                           "is damaged") from None
