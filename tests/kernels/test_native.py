@@ -22,6 +22,8 @@ import pytest
 from symctl.kernels import elf, jit, linker, native
 from symctl.kernels.threads import runtime_free
 
+from conftest import PROBLEMS
+
 KERNELS = '''
 import json, sys
 from typing import NamedTuple
@@ -285,3 +287,39 @@ def test_a_store_that_cannot_be_written_keeps_nothing_and_fails_nothing(tmp_path
     native.write_record(tmp_path / "ok" / "x.native", record)
     assert native.read_record(tmp_path / "ok" / "x.native") == record
     assert [p.name for p in (tmp_path / "ok").iterdir()] == ["x.native"]  # no temporary left
+
+
+DRIVER = """
+import sys
+from symctl.cli.app import app
+try:
+    app(sys.argv[1:], standalone_mode=False)
+except SystemExit:
+    pass
+print("NUMBA", "numba" in sys.modules)
+"""
+
+
+def _compare(problem: Path, cache: Path) -> tuple[dict, bool]:
+    env = {**os.environ, "SYMCTL_CACHE_DIR": str(cache)}
+    done = subprocess.run([sys.executable, "-c", DRIVER, "compare", str(problem), "--json",
+                           "-q"], env=env, capture_output=True, text=True, check=True)
+    lines = done.stdout.splitlines()
+    data = json.loads(lines[-2])
+    for d in data["decompositions"]:
+        d.pop("seconds")
+    data.pop("seconds")
+    checks = [{k: c[k] for k in ("name", "holds", "detail")} for c in data.pop("checks")]
+    return {**data, "checks": checks}, lines[-1] == "NUMBA True"
+
+
+@pytest.mark.parametrize("name", ["paper_case1.yaml", "toy_reach_avoid.yaml"])
+def test_a_bundled_problem_gives_the_same_results_from_its_records(name, tmp_path):
+    """symctl's own kernels (named tuples of arrays, the reach function as an argument, the
+    safety and reach games, the Theorem 5 / Corollary 6 checks) give the same domains,
+    steps and checks run from their records, without Numba, as through Numba."""
+    first, numba_ran = _compare(PROBLEMS / name, tmp_path)
+    assert numba_ran  # a fresh cache: every kernel and reach function went through Numba
+    again, numba_again = _compare(PROBLEMS / name, tmp_path)
+    assert again == first
+    assert not numba_again
