@@ -118,6 +118,11 @@ def content_hash(root: Node) -> str:
 
 _GZIP = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
 
+GZIP_MIN_BYTES = 4096
+"""Tables smaller than this are stored plain: a compressed dataset is chunked, with its own
+index and filter pipeline, which for the small tables of a family's subsystems cost more
+time (and often more bytes) than the compression saved."""
+
 
 def write_tree(fh: h5py.File, root: Node) -> None:
     """Write the tree into an open file (groups keep their children's order)."""
@@ -132,7 +137,7 @@ def write_tree(fh: h5py.File, root: Node) -> None:
                 group.create_dataset(name, data=np.array(child.data, dtype=h5py.string_dtype()))
             else:
                 assert child.data is not None
-                opts = _GZIP if child.compress and child.data.size else {}
+                opts = _GZIP if child.compress and child.data.nbytes >= GZIP_MIN_BYTES else {}
                 ds = group.create_dataset(name, data=child.data, **opts)
                 for key, value in child.attrs.items():
                     ds.attrs[key] = value
