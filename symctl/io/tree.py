@@ -171,7 +171,7 @@ def read_tree(fh: h5py.File, where: str, max_bytes: int | None) -> Node:
                 kind = type(group.get(name, getlink=True)).__name__
                 raise FormatError(f"{where}: {child_path} is a link to elsewhere "
                                   f"({kind}); symctl files hold no links")
-            obj = group[name]
+            obj = _open_object(group, name)
             if isinstance(obj, h5py.Group):
                 node.children[name] = walk(child_path, obj, depth + 1)
             elif isinstance(obj, h5py.Dataset):
@@ -204,6 +204,19 @@ def read_tree(fh: h5py.File, where: str, max_bytes: int | None) -> Node:
         except (OSError, ValueError, TypeError, RuntimeError, UnicodeDecodeError) as exc:
             raise FormatError(f"{where}: {path} cannot be read ({exc}); the file is damaged") from None
     return root
+
+
+def _open_object(group: h5py.Group, name: str) -> h5py.HLObject | None:
+    """The group or dataset `name` in `group` (None for anything else), opened as
+    ``group[name]`` does but without asking the file for its mode at every object (the
+    files are opened read-only)."""
+    oid = h5py.h5o.open(group.id, name.encode())
+    kind = h5py.h5i.get_type(oid)
+    if kind == h5py.h5i.GROUP:
+        return h5py.Group(oid)
+    if kind == h5py.h5i.DATASET:
+        return h5py.Dataset(oid, readonly=True)
+    return None
 
 
 def _read_numbers(ds: h5py.Dataset, dtype: np.dtype[Any]) -> np.ndarray:
