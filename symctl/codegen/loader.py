@@ -73,14 +73,17 @@ def generated_file(source: str, prefix: str) -> tuple[str, Path]:
     return name, _written(cache_dir() / f"{name}.py", source)
 
 
-def load_generated(source: str, prefix: str) -> ModuleType:
+def load_generated(source: str, prefix: str, numba: bool = True) -> ModuleType:
     """Import a generated module (`generated_file`), so that Numba's on-disk cache of it is
-    reused; Numba is made ready first, for the module calls kernels (`numba_ready`)."""
+    reused. A module that compiles with Numba's own decorators on import (`numba`) gets
+    Numba made ready first, for it calls kernels (`numba_ready`); one that uses symctl's
+    `njit` needs nothing: its kernels make Numba ready if they ever go through it."""
     name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
     if name in _LOADED:
         return _LOADED[name]
     name, path = generated_file(source, prefix)
-    numba_ready()
+    if numba:
+        numba_ready()
     spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

@@ -323,3 +323,27 @@ def test_a_bundled_problem_gives_the_same_results_from_its_records(name, tmp_pat
     again, numba_again = _compare(PROBLEMS / name, tmp_path)
     assert again == first
     assert not numba_again
+
+
+def test_a_simulation_runs_its_step_function_from_its_record(tmp_path):
+    """The closed loop's generated step function is a kernel like the others: the second
+    simulation imports no Numba and prints the same runs."""
+    env = {**os.environ, "SYMCTL_CACHE_DIR": str(tmp_path / "cache")}
+    controller = tmp_path / "c.ctl.h5"
+
+    def run(*args: str) -> tuple[str, bool]:
+        done = subprocess.run([sys.executable, "-c", DRIVER, *args], env=env, cwd=tmp_path,
+                              capture_output=True, text=True, check=True)
+        *out, marker = done.stdout.splitlines()
+        return "\n".join(out), marker == "NUMBA True"
+
+    run("synthesize", str(PROBLEMS / "paper_case1.yaml"), "-d", "overlapping", "-o",
+        str(controller), "-q")
+    def simulate(out: str) -> tuple[str, bool]:
+        return run("simulate", str(controller), "--x0-random", "200", "--steps", "20", "-o",
+                   str(tmp_path / out))
+
+    (first, numba_ran), (again, numba_again) = simulate("a.json"), simulate("b.json")
+    assert numba_ran and not numba_again
+    assert "200/200 runs stayed in X" in first and again == first.replace("a.json", "b.json")
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
