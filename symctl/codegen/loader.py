@@ -66,10 +66,14 @@ def _written(path: Path, source: str) -> Path:
     return path
 
 
+def _module_name(source: str, prefix: str) -> str:
+    return f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
+
+
 def generated_file(source: str, prefix: str) -> tuple[str, Path]:
     """The module name and file of a generated source, written once to the cache directory
     under a name made of `prefix` and the hash of its source."""
-    name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
+    name = _module_name(source, prefix)
     return name, _written(cache_dir() / f"{name}.py", source)
 
 
@@ -78,10 +82,10 @@ def load_generated(source: str, prefix: str, numba: bool = True) -> ModuleType:
     reused. A module that compiles with Numba's own decorators on import (`numba`) gets
     Numba made ready first, for it calls kernels (`numba_ready`); one that uses symctl's
     `njit` needs nothing: its kernels make Numba ready if they ever go through it."""
-    name = f"{prefix}_{hashlib.sha256(source.encode()).hexdigest()[:20]}"
+    name = _module_name(source, prefix)
     if name in _LOADED:
         return _LOADED[name]
-    name, path = generated_file(source, prefix)
+    path = _written(cache_dir() / f"{name}.py", source)
     if numba:
         numba_ready()
     spec = importlib.util.spec_from_file_location(name, path)

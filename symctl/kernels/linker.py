@@ -78,7 +78,6 @@ class _Linker:
             self.linked[digest] = address
             return address
 
-
     def _register_helpers(self, object_code: bytes) -> None:
         """Tell llvmlite where the Numba helpers `object_code` refers to are."""
         for name in (undefined_symbols(object_code) or set()) & self.helpers.keys():
